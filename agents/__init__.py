@@ -1,0 +1,1 @@
+"""Attack policies (installed as ``redgraf_env.agents``)."""

@@ -1,0 +1,97 @@
+"""The algorithms of Section 4.3 ('subsec: existing algs') as compositions of the standard operations.
+
+Each algorithm's ``filt`` is Step III of Algorithmic Framework 1: from the received multisets X_i[k] (and Y_i[k]) to
+the filtered point x~_i[k] (and y~_i[k]). ``V`` is the mask of the slots N_i^in ∪ {v_i} that hold a usable value,
+``weights(shape)`` gives positive unnormalised averaging weights (or 1.0 for uniform weights).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.filters import cw_average, cw_mm_filt, dist_filt, full_average, full_mm_filt
+
+if TYPE_CHECKING:
+    from redgraf_env.scenario import Scenario
+
+Weights = Callable[[tuple[int, ...]], "np.ndarray | float"]
+Filt = Callable[[np.ndarray, np.ndarray | None, np.ndarray, int, Weights], tuple[np.ndarray, np.ndarray | None]]
+
+
+def dgd_filt(X, Y, V, f, weights):
+    """DGD, the unfiltered control: x~_i = full_average(N_i^in ∪ {v_i}, X_i)."""
+    return full_average(V, X, weights(V.shape)), None
+
+
+def cwtm_filt(X, Y, V, f, weights):
+    """CWTM: x~_i = cw_average(cw_mm_filt(N_i^in ∪ {v_i}, X_i, F), X_i)."""
+    return cw_average(cw_mm_filt(V, X, f), X, weights(X.shape)), None
+
+
+def _y_update(Y, V, f, weights):
+    """Steps (iv)-(v) of SDMMFD/SDFD: y~_i = CWTM of the auxiliary vectors (no gradient step follows)."""
+    return cw_average(cw_mm_filt(V, Y, f), Y, weights(Y.shape))
+
+
+def sdfd_filt(X, Y, V, f, weights):
+    """SDFD: x~_i = full_average(dist_filt(N_i^in ∪ {v_i}, Z_i, F), X_i); y~_i as in SDMMFD."""
+    v_dist = dist_filt(V, X, Y[..., 0], f)
+    return full_average(v_dist, X, weights(V.shape)), _y_update(Y, V, f, weights)
+
+
+def sdmmfd_filt(X, Y, V, f, weights):
+    """SDMMFD: x~_i = full_average(full_mm_filt(dist_filt(N_i^in ∪ {v_i}, Z_i, F), X_i, F), X_i); y~_i = CWTM(Y_i)."""
+    v_dist = dist_filt(V, X, Y[..., 0], f)
+    v_mm = full_mm_filt(v_dist, X, f)
+    return full_average(v_mm, X, weights(V.shape)), _y_update(Y, V, f, weights)
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """An algorithm of the framework.
+
+    ``min_in_degree(d, F)`` is the fewest in-neighbours a regular node needs for the filter to be well defined:
+    a trimming filter needs more than 2F values, SDMMFD's min-max stage more than 2dF survivors of the distance
+    filter (|N_i^in| + 1 - F > 2dF).
+    """
+
+    name: str
+    filt: Filt
+    has_y: bool
+    min_in_degree: Callable[[int, int], int]
+
+    def check(self, scenario: Scenario) -> None:
+        """Raise a ConfigurationError naming the node and the condition when a regular node has too few in-neighbours."""
+        need = self.min_in_degree(scenario.d, scenario.F)
+        deg = scenario.graph.in_degree
+        bad = np.flatnonzero(scenario.regular & (deg < need))
+        if bad.size:
+            i = int(bad[0])
+            reason = {
+                "sdmmfd": f"SDMMFD's min-max stage needs more than 2dF = {2 * scenario.d * scenario.F} survivors of "
+                f"the distance filter, i.e. |N_i^in| >= (2d+1)F = {need}",
+            }.get(self.name, f"{self.name.upper()}'s trimming needs more than 2F = {2 * scenario.F} in-neighbours")
+            raise ConfigurationError(
+                f"{self.name}: regular node {i} has only {int(deg[i])} in-neighbours; {reason} (F = {scenario.F}, "
+                f"d = {scenario.d}). Use a denser graph or a smaller F."
+            )
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    "dgd": Algorithm("dgd", dgd_filt, False, lambda d, f: 0),
+    "cwtm": Algorithm("cwtm", cwtm_filt, False, lambda d, f: 2 * f + 1),
+    "sdfd": Algorithm("sdfd", sdfd_filt, True, lambda d, f: 2 * f + 1),
+    "sdmmfd": Algorithm("sdmmfd", sdmmfd_filt, True, lambda d, f: (2 * d + 1) * f),
+}
+
+
+def get_algorithm(name: str) -> Algorithm:
+    try:
+        return ALGORITHMS[name.lower()]
+    except KeyError:
+        raise ConfigurationError(f"unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}") from None

@@ -1,0 +1,8 @@
+"""Errors raised when a configuration violates a condition of the paper."""
+
+
+class ConfigurationError(ValueError):
+    """A scenario, graph, Byzantine set or step size that the theory or a filter cannot work with.
+
+    The message names the violated condition (with the paper's label where there is one) and the offending values.
+    """

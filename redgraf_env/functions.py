@@ -1,0 +1,96 @@
+"""Strongly convex quadratic local functions f_i(x) = 1/2 x'Q_i x + b_i'x.
+
+Each f_i is mu_i-strongly convex with an L_i-Lipschitz gradient (Assumption 'asm: convex'), where mu_i and L_i are the
+extreme eigenvalues of the symmetric positive definite Q_i. Its minimiser is x_i* = -Q_i^{-1} b_i. The regular agents'
+objective is f(x) = (1/|V_R|) sum_{i in V_R} f_i(x), minimised at x* = -(sum_R Q_i)^{-1} sum_R b_i.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Quadratics:
+    """Local quadratics of N agents in d dimensions: ``Q`` is N x d x d (symmetric positive definite), ``b`` N x d."""
+
+    Q: np.ndarray
+    b: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.Q.shape[0]
+
+    @property
+    def d(self) -> int:
+        return self.Q.shape[-1]
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        return np.linalg.eigvalsh(self.Q)
+
+    @property
+    def mu(self) -> np.ndarray:
+        """Strong convexity constants mu_i (smallest eigenvalue of Q_i)."""
+        return self.eigenvalues[:, 0]
+
+    @property
+    def L(self) -> np.ndarray:
+        """Gradient Lipschitz constants L_i (largest eigenvalue of Q_i)."""
+        return self.eigenvalues[:, -1]
+
+    @property
+    def local_minimisers(self) -> np.ndarray:
+        """x_i* = -Q_i^{-1} b_i, N x d."""
+        return -np.linalg.solve(self.Q, self.b[..., None])[..., 0]
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        """f_i(x_i) for x of shape (..., N, d)."""
+        return 0.5 * np.einsum("...i,...ij,...j->...", x, self.Q, x) + np.einsum("...i,...i->...", self.b, x)
+
+    def minimiser(self, regular: np.ndarray) -> np.ndarray:
+        """x* of the average of the regular agents' functions."""
+        return -np.linalg.solve(self.Q[regular].sum(axis=0), self.b[regular].sum(axis=0))
+
+    def average_value(self, x: np.ndarray, regular: np.ndarray) -> np.ndarray:
+        """f(x) = mean over regular i of f_i(x) for x of shape (..., d)."""
+        qbar = self.Q[regular].mean(axis=0)
+        bbar = self.b[regular].mean(axis=0)
+        return 0.5 * np.einsum("...i,ij,...j->...", x, qbar, x) + x @ bbar
+
+
+def paper_quadratics(n: int, d: int, rng: np.random.Generator) -> Quadratics:
+    """The paper's family ("Q-general"): Q_i = M'M with M = 2.5 U(0,1)^{d x d}, redrawn until lambda_min(Q_i) >= 0.1,
+    and b_i ~ U(-2.5, 2.5)^d. Condition numbers are large (seed 44: median about 11, max about 112)."""
+    q = np.empty((n, d, d))
+    for i in range(n):
+        while True:
+            m = 2.5 * rng.random((d, d))
+            q[i] = m.T @ m
+            if np.linalg.eigvalsh(q[i])[0] >= 0.1:
+                break
+    return Quadratics(q, rng.uniform(-2.5, 2.5, size=(n, d)))
+
+
+ISOTROPIC_EIGENVALUES = (1.0, 1.2)
+"""Eigenvalue range of the isotropic family: mu~ >= 1, L~ <= 1.2, so kappa = L~/mu~ <= 1.2."""
+
+
+def isotropic_quadratics(n: int, d: int, rng: np.random.Generator) -> Quadratics:
+    """Nearly isotropic quadratics: Q_i = R_i diag(lambda) R_i' with a random rotation R_i and eigenvalues
+    lambda ~ U(1.0, 1.2), and b_i ~ U(-2.5, 2.5)^d as in the paper.
+
+    So mu~ >= 1, L~ <= 1.2 and kappa = L~/mu~ <= 1.2 < d/(d-1) for 2 <= d <= 5: the Type-II reduction property
+    (Definition 'def: reduction') then holds even for CWTM's contraction factor gamma = d, for step sizes
+    alpha in ((1 - 1/d)/mu~, 1/L~]; at d = 2 that interval contains (0.5, 0.833], and the ``isotropic`` scenario's
+    default alpha = 0.8 lies inside it.
+    """
+    lo, hi = ISOTROPIC_EIGENVALUES
+    q = np.empty((n, d, d))
+    for i in range(n):
+        rot, _ = np.linalg.qr(rng.standard_normal((d, d)))
+        q[i] = (rot * rng.uniform(lo, hi, size=d)) @ rot.T
+    q = 0.5 * (q + np.swapaxes(q, 1, 2))
+    return Quadratics(q, rng.uniform(-2.5, 2.5, size=(n, d)))

@@ -1,0 +1,72 @@
+"""Run a simulator for T steps under an attack and record the per-step metrics (and optionally the trajectory)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from redgraf_env.simulator import Messages, Simulator, State
+
+Attack = Callable[[Simulator, State, np.random.Generator], Messages]
+METRICS = ("dist", "gap", "diameter", "max_dist", "max_dist_xc")
+
+
+@dataclass
+class Rollout:
+    """``metrics[name]`` is (T+1, B) (step 0 is the initial state); ``gamma``, ``rejected``, ``clipped`` are (T, B).
+    With ``record=True``: ``x``, ``y`` (T+1, B, N, d) and ``msg_x``, ``msg_y`` (T, B, N, K, d)."""
+
+    metrics: dict[str, np.ndarray]
+    gamma: np.ndarray
+    rejected: np.ndarray
+    clipped: np.ndarray
+    final: State
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def rollout(
+    sim: Simulator,
+    attack: Attack,
+    steps: int,
+    rng: np.random.Generator,
+    state: State | None = None,
+    record: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> Rollout:
+    """Advance ``steps`` iterations from ``state`` (default: ``sim.init(rng)``), drawing everything from ``rng``."""
+    state = sim.init(rng) if state is None else state
+    rows: dict[str, list[np.ndarray]] = {m: [] for m in METRICS}
+    gamma, rejected, clipped = [], [], []
+    traj: dict[str, list[np.ndarray]] = {"x": [state.x], "y": [state.y], "msg_x": [], "msg_y": []}
+
+    def record_metrics(s: State) -> None:
+        for name, value in sim.metrics(s, sim.contraction_centre(s)).items():
+            rows[name].append(value)
+
+    record_metrics(state)
+    for _ in range(steps):
+        messages = attack(sim, state, rng)
+        nxt, info = sim.step(state, messages, rng)
+        gamma.append(sim.contraction_factor(state, info["x_tilde"], sim.contraction_centre(state)))
+        rejected.append(info["rejected"])
+        clipped.append(info["clipped"])
+        if record:
+            traj["x"].append(nxt.x)
+            traj["y"].append(nxt.y)
+            traj["msg_x"].append(messages.x)
+            traj["msg_y"].append(messages.y)
+        state = nxt
+        record_metrics(state)
+        if progress is not None:
+            progress(1)
+    trajectory = {k: np.stack(v) for k, v in traj.items() if v and v[0] is not None} if record else {}
+    return Rollout(
+        metrics={k: np.stack(v) for k, v in rows.items()},
+        gamma=np.stack(gamma) if gamma else np.zeros((0, sim.net.batch)),
+        rejected=np.stack(rejected) if rejected else np.zeros((0, sim.net.batch), dtype=int),
+        clipped=np.stack(clipped) if clipped else np.zeros((0, sim.net.batch), dtype=int),
+        final=state,
+        trajectory=trajectory,
+    )

@@ -1,0 +1,324 @@
+"""The batched REDGRAF simulator: Steps II-IV of Algorithmic Framework 1 over B independent networks at once.
+
+Shapes: B networks, N nodes, d dimensions, K = padded in-degree, M = K + 1 receive slots (slot 0 is the node itself).
+
+- ``State.x`` (B, N, d), and ``State.y`` for algorithms with an auxiliary vector; Byzantine rows are NaN, since
+  Byzantine nodes hold no state of their own.
+- ``Messages.x`` (B, N, K, d): ``x[b, i, k]`` is what the Byzantine in-neighbour in slot k+1 of node i sends to i
+  (``Network.in_neighbours[b, i, k+1]`` names the sender). Entries in slots of regular senders are ignored, so each
+  Byzantine node may send a different value to each receiver. ``Messages.y`` is the same for the y channel.
+
+Hostile messages. A message with any non-finite coordinate is discarded before filtering: the receiver drops that slot
+(only a faulty node can send it, and dropping a value known to be faulty keeps every filter's guarantee). Finite
+coordinates are clipped to +-``MESSAGE_LIMIT``, which keeps them extreme, so every filter treats them exactly as the
+original values, while all arithmetic stays finite. Both events are counted in the step's info.
+
+``Simulator.step(state, messages, rng)`` is pure: it returns a new state and reads randomness only from ``rng`` (for
+random averaging weights).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from redgraf_env.algorithms import Algorithm, get_algorithm
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.scenario import Scenario
+
+MESSAGE_LIMIT = 1e15
+"""Coordinates of Byzantine messages are clipped to [-MESSAGE_LIMIT, MESSAGE_LIMIT]."""
+
+WEIGHTS = ("random", "uniform")
+
+
+@dataclass(frozen=True, eq=False)
+class Network:
+    """The static part of B instances of the same shape, stacked and padded."""
+
+    scenarios: tuple[Scenario, ...]
+    in_neighbours: np.ndarray  # (B, N, M) sender of each slot; slot 0 is the node itself, padding repeats it
+    slot_valid: np.ndarray  # (B, N, M) slot holds a real in-neighbour (or self)
+    byzantine_slot: np.ndarray  # (B, N, M) slot's sender is Byzantine and the receiver regular
+    regular: np.ndarray  # (B, N)
+    Q: np.ndarray  # (B, N, d, d)
+    b: np.ndarray  # (B, N, d)
+    x_star: np.ndarray  # (B, d)
+    f_star: np.ndarray  # (B,)
+    local_minimisers: np.ndarray  # (B, N, d)
+    c_star: np.ndarray  # (B, d) centre of the minimum enclosing ball of the regular x_i*
+
+    @classmethod
+    def stack(cls, scenarios: list[Scenario] | tuple[Scenario, ...]) -> Network:
+        shapes = {(s.n, s.d, s.F) for s in scenarios}
+        if len(shapes) != 1:
+            raise ConfigurationError(f"a batch needs instances of one shape (N, d, F), got {sorted(shapes)}")
+        n = scenarios[0].n
+        k = max(int(s.graph.in_degree.max()) for s in scenarios)
+        nbr = np.tile(np.arange(n)[None, :, None], (len(scenarios), 1, k + 1))
+        valid = np.zeros(nbr.shape, dtype=bool)
+        valid[..., 0] = True
+        for bi, s in enumerate(scenarios):
+            for i in range(n):
+                senders = s.graph.in_neighbours(i)
+                nbr[bi, i, 1 : senders.size + 1] = senders
+                valid[bi, i, 1 : senders.size + 1] = True
+        byz = np.stack([s.byzantine for s in scenarios])
+        regular = ~byz
+        sender_byz = np.take_along_axis(byz[:, None, :], nbr.reshape(len(scenarios), 1, -1), axis=2).reshape(nbr.shape)
+        return cls(
+            scenarios=tuple(scenarios),
+            in_neighbours=nbr,
+            slot_valid=valid,
+            byzantine_slot=valid & sender_byz & regular[..., None],
+            regular=regular,
+            Q=np.stack([s.functions.Q for s in scenarios]),
+            b=np.stack([s.functions.b for s in scenarios]),
+            x_star=np.stack([s.x_star for s in scenarios]),
+            f_star=np.array([s.f_star for s in scenarios]),
+            local_minimisers=np.stack([s.local_minimisers for s in scenarios]),
+            c_star=np.stack([s.c_star for s in scenarios]),
+        )
+
+    @property
+    def batch(self) -> int:
+        return self.in_neighbours.shape[0]
+
+    @property
+    def n(self) -> int:
+        return self.in_neighbours.shape[1]
+
+    @property
+    def d(self) -> int:
+        return self.b.shape[-1]
+
+    @property
+    def max_in_degree(self) -> int:
+        return self.in_neighbours.shape[2] - 1
+
+    @property
+    def F(self) -> int:
+        return self.scenarios[0].F
+
+    @cached_property
+    def honest_slot(self) -> np.ndarray:
+        """(B, N, M): slots holding a regular node's value (self included)."""
+        return self.slot_valid & ~self.byzantine_slot
+
+    @cached_property
+    def _gather_index(self) -> np.ndarray:
+        """Flat indices into concat(states (B, N, d), messages (B, N, K, d)) giving the (B, N, d, M) multisets:
+        honest slots read the sender's state, Byzantine slots the message sent to that slot."""
+        b, n, d, k = self.batch, self.n, self.d, self.max_in_degree
+        coord = np.arange(d)[None, None, :, None]
+        state_rows = np.arange(b)[:, None, None] * n + self.in_neighbours  # (B, N, M)
+        from_state = state_rows[:, :, None, :] * d + coord
+        slot = np.maximum(np.arange(k + 1) - 1, 0)[None, None, :]
+        message_rows = (np.arange(b)[:, None, None] * n + np.arange(n)[None, :, None]) * k + slot
+        from_message = b * n * d + message_rows[:, :, None, :] * d + coord
+        return np.where(self.byzantine_slot[:, :, None, :], from_message, from_state)
+
+    def receive(self, values: np.ndarray, messages: np.ndarray | None = None) -> np.ndarray:
+        """Step II: (B, N, d) states and (B, N, K, d) Byzantine messages -> (B, N, d, M) received multisets
+        (slot 0 = own value). Without messages, Byzantine slots read 0."""
+        if messages is None:
+            messages = np.zeros((self.batch, self.n, self.max_in_degree, self.d))
+        return np.concatenate([values.reshape(-1), messages.reshape(-1)]).take(self._gather_index)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """grad f_i(x_i) = Q_i x_i + b_i for every node, x of shape (B, N, d)."""
+        return (self.Q @ x[..., None])[..., 0] + self.b
+
+    def average_value(self, xbar: np.ndarray) -> np.ndarray:
+        """f(xbar_b) for each network, xbar of shape (B, d)."""
+        r = self.regular[..., None, None]
+        qbar = np.where(r, self.Q, 0).sum(1) / self.regular.sum(1)[:, None, None]
+        bbar = np.where(self.regular[..., None], self.b, 0).sum(1) / self.regular.sum(1)[:, None]
+        return 0.5 * np.einsum("bi,bij,bj->b", xbar, qbar, xbar) + (xbar * bbar).sum(-1)
+
+
+@dataclass(frozen=True)
+class State:
+    """Regular nodes' states at step k (Byzantine rows NaN). ``y`` is None for algorithms without y."""
+
+    x: np.ndarray
+    y: np.ndarray | None
+    k: int = 0
+
+
+@dataclass(frozen=True)
+class Messages:
+    """Byzantine messages per receiver slot, (B, N, K, d) for each channel (see the module docstring)."""
+
+    x: np.ndarray
+    y: np.ndarray | None = None
+
+
+def _any_coordinate(mask: np.ndarray) -> np.ndarray:
+    """mask.any(axis=-1) for a short last axis (numpy reduces short axes slowly)."""
+    out = mask[..., 0].copy()
+    for coord in range(1, mask.shape[-1]):
+        out |= mask[..., coord]
+    return out
+
+
+def sanitize(messages: np.ndarray, byzantine_slot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Apply the hostile-message rule to (B, N, K, d) messages.
+
+    Returns (messages with non-finite coordinates set to 0 and the rest clipped to +-MESSAGE_LIMIT, mask (B, N, K) of
+    the discarded Byzantine slots, number of clipped Byzantine messages per network (B,)).
+    """
+    no_clip = np.zeros(messages.shape[0], dtype=int)
+    lo, hi = messages.min(initial=0.0), messages.max(initial=0.0)
+    if -MESSAGE_LIMIT <= lo and hi <= MESSAGE_LIMIT:  # fast path: nothing to discard or clip (False for NaN)
+        return messages, np.zeros(byzantine_slot.shape, dtype=bool), no_clip
+    finite = np.isfinite(messages)
+    bad = _any_coordinate(~finite) & byzantine_slot
+    clean = np.where(finite, messages, 0.0)
+    n_clipped = no_clip
+    if np.abs(clean).max(initial=0.0) > MESSAGE_LIMIT:
+        n_clipped = (_any_coordinate(np.abs(clean) > MESSAGE_LIMIT) & byzantine_slot).sum(axis=(1, 2))
+        clean = np.clip(clean, -MESSAGE_LIMIT, MESSAGE_LIMIT)
+    return clean, bad, n_clipped
+
+
+class Simulator:
+    """An algorithm running on a batch of networks (see the module docstring for shapes and the hostile-input rule)."""
+
+    def __init__(
+        self,
+        scenarios: Scenario | list[Scenario],
+        algorithm: str | Algorithm,
+        weights: str = "random",
+        alpha: float | None = None,
+    ) -> None:
+        scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+        self.algorithm = get_algorithm(algorithm) if isinstance(algorithm, str) else algorithm
+        for s in scenarios:
+            self.algorithm.check(s)
+        if weights not in WEIGHTS:
+            raise ConfigurationError(f"unknown averaging weights {weights!r}; choose one of {WEIGHTS}")
+        self.weights = weights
+        self.alpha = float(scenarios[0].alpha if alpha is None else alpha)
+        if not self.alpha > 0:
+            raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
+        self.net = Network.stack(scenarios)
+
+    @property
+    def has_y(self) -> bool:
+        return self.algorithm.has_y
+
+    def init(self, rng: np.random.Generator) -> State:
+        """Step I: x_i[0] ~ U(init_low, init_high)^d and, for SDMMFD/SDFD, y_i[0] = x_i* (so epsilon* = 0)."""
+        net, spec = self.net, self.net.scenarios[0].spec
+        x = rng.uniform(spec.init_low, spec.init_high, size=(net.batch, net.n, net.d))
+        x = np.where(net.regular[..., None], x, np.nan)
+        y = np.where(net.regular[..., None], net.local_minimisers, np.nan) if self.has_y else None
+        return State(x, y, 0)
+
+    def _weights(self, rng: np.random.Generator | None):
+        if self.weights == "uniform":
+            return lambda shape: 1.0
+        if rng is None:
+            raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
+        return lambda shape: np.float32(1.0) - rng.random(shape, dtype=np.float32)  # u ~ U(0, 1], never 0
+
+    def _received(self, values: np.ndarray, messages: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step II: received multisets (B, N, d, M), honest slots from ``values``, Byzantine slots from the sanitised
+        ``messages``; also the mask of discarded slots (B, N, K) and the rejected / clipped counts per network."""
+        net = self.net
+        if messages.shape != (net.batch, net.n, net.max_in_degree, net.d):
+            raise ConfigurationError(
+                f"messages must have shape (B, N, K, d) = {(net.batch, net.n, net.max_in_degree, net.d)}, "
+                f"got {messages.shape}"
+            )
+        clean, bad, n_clipped = sanitize(messages, net.byzantine_slot[..., 1:])
+        return net.receive(np.where(net.regular[..., None], values, 0.0), clean), bad, bad.sum(axis=(1, 2)), n_clipped
+
+    def step(
+        self, state: State, messages: Messages, rng: np.random.Generator | None = None
+    ) -> tuple[State, dict[str, np.ndarray]]:
+        """One iteration k -> k+1 (Steps II-IV). Returns the next state and an info dict with ``x_tilde`` (B, N, d)
+        and per-network counts ``rejected`` (discarded non-finite messages) and ``clipped``."""
+        net = self.net
+        X, bad_x, rejected, clipped = self._received(state.x, messages.x)
+        V = net.slot_valid.copy()
+        V[..., 1:] &= ~bad_x
+        Y = None
+        if self.has_y:
+            if messages.y is None:
+                raise ConfigurationError(f"{self.algorithm.name} has a y channel: Messages.y is required")
+            Y, bad_y, rej_y, clip_y = self._received(state.y, messages.y)
+            V[..., 1:] &= ~bad_y
+            rejected, clipped = rejected + rej_y, clipped + clip_y
+        x_tilde, y_tilde = self.algorithm.filt(X, Y, V, net.F, self._weights(rng))
+        reg = net.regular[..., None]
+        x_next = np.where(reg, x_tilde - self.alpha * net.gradient(x_tilde), np.nan)
+        y_next = np.where(reg, y_tilde, np.nan) if self.has_y else None
+        info = {"x_tilde": np.where(reg, x_tilde, np.nan), "rejected": rejected, "clipped": clipped}
+        return State(x_next, y_next, state.k + 1), info
+
+    # --- metrics over regular nodes -------------------------------------------------------------------------------
+
+    def contraction_centre(self, state: State) -> np.ndarray:
+        """x_c per network (B, d): c* for CWTM/RVO/DGD; for SDMMFD/SDFD the online estimate mean_i y_i[k] of y[inf]."""
+        if self.has_y:
+            return _regular_mean(state.y, self.net.regular)
+        return self.net.c_star
+
+    def metrics(self, state: State, x_c: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-network metrics of a state: dist ||xbar - x*||, gap f(xbar) - f*, diameter max_ij ||x_i - x_j||,
+        max_dist max_i ||x_i - x*||, max_dist_xc max_i ||x_i - x_c||."""
+        net = self.net
+        xbar = _regular_mean(state.x, net.regular)
+        pair = np.linalg.norm(state.x[:, :, None] - state.x[:, None, :], axis=-1)
+        both = net.regular[:, :, None] & net.regular[:, None, :]
+        return {
+            "dist": np.linalg.norm(xbar - net.x_star, axis=-1),
+            "gap": net.average_value(xbar) - net.f_star,
+            "diameter": np.where(both, pair, -np.inf).max(axis=(1, 2)),
+            "max_dist": _regular_max_dist(state.x, net.x_star, net.regular),
+            "max_dist_xc": _regular_max_dist(state.x, x_c, net.regular),
+        }
+
+    def contraction_factor(self, state: State, x_tilde: np.ndarray, x_c: np.ndarray) -> np.ndarray:
+        """Empirical gamma_k = (max_i ||x~_i[k] - x_c|| / max_j ||x_j[k] - x_c||)^2 (Definition 'def: contraction')."""
+        num = _regular_max_dist(x_tilde, x_c, self.net.regular)
+        den = _regular_max_dist(state.x, x_c, self.net.regular)
+        return np.square(num / np.maximum(den, np.finfo(float).tiny))
+
+
+def _regular_mean(x: np.ndarray, regular: np.ndarray) -> np.ndarray:
+    return np.where(regular[..., None], x, 0.0).sum(1) / regular.sum(1)[:, None]
+
+
+def _regular_max_dist(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
+    dist = np.linalg.norm(x - centre[:, None, :], axis=-1)
+    return np.where(regular, dist, -np.inf).max(axis=1)
+
+
+def honest_spread(net: Network, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per receiver i and coordinate, (mid, range) of the values of S_i = regular in-neighbours of i plus i: (B, N, d)."""
+    X = net.receive(np.where(net.regular[..., None], values, 0.0))
+    honest = net.honest_slot[..., None, :]
+    lo = np.where(honest, X, np.inf).min(axis=-1)
+    hi = np.where(honest, X, -np.inf).max(axis=-1)
+    return 0.5 * (lo + hi), hi - lo
+
+
+def random_messages(sim: Simulator, state: State, rng: np.random.Generator, scale: float = 1.2) -> Messages:
+    """The paper's attack: "a random vector that resembles the received ones".
+
+    For every Byzantine sender, receiver i, step and channel, independently per coordinate:
+    mid_i + scale * (u - 1/2) * range_i with u ~ U(0, 1), mid and range over S_i (see ``honest_spread``).
+    """
+    net = sim.net
+
+    def channel(values: np.ndarray) -> np.ndarray:
+        mid, rng_ = honest_spread(net, values)
+        u = rng.random((net.batch, net.n, net.max_in_degree, net.d))
+        return mid[:, :, None] + scale * (u - 0.5) * rng_[:, :, None]
+
+    return Messages(channel(state.x), channel(state.y) if sim.has_y else None)

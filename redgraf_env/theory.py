@@ -1,0 +1,158 @@
+"""The quantities of Section 5 for a scenario, an algorithm and a step size, with the conditions they need.
+
+Symbols (each defined once, here):
+
+- F: the F-local model's bound on Byzantine in-neighbours of a regular node (Assumption 'asm: robust').
+- alpha: the constant step size; mu~ = min_R mu_i, L~ = max_R L_i, kappa = L~/mu~, alpha~ = alpha mu~.
+- gamma: the contraction factor and x_c the contraction centre of the states contraction property
+  ||x~_i[k] - x_c|| <= sqrt(gamma) max_j ||x_j[k] - x_c|| + c[k] (Definition 'def: contraction'). By Theorem
+  'thm: contraction': CWTM (c*, d), RVO (c*, 1), SDMMFD and SDFD (y[inf], 1).
+- c*, r*: centre and radius of the minimum enclosing ball of the regular local minimisers x_i*.
+- r_c = max_R ||x_c - x_i*|| ('def: x_c distance'); Lemma 'lem: radius-c': r_c <= r* for CWTM/RVO and
+  r_c <= sqrt(d)(r* + eps*) + r* for SDMMFD/SDFD (eps* = 0 here since y_i[0] = x_i*).
+- beta = sqrt(1 - alpha mu~) ('def: beta'); the convergence rate is beta sqrt(gamma).
+- R* = r_c sqrt(alpha L~) / (1 - beta sqrt(gamma)), the convergence radius of Proposition 'prop: convergence':
+  limsup ||x_i[k] - x_c|| <= R* under the reduction property of Type-I or Type-II; under Type-II, Theorem
+  'thm: main-convergence' adds limsup ||x_i[k] - x*|| <= 2R*.
+- R_norm, D_norm: the normalised radius and consensus diameter ('def: norm-conv', 'def: norm-cons').
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from redgraf_env.scenario import Scenario
+
+CONTRACTION_FACTOR = {"cwtm": lambda d: float(d), "sdmmfd": lambda d: 1.0, "sdfd": lambda d: 1.0, "rvo": lambda d: 1.0}
+ROBUSTNESS_NEEDED = {
+    "sdmmfd": lambda d, f: (2 * d + 1) * f + 1,
+    "sdfd": lambda d, f: 2 * f + 1,
+    "cwtm": lambda d, f: 2 * f + 1,
+    "rvo": lambda d, f: (d + 1) * f + 1,  # p(d, F): the paper leaves it open; (d+1)F+1 keeps Safe_F non-empty
+}
+Y_CENTRED = {"sdmmfd", "sdfd"}
+
+
+def rate(gamma: float, alpha_t: float) -> float:
+    """rate(gamma, alpha~) = sqrt(gamma) sqrt(1 - alpha~) ('def: norm-conv')."""
+    return math.sqrt(gamma) * math.sqrt(1.0 - alpha_t)
+
+
+def radius_norm(gamma: float, alpha_t: float) -> float:
+    """R_norm(gamma, alpha~) = sqrt(alpha~) / (1 - sqrt(gamma) sqrt(1 - alpha~)) = R* / (r_c sqrt(kappa))."""
+    return math.sqrt(alpha_t) / (1.0 - rate(gamma, alpha_t))
+
+
+def diameter_norm(kappa: float, gamma: float, alpha_t: float) -> float:
+    """D_norm(kappa, gamma, alpha~) = kappa alpha~ (1 + sqrt(kappa gamma) R_norm) ('def: norm-cons')."""
+    return kappa * alpha_t * (1.0 + math.sqrt(kappa * gamma) * radius_norm(gamma, alpha_t))
+
+
+def reduction_type(gamma: float, alpha: float, mu: float, L: float) -> tuple[str | None, str]:
+    """Which reduction property ('def: reduction') holds, and why (or why not)."""
+    if alpha <= 0 or alpha > 1.0 / L:
+        return None, f"alpha = {alpha:g} is outside (0, 1/L~] = (0, {1.0 / L:.4g}]"
+    if gamma < 1:
+        return "I", f"gamma = {gamma:g} < 1 and alpha <= 1/L~"
+    upper = 1.0 / (1.0 - mu / L) if L > mu else math.inf
+    if gamma >= upper:
+        return None, (
+            f"Type-II needs gamma < 1/(1 - mu~/L~) = {upper:.4g} (kappa < gamma/(gamma-1)), but gamma = {gamma:g} "
+            f"and kappa = {L / mu:.4g}"
+        )
+    low = (1.0 - 1.0 / gamma) / mu
+    if alpha <= low:
+        return None, f"Type-II needs alpha in ((1 - 1/gamma)/mu~, 1/L~] = ({low:.4g}, {1.0 / L:.4g}], got {alpha:g}"
+    return "II", f"gamma = {gamma:g} in [1, {upper:.4g}) and alpha in ({low:.4g}, {1.0 / L:.4g}]"
+
+
+@dataclass(frozen=True)
+class Theory:
+    """The theory's quantities for one (scenario, algorithm, alpha); ``R_star`` is None when it does not apply."""
+
+    algorithm: str
+    alpha: float
+    d: int
+    F: int
+    mu: float
+    L: float
+    kappa: float
+    gamma: float | None
+    beta: float
+    rate: float | None
+    c_star: list[float]
+    r_star: float
+    x_c: list[float] | None
+    x_c_source: str
+    r_c: float | None
+    r_c_bound: float | None
+    reduction: str | None
+    reduction_reason: str
+    R_star: float | None
+    R_star_bound: float | None
+    two_R_star: float | None
+    R_norm: float | None
+    D_norm: float | None
+    robustness_needed: int | None
+    reason: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_inf: np.ndarray | None = None) -> Theory:
+    """Compute and explain the theory's quantities.
+
+    For SDMMFD/SDFD the contraction centre is y[inf], which only a run reveals: pass its estimate ``y_inf`` (e.g. the
+    final mean of the regular y_i). Without it, r_c falls back to the Lemma 'lem: radius-c' bound.
+    """
+    alg = algorithm.lower()
+    alpha = scenario.alpha if alpha is None else float(alpha)
+    reg = scenario.regular
+    fn = scenario.functions
+    mu, L = float(fn.mu[reg].min()), float(fn.L[reg].max())
+    d, f = scenario.d, scenario.F
+    xs = scenario.local_minimisers[reg]
+    c_star, r_star = scenario.min_enclosing_ball
+    beta = math.sqrt(max(1.0 - alpha * mu, 0.0))
+    common = dict(
+        algorithm=alg, alpha=alpha, d=d, F=f, mu=mu, L=L, kappa=L / mu, beta=beta, c_star=c_star.tolist(),
+        r_star=r_star,
+    )
+    if alg not in CONTRACTION_FACTOR:
+        return Theory(
+            **common, gamma=None, rate=None, x_c=None, x_c_source="none", r_c=None, r_c_bound=None, reduction=None,
+            reduction_reason="no states contraction property", R_star=None, R_star_bound=None, two_R_star=None,
+            R_norm=None, D_norm=None, robustness_needed=None,
+            reason=f"{alg} is not covered by Theorem 'thm: contraction' (it filters nothing), so R* does not apply",
+        )
+    gamma = CONTRACTION_FACTOR[alg](d)
+    if alg in Y_CENTRED:
+        r_c_bound = math.sqrt(d) * r_star + r_star
+        if y_inf is None:
+            x_c, source, r_c = None, "y[inf] (not estimated: r_c from the Lemma 'lem: radius-c' bound)", r_c_bound
+        else:
+            x_c, source = np.asarray(y_inf, dtype=float), "y[inf], estimated from the run"
+            r_c = float(np.linalg.norm(xs - x_c, axis=1).max())
+    else:
+        x_c, source, r_c_bound = c_star, "c* (centre of the minimum enclosing ball of the regular x_i*)", r_star
+        r_c = r_star
+    kind, why = reduction_type(gamma, alpha, mu, L)
+    alpha_t = alpha * mu
+    applies = kind is not None
+    r_norm = radius_norm(gamma, alpha_t) if applies else None
+    R = r_c * math.sqrt(alpha * L) / (1.0 - beta * math.sqrt(gamma)) if applies else None
+    R_bound = r_c_bound * math.sqrt(alpha * L) / (1.0 - beta * math.sqrt(gamma)) if applies else None
+    reason = (
+        f"Type-{kind} reduction property holds: {why}" if applies else f"R* does not apply: no reduction property ({why})"
+    )
+    return Theory(
+        **common, gamma=gamma, rate=beta * math.sqrt(gamma), x_c=None if x_c is None else list(map(float, x_c)),
+        x_c_source=source, r_c=r_c, r_c_bound=r_c_bound, reduction=kind, reduction_reason=why, R_star=R,
+        R_star_bound=R_bound, two_R_star=2 * R if kind == "II" else None, R_norm=r_norm,
+        D_norm=diameter_norm(L / mu, gamma, alpha_t) if applies else None,
+        robustness_needed=ROBUSTNESS_NEEDED[alg](d, f), reason=reason,
+    )

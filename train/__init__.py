@@ -1,0 +1,1 @@
+"""Command-line jobs: reproduction, benchmarks, training and stress tests (installed as ``redgraf_env.train``)."""

@@ -1,0 +1,72 @@
+"""The ``redgraf`` command line."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from redgraf_env.algorithms import ALGORITHMS
+from redgraf_env.errors import ConfigurationError
+
+
+def _floats(text: str) -> list[float]:
+    return [float(t) for t in text.split(",") if t]
+
+
+def _names(text: str) -> list[str]:
+    names = [t.strip().lower() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in ALGORITHMS]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown algorithm(s) {unknown}; choose from {sorted(ALGORITHMS)}")
+    return names
+
+
+def _ints(text: str) -> list[int]:
+    return [int(t) for t in text.split(",") if t]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="redgraf", description="REDGRAF Byzantine-resilient optimisation toolkit")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    rep = sub.add_parser("reproduce", help="reproduce the paper's Section 6 experiment (Figure 3)")
+    rep.add_argument("--alpha", type=_floats, default=[0.02, 0.04], help="step sizes (default 0.02,0.04)")
+    rep.add_argument("--seed", type=int, default=44, help="scenario seed (default 44)")
+    rep.add_argument("--rounds", type=int, default=4, help="independent rounds, run as one batch (default 4)")
+    rep.add_argument("--steps", type=int, default=300)
+    rep.add_argument("--algorithms", type=_names, default=["sdmmfd", "sdfd", "cwtm"])
+    rep.add_argument("--weights", choices=["random", "uniform"], default="random")
+    rep.add_argument("--scenario", default="paper")
+    rep.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="folder for the PNG figures")
+    rep.add_argument("--json", type=Path, default=None, dest="json_path")
+    rep.add_argument("--trace", type=Path, default=None, help="write DIR/<algorithm>.npz for round 0 of the first alpha")
+
+    ben = sub.add_parser("bench", help="simulator steps per second")
+    ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd"])
+    ben.add_argument("--batch", type=_ints, default=[1, 64, 1024])
+    ben.add_argument("--weights", choices=["random", "uniform"], default="random")
+    ben.add_argument("--repeats", type=int, default=7)
+    ben.add_argument("--json", type=Path, default=None, dest="json_path")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "reproduce":
+            from redgraf_env.train.reproduce import reproduce
+
+            reproduce(args.alpha, seed=args.seed, rounds=args.rounds, steps=args.steps, algorithms=args.algorithms,
+                      weights=args.weights, scenario=args.scenario, out=args.out, json_path=args.json_path,
+                      trace=args.trace)
+        elif args.command == "bench":
+            from redgraf_env.train.bench import bench
+
+            bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, json_path=args.json_path)
+    except ConfigurationError as err:
+        raise SystemExit(f"redgraf: configuration error: {err}") from None
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
