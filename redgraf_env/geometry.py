@@ -23,7 +23,9 @@ def min_enclosing_ball(points: np.ndarray) -> tuple[np.ndarray, float]:
         lambda z: z[:d] @ z[:d] + z[d],
         np.concatenate([np.zeros(d), [far]]),
         jac=lambda z: np.concatenate([2 * z[:d], [1.0]]),
-        constraints=[{"type": "ineq", "fun": lambda z: 2 * q @ z[:d] + z[d] - sq, "jac": lambda z: np.c_[2 * q, np.ones(len(q))]}],
+        constraints=[
+            {"type": "ineq", "fun": lambda z: 2 * q @ z[:d] + z[d] - sq, "jac": lambda z: np.c_[2 * q, np.ones(len(q))]}
+        ],
         method="SLSQP",
         options={"ftol": 1e-15, "maxiter": 500},
     )

@@ -143,9 +143,7 @@ def check_f_local(graph: Graph, byzantine: np.ndarray, f: int) -> None:
         )
 
 
-def greedy_f_local(
-    graph: Graph, f: int, rng: np.random.Generator, max_count: int | None = None
-) -> np.ndarray:
+def greedy_f_local(graph: Graph, f: int, rng: np.random.Generator, max_count: int | None = None) -> np.ndarray:
     """A maximal F-local Byzantine set built greedily over a random node order.
 
     A node joins when, with it, every node still regular has at most F Byzantine in-neighbours (the joining node's

@@ -18,8 +18,8 @@ import numpy as np
 
 from redgraf_env import graphs
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.geometry import min_enclosing_ball
 from redgraf_env.functions import Quadratics, isotropic_quadratics, paper_quadratics
+from redgraf_env.geometry import min_enclosing_ball
 
 GRAPHS = ("paper", "complete", "preferential", "preferential_directed", "circulant", "erdos_renyi")
 FUNCTIONS = ("paper", "isotropic")

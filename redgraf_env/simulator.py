@@ -172,7 +172,7 @@ def sanitize(messages: np.ndarray, byzantine_slot: np.ndarray) -> tuple[np.ndarr
     """
     no_clip = np.zeros(messages.shape[0], dtype=int)
     lo, hi = messages.min(initial=0.0), messages.max(initial=0.0)
-    if -MESSAGE_LIMIT <= lo and hi <= MESSAGE_LIMIT:  # fast path: nothing to discard or clip (False for NaN)
+    if lo >= -MESSAGE_LIMIT and hi <= MESSAGE_LIMIT:  # fast path: nothing to discard or clip (False for NaN)
         return messages, np.zeros(byzantine_slot.shape, dtype=bool), no_clip
     finite = np.isfinite(messages)
     bad = _any_coordinate(~finite) & byzantine_slot
@@ -223,9 +223,11 @@ class Simulator:
             return lambda shape: 1.0
         if rng is None:
             raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
-        return lambda shape: np.float32(1.0) - rng.random(shape, dtype=np.float32)  # u ~ U(0, 1], never 0
+        return lambda shape: 1.0 - rng.random(shape)  # u ~ U(0, 1], never 0
 
-    def _received(self, values: np.ndarray, messages: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _received(
+        self, values: np.ndarray, messages: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Step II: received multisets (B, N, d, M), honest slots from ``values``, Byzantine slots from the sanitised
         ``messages``; also the mask of discarded slots (B, N, K) and the rejected / clipped counts per network."""
         net = self.net

@@ -57,7 +57,7 @@ def reduction_type(gamma: float, alpha: float, mu: float, L: float) -> tuple[str
         return None, f"alpha = {alpha:g} is outside (0, 1/L~] = (0, {1.0 / L:.4g}]"
     if gamma < 1:
         return "I", f"gamma = {gamma:g} < 1 and alpha <= 1/L~"
-    upper = 1.0 / (1.0 - mu / L) if L > mu else math.inf
+    upper = 1.0 / (1.0 - mu / L) if mu < L else math.inf
     if gamma >= upper:
         return None, (
             f"Type-II needs gamma < 1/(1 - mu~/L~) = {upper:.4g} (kappa < gamma/(gamma-1)), but gamma = {gamma:g} "
@@ -119,14 +119,34 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
     c_star, r_star = scenario.min_enclosing_ball
     beta = math.sqrt(max(1.0 - alpha * mu, 0.0))
     common = dict(
-        algorithm=alg, alpha=alpha, d=d, F=f, mu=mu, L=L, kappa=L / mu, beta=beta, c_star=c_star.tolist(),
+        algorithm=alg,
+        alpha=alpha,
+        d=d,
+        F=f,
+        mu=mu,
+        L=L,
+        kappa=L / mu,
+        beta=beta,
+        c_star=c_star.tolist(),
         r_star=r_star,
     )
     if alg not in CONTRACTION_FACTOR:
         return Theory(
-            **common, gamma=None, rate=None, x_c=None, x_c_source="none", r_c=None, r_c_bound=None, reduction=None,
-            reduction_reason="no states contraction property", R_star=None, R_star_bound=None, two_R_star=None,
-            R_norm=None, D_norm=None, robustness_needed=None,
+            **common,
+            gamma=None,
+            rate=None,
+            x_c=None,
+            x_c_source="none",
+            r_c=None,
+            r_c_bound=None,
+            reduction=None,
+            reduction_reason="no states contraction property",
+            R_star=None,
+            R_star_bound=None,
+            two_R_star=None,
+            R_norm=None,
+            D_norm=None,
+            robustness_needed=None,
             reason=f"{alg} is not covered by Theorem 'thm: contraction' (it filters nothing), so R* does not apply",
         )
     gamma = CONTRACTION_FACTOR[alg](d)
@@ -147,12 +167,25 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
     R = r_c * math.sqrt(alpha * L) / (1.0 - beta * math.sqrt(gamma)) if applies else None
     R_bound = r_c_bound * math.sqrt(alpha * L) / (1.0 - beta * math.sqrt(gamma)) if applies else None
     reason = (
-        f"Type-{kind} reduction property holds: {why}" if applies else f"R* does not apply: no reduction property ({why})"
+        f"Type-{kind} reduction property holds: {why}"
+        if applies
+        else f"R* does not apply: no reduction property ({why})"
     )
     return Theory(
-        **common, gamma=gamma, rate=beta * math.sqrt(gamma), x_c=None if x_c is None else list(map(float, x_c)),
-        x_c_source=source, r_c=r_c, r_c_bound=r_c_bound, reduction=kind, reduction_reason=why, R_star=R,
-        R_star_bound=R_bound, two_R_star=2 * R if kind == "II" else None, R_norm=r_norm,
+        **common,
+        gamma=gamma,
+        rate=beta * math.sqrt(gamma),
+        x_c=None if x_c is None else list(map(float, x_c)),
+        x_c_source=source,
+        r_c=r_c,
+        r_c_bound=r_c_bound,
+        reduction=kind,
+        reduction_reason=why,
+        R_star=R,
+        R_star_bound=R_bound,
+        two_R_star=2 * R if kind == "II" else None,
+        R_norm=r_norm,
         D_norm=diameter_norm(L / mu, gamma, alpha_t) if applies else None,
-        robustness_needed=ROBUSTNESS_NEEDED[alg](d, f), reason=reason,
+        robustness_needed=ROBUSTNESS_NEEDED[alg](d, f),
+        reason=reason,
     )

@@ -61,9 +61,18 @@ def bench(
             seconds = time_step(sim, derive_rng(seed, alg, batch), repeats, min_time)
             rate = batch / seconds
             ratio = rate * REFERENCE_MS[alg] / 1e3 if alg in REFERENCE_MS else None
-            rows.append({"algorithm": alg, "batch": batch, "env_steps_per_s": rate, "ms_per_step": seconds * 1e3,
-                         "ratio_to_reference": ratio})
-            table.add_row(alg, str(batch), f"{seconds * 1e3:.3f}", f"{rate:,.0f}", "-" if ratio is None else f"{ratio:.0f}x")
+            rows.append(
+                {
+                    "algorithm": alg,
+                    "batch": batch,
+                    "env_steps_per_s": rate,
+                    "ms_per_step": seconds * 1e3,
+                    "ratio_to_reference": ratio,
+                }
+            )
+            table.add_row(
+                alg, str(batch), f"{seconds * 1e3:.3f}", f"{rate:,.0f}", "-" if ratio is None else f"{ratio:.0f}x"
+            )
     console.print(table)
     payload = {"weights": weights, "results": rows}
     if json_path is not None:

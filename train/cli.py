@@ -39,7 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--scenario", default="paper")
     rep.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="folder for the PNG figures")
     rep.add_argument("--json", type=Path, default=None, dest="json_path")
-    rep.add_argument("--trace", type=Path, default=None, help="write DIR/<algorithm>.npz for round 0 of the first alpha")
+    rep.add_argument(
+        "--trace", type=Path, default=None, help="write DIR/<algorithm>.npz for round 0 of the first alpha"
+    )
 
     ben = sub.add_parser("bench", help="simulator steps per second")
     ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd"])
@@ -56,9 +58,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "reproduce":
             from redgraf_env.train.reproduce import reproduce
 
-            reproduce(args.alpha, seed=args.seed, rounds=args.rounds, steps=args.steps, algorithms=args.algorithms,
-                      weights=args.weights, scenario=args.scenario, out=args.out, json_path=args.json_path,
-                      trace=args.trace)
+            reproduce(
+                args.alpha,
+                seed=args.seed,
+                rounds=args.rounds,
+                steps=args.steps,
+                algorithms=args.algorithms,
+                weights=args.weights,
+                scenario=args.scenario,
+                out=args.out,
+                json_path=args.json_path,
+                trace=args.trace,
+            )
         elif args.command == "bench":
             from redgraf_env.train.bench import bench
 

@@ -84,8 +84,14 @@ def reproduce(
                 progress.update(task, description=f"{alg} alpha={key}")
                 sim = Simulator([base.with_alpha(alpha)] * rounds, alg, weights=weights)
                 record = trace is not None and alpha == alphas[0]
-                run = rollout(sim, random_messages, steps, derive_rng(seed, alg, key), record=record,
-                              progress=lambda n: progress.advance(task, n))
+                run = rollout(
+                    sim,
+                    random_messages,
+                    steps,
+                    derive_rng(seed, alg, key),
+                    record=record,
+                    progress=lambda n: progress.advance(task, n),
+                )
                 final = {m: run.metrics[m][-1] for m in ("dist", "gap", "diameter")}
                 results[key][alg] = {m: _summary(v) for m, v in final.items()}
                 curves[key][alg] = run.metrics
@@ -94,8 +100,16 @@ def reproduce(
                 if record:
                     _trace(trace / f"{alg}.npz", sim, run, alg, weights)
     payload = {
-        "settings": {"scenario": scenario, "seed": seed, "rounds": rounds, "steps": steps, "alphas": alphas,
-                     "algorithms": algorithms, "weights": weights, "byzantine": np.flatnonzero(base.byzantine).tolist()},
+        "settings": {
+            "scenario": scenario,
+            "seed": seed,
+            "rounds": rounds,
+            "steps": steps,
+            "alphas": alphas,
+            "algorithms": algorithms,
+            "weights": weights,
+            "byzantine": np.flatnonzero(base.byzantine).tolist(),
+        },
         "results": results,
         "min_local": base.min_local,
         "theory": theories,
@@ -103,9 +117,12 @@ def reproduce(
     _print_table(console, payload)
     if out is not None:
         for key, per_alg in curves.items():
-            path = convergence_figure(per_alg, f"{scenario} scenario, seed {seed}, alpha = {key} "
-                                      f"({rounds} rounds, random attack)", out / f"reproduce_alpha{key}.png",
-                                      reference=base.min_local)
+            path = convergence_figure(
+                per_alg,
+                f"{scenario} scenario, seed {seed}, alpha = {key} ({rounds} rounds, random attack)",
+                out / f"reproduce_alpha{key}.png",
+                reference=base.min_local,
+            )
             console.print(f"wrote {path}")
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
@@ -116,8 +133,10 @@ def reproduce(
 
 def _print_table(console: Console, payload: dict) -> None:
     s = payload["settings"]
-    table = Table(title=f"Final step (k = {s['steps']}), mean ± std over {s['rounds']} rounds, {s['scenario']} "
-                  f"seed {s['seed']}, Byzantine {s['byzantine']}")
+    table = Table(
+        title=f"Final step (k = {s['steps']}), mean ± std over {s['rounds']} rounds, {s['scenario']} "
+        f"seed {s['seed']}, Byzantine {s['byzantine']}"
+    )
     for col in ("alpha", "algorithm", "||xbar - x*||", "f(xbar) - f*", "diameter", "R*"):
         table.add_column(col, justify="left" if col == "algorithm" else "right")
     notes = {}
@@ -127,8 +146,9 @@ def _print_table(console: Console, payload: dict) -> None:
             if th["R_star"] is None:
                 notes[f"{alg}, alpha {key}"] = th["reason"]
             rstar = f"{th['R_star']:.4g}" if th["R_star"] is not None else "n/a*"
-            table.add_row(key, alg, *(f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")),
-                          rstar)
+            table.add_row(
+                key, alg, *(f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")), rstar
+            )
     ml = payload["min_local"]
     table.add_row("", "min_local", f"{ml['dist']:.4f}", f"{ml['gap']:.4f}", "", "", style="dim")
     console.print(table)

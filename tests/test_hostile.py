@@ -1,0 +1,91 @@
+"""Property tests: whatever the Byzantine nodes send, filters keep their guarantees and states stay finite."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from redgraf_env.scenario import make_scenario
+from redgraf_env.simulator import MESSAGE_LIMIT, Messages, Simulator
+
+SCENARIO = make_scenario("paper", seed=5, n=12, F=2, graph="complete", byzantine=(0, 5))
+N, D = 12, 2
+K = N - 1
+REGULAR = SCENARIO.regular
+
+special = st.sampled_from([np.nan, np.inf, -np.inf, 1e300, -1e300, MESSAGE_LIMIT, -MESSAGE_LIMIT, 0.0, 1e-300])
+finite = st.floats(-25, 25, allow_nan=False)
+any_float = st.floats(allow_nan=True, allow_infinity=True)
+message_arrays = arrays(np.float64, (1, N, K, D), elements=st.one_of(special, finite, any_float))
+state_arrays = arrays(np.float64, (1, N, D), elements=st.floats(-20, 20, allow_nan=False))
+
+
+def crafted(x, msgs, copy_mask):
+    """Where ``copy_mask`` is set, the Byzantine message copies a regular state: it sits exactly on the cut points."""
+    donors = np.flatnonzero(REGULAR)
+    pick = x[0, donors[np.arange(N * K * D) % donors.size].reshape(N, K, D), np.arange(D)]
+    return np.where(copy_mask, pick[None], msgs)
+
+
+def run_step(algorithm, x, y, msgs, msgs_y, weights):
+    sim = Simulator(SCENARIO, algorithm, weights=weights)
+    x = np.where(REGULAR[None, :, None], x, np.nan)
+    y = np.where(REGULAR[None, :, None], y, np.nan) if sim.has_y else None
+    state = sim.init(np.random.default_rng(0)).__class__(x, y, 0)
+    nxt, info = sim.step(state, Messages(msgs, msgs_y if sim.has_y else None), np.random.default_rng(1))
+    return sim, state, nxt, info
+
+
+@pytest.mark.parametrize("algorithm", ["dgd", "cwtm", "sdfd", "sdmmfd"])
+@pytest.mark.parametrize("weights", ["random", "uniform"])
+@settings(max_examples=60, deadline=None)
+@given(x=state_arrays, y=state_arrays, msgs=message_arrays, msgs_y=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
+def test_step_never_non_finite(algorithm, weights, x, y, msgs, msgs_y, copy_mask):
+    msgs = crafted(x, msgs, copy_mask)
+    sim, _, nxt, info = run_step(algorithm, x, y, msgs, msgs_y, weights)
+    assert np.isfinite(nxt.x[0, REGULAR]).all()
+    assert np.isnan(nxt.x[0, ~REGULAR]).all()
+    if sim.has_y:
+        assert np.isfinite(nxt.y[0, REGULAR]).all()
+    n_bad = (~np.isfinite(msgs[0]).all(-1) & sim.net.byzantine_slot[0, :, 1:]).sum()
+    if not sim.has_y:
+        assert info["rejected"][0] == n_bad
+
+
+@settings(max_examples=150, deadline=None)
+@given(x=state_arrays, msgs=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
+def test_cwtm_stays_in_regular_coordinate_range(x, msgs, copy_mask):
+    msgs = crafted(x, msgs, copy_mask)
+    _, state, _, info = run_step("cwtm", x, x, msgs, None, "random")
+    xt = info["x_tilde"][0]
+    reg = state.x[0, REGULAR]  # complete graph: every regular node hears every regular node
+    lo, hi = reg.min(axis=0), reg.max(axis=0)
+    span = np.abs(reg).max() * 1e-12
+    assert (xt[REGULAR] >= lo - span).all() and (xt[REGULAR] <= hi + span).all()
+
+
+@pytest.mark.parametrize("algorithm", ["sdfd", "sdmmfd"])
+@settings(max_examples=100, deadline=None)
+@given(x=state_arrays, y=state_arrays, msgs=message_arrays, msgs_y=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
+def test_distance_filters_contract_towards_y(algorithm, x, y, msgs, msgs_y, copy_mask):
+    """||x~_i - y_i|| <= max over regular j in N_i^in ∪ {i} of ||x_j - y_i|| (Lemma 2 of the SDFD paper)."""
+    msgs = crafted(x, msgs, copy_mask)
+    _, state, _, info = run_step(algorithm, x, y, msgs, msgs_y, "random")
+    for i in np.flatnonzero(REGULAR):
+        yi = state.y[0, i]
+        bound = np.linalg.norm(state.x[0, REGULAR] - yi, axis=1).max()
+        assert np.linalg.norm(info["x_tilde"][0, i] - yi) <= bound * (1 + 1e-12) + 1e-12
+
+
+def test_filters_only_see_kept_values_when_attack_is_huge(small):
+    """A Byzantine sender at 1e300 is clipped, then trimmed: CWTM ignores it while DGD is pulled far away."""
+    out = {}
+    for alg in ["dgd", "cwtm"]:
+        sim = Simulator(small, alg, weights="uniform")
+        state = sim.init(np.random.default_rng(0))
+        msgs = np.full((1, small.n, sim.net.max_in_degree, small.d), 1e300)
+        nxt, info = sim.step(state, Messages(msgs), None)
+        out[alg] = np.abs(nxt.x[0, small.regular]).max()
+        assert info["clipped"][0] == small.regular.sum()
+    assert out["cwtm"] < 100 < 1e12 < out["dgd"]
