@@ -30,7 +30,8 @@ def _cut_points(values: np.ndarray, V: np.ndarray, f: int) -> tuple[np.ndarray, 
     unchanged (copies of the own value never move a cut across it), so the cut points sit at fixed positions of one
     sort. With fewer than F+1 values the cut falls on the extremes.
     """
-    ordered = np.sort(np.where(V, values, values[..., :1]), axis=-1)
+    ordered = np.where(V, values, values[..., :1])
+    ordered.sort(axis=-1)
     m = ordered.shape[-1]
     return ordered[..., min(f, m - 1)], ordered[..., max(m - 1 - f, 0)]
 

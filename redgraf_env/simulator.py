@@ -223,7 +223,11 @@ class Simulator:
             return lambda shape: 1.0
         if rng is None:
             raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
-        return lambda shape: 1.0 - rng.random(shape)  # u ~ U(0, 1], never 0
+        def draw(shape: tuple[int, ...]) -> np.ndarray:
+            u = rng.random(shape)
+            return np.subtract(1.0, u, out=u)  # u ~ U(0, 1], never 0
+
+        return draw
 
     def _received(
         self, values: np.ndarray, messages: np.ndarray
