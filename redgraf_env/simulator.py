@@ -51,12 +51,13 @@ class Network:
     c_star: np.ndarray  # (B, d) centre of the minimum enclosing ball of the regular x_i*
 
     @classmethod
-    def stack(cls, scenarios: list[Scenario] | tuple[Scenario, ...]) -> Network:
+    def stack(cls, scenarios: list[Scenario] | tuple[Scenario, ...], pad_in_degree: int | None = None) -> Network:
+        """Stack instances of one shape; ``pad_in_degree`` fixes K (at least the largest in-degree)."""
         shapes = {(s.n, s.d, s.F) for s in scenarios}
         if len(shapes) != 1:
             raise ConfigurationError(f"a batch needs instances of one shape (N, d, F), got {sorted(shapes)}")
         n = scenarios[0].n
-        k = max(int(s.graph.in_degree.max()) for s in scenarios)
+        k = max(max(int(s.graph.in_degree.max()) for s in scenarios), pad_in_degree or 0)
         nbr = np.tile(np.arange(n)[None, :, None], (len(scenarios), 1, k + 1))
         valid = np.zeros(nbr.shape, dtype=bool)
         valid[..., 0] = True
@@ -193,6 +194,7 @@ class Simulator:
         algorithm: str | Algorithm,
         weights: str = "random",
         alpha: float | None = None,
+        pad_in_degree: int | None = None,
     ) -> None:
         scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
         self.algorithm = get_algorithm(algorithm) if isinstance(algorithm, str) else algorithm
@@ -204,7 +206,7 @@ class Simulator:
         self.alpha = float(scenarios[0].alpha if alpha is None else alpha)
         if not self.alpha > 0:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
-        self.net = Network.stack(scenarios)
+        self.net = Network.stack(scenarios, pad_in_degree)
 
     @property
     def has_y(self) -> bool:
@@ -223,6 +225,7 @@ class Simulator:
             return lambda shape: 1.0
         if rng is None:
             raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
+
         def draw(shape: tuple[int, ...]) -> np.ndarray:
             u = rng.random(shape)
             return np.subtract(1.0, u, out=u)  # u ~ U(0, 1], never 0
