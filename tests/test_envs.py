@@ -38,7 +38,7 @@ def test_vec_env_truncation_autoreset_and_terminal_observation():
     obs = venv.reset()
     assert obs.shape == (4, *venv.observation_space.shape)
     for t in range(FAST["horizon"]):
-        obs, rew, done, infos = venv.step(np.stack([venv.action_space.sample() for _ in range(4)]))
+        obs, _, done, infos = venv.step(np.stack([venv.action_space.sample() for _ in range(4)]))
         assert done.all() == (t == FAST["horizon"] - 1)
     assert all(i["TimeLimit.truncated"] for i in infos)
     assert all(i["terminal_observation"][-1] == pytest.approx(1.0) for i in infos)  # time fraction at the end

@@ -80,3 +80,89 @@ def bench(
         json_path.write_text(json.dumps(payload, indent=2))
         console.print(f"wrote {json_path}")
     return payload
+
+
+def _rate(step, n_envs: int, steps: int, repeats: int) -> float:
+    """Median env-steps per second of ``steps`` calls of ``step`` (each advancing ``n_envs`` envs)."""
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            step()
+        samples.append(n_envs * steps / (time.perf_counter() - start))
+    return float(np.median(samples))
+
+
+def bench_env(
+    algorithm: str = "cwtm",
+    n_envs: list[int] | None = None,
+    ppo_steps: int = 16_384,
+    repeats: int = 3,
+    json_path: Path | None = None,
+    console: Console | None = None,
+) -> dict:
+    """Env-only steps/s of the PettingZoo env and the native VecEnv, and SB3 PPO training steps/s (64 networks,
+    MlpPolicy, one torch thread) for the native VecEnv against SuperSuit's conversion of the PettingZoo env."""
+    import torch
+    from stable_baselines3 import PPO
+
+    import redgraf_env
+
+    torch.set_num_threads(1)
+    console = console or Console()
+    n_envs = n_envs or [1, 64, 1024]
+    rows = []
+    env = redgraf_env.parallel_env(algorithm, warm_start=0)
+    env.reset(seed=0)
+    acts = {a: env.action_space(a).sample() for a in env.agents}
+
+    def pz_step() -> None:
+        if not env.agents:
+            env.reset()
+        env.step(acts)
+
+    rows.append({"view": "pettingzoo", "n_envs": 1, "steps_per_s": _rate(pz_step, 1, 200, repeats)})
+    for n in n_envs:
+        venv = redgraf_env.make_vec_env(n, algorithm, warm_start=0)
+        venv.reset()
+        action = np.stack([venv.action_space.sample() for _ in range(n)])
+        steps = max(20, 2000 // n)
+        rows.append(
+            {"view": "vec", "n_envs": n, "steps_per_s": _rate(lambda v=venv, a=action: v.step(a), n, steps, repeats)}
+        )
+
+    def ppo_rate(venv) -> float:
+        model = PPO("MlpPolicy", venv, n_steps=64, batch_size=512, n_epochs=4, verbose=0)
+        model.learn(total_timesteps=2 * venv.num_envs * 64)  # warm-up: torch and the buffers
+        start = time.perf_counter()
+        model.learn(total_timesteps=ppo_steps, reset_num_timesteps=False)
+        return ppo_steps / (time.perf_counter() - start)
+
+    native = ppo_rate(redgraf_env.make_vec_env(64, algorithm, mode="shared", warm_start=0))
+    try:
+        import supersuit as ss
+
+        par = redgraf_env.parallel_env(algorithm, warm_start=0)
+        ssv = ss.concat_vec_envs_v1(
+            ss.pettingzoo_env_to_vec_env_v1(par), 64, num_cpus=0, base_class="stable_baselines3"
+        )
+        supersuit = ppo_rate(ssv)
+        ssv.close()
+    except ImportError:
+        supersuit = None
+    payload = {"algorithm": algorithm, "env": rows, "ppo": {"native": native, "supersuit": supersuit}}
+    table = Table(title=f"Environment throughput, {algorithm} on paper (env-steps/s; PPO: agent-steps/s, 64 networks)")
+    for col in ("view", "n_envs", "steps/s"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}")
+    table.add_row("PPO native (shared)", "64", f"{native:,.0f}")
+    table.add_row("PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}")
+    console.print(table)
+    if supersuit:
+        console.print(f"native / SuperSuit = {native / supersuit:.2f}x")
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(payload, indent=2))
+        console.print(f"wrote {json_path}")
+    return payload

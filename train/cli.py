@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     ben.add_argument("--weights", choices=["random", "uniform"], default="random")
     ben.add_argument("--repeats", type=int, default=7)
     ben.add_argument("--json", type=Path, default=None, dest="json_path")
+    ben.add_argument("--env", action="store_true", help="benchmark the RL environments and PPO instead")
+    ben.add_argument("--ppo-steps", type=int, default=16_384, help="timed PPO steps per run (with --env)")
     return parser
 
 
@@ -71,9 +73,12 @@ def main(argv: list[str] | None = None) -> int:
                 trace=args.trace,
             )
         elif args.command == "bench":
-            from redgraf_env.train.bench import bench
+            from redgraf_env.train.bench import bench, bench_env
 
-            bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, json_path=args.json_path)
+            if args.env:
+                bench_env(args.algorithms[0], args.batch, ppo_steps=args.ppo_steps, json_path=args.json_path)
+            else:
+                bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, json_path=args.json_path)
     except ConfigurationError as err:
         raise SystemExit(f"redgraf: configuration error: {err}") from None
     return 0
