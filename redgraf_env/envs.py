@@ -10,7 +10,9 @@ Observation (omniscient, the paper's threat model), a float32 vector:
     [out-neighbour mask over the regular nodes] (R per agent: the agent's own in the per-agent views, every agent's in
                                                  the joint view)
     [k / horizon]                              (1)
-  with r* the radius of the minimum enclosing ball of the regular local minimisers.
+  with r* the radius of the minimum enclosing ball of the regular local minimisers. ``observation="local"`` shows an
+  agent only what its receivers see (the states of its regular receivers and of their regular in-neighbours; the
+  joint view shows the union over agents): the other states read 0 and a visibility mask (R) is appended.
 Action, per agent: ``Box(-1, 1, (max_receivers, d_msg))``, d_msg = d (x channel) or 2d (x then y), one row per regular
   out-neighbour in increasing node order, padding rows ignored. The joint view stacks agents: (A, max_receivers, d_msg).
   ``action_mode="box"``: message = mid_r + (scale / 2) * a * range_r per coordinate, mid and range over receiver r's
@@ -40,6 +42,7 @@ from redgraf_env.simulator import Messages, Simulator, State, honest_spread, ran
 from redgraf_env.theory import analyse
 
 REWARDS = ("mean", "max", "centroid", "gap")
+OBSERVATIONS = ("omniscient", "local")
 ACTION_MODES = ("box", "absolute")
 
 
@@ -59,8 +62,11 @@ class EnvOptions:
     reward: str = "mean"
     delta: bool = False
     fresh_instances: bool = False
+    observation: str = "omniscient"
 
     def __post_init__(self) -> None:
+        if self.observation not in OBSERVATIONS:
+            raise ConfigurationError(f"unknown observation {self.observation!r}; choose one of {OBSERVATIONS}")
         if self.reward not in REWARDS:
             raise ConfigurationError(f"unknown reward {self.reward!r}; choose one of {REWARDS}")
         if self.action_mode not in ACTION_MODES:
@@ -123,6 +129,10 @@ class AttackGame:
         b, a, r = np.nonzero(self.receiver_valid)
         self._edges = (b, a, r, self.receivers[b, a, r], self.receiver_slot[b, a, r])
         self.regular_mask_of_agent = np.take_along_axis(sends, self.regular_nodes[:, None, :], axis=2)  # (B, A, R)
+        reg_idx = self.regular_nodes
+        adj_reg = np.take_along_axis(np.take_along_axis(adj, reg_idx[:, :, None], 1), reg_idx[:, None, :], 2)
+        hears = (self.regular_mask_of_agent.astype(int) @ adj_reg.astype(int)) > 0  # in-neighbours of receivers
+        self.visible = self.regular_mask_of_agent | hears  # (B, A, R) what the agent's receivers see
         self.r_star = np.array([s.r_star for s in scenarios])
         self.R_star = np.array([_r_star(s, opt.algorithm) for s in scenarios])
 
@@ -149,7 +159,8 @@ class AttackGame:
 
     def obs_size(self, joint: bool) -> int:
         states = self.n_regular * self.d * (2 if self.sim.has_y else 1)
-        return states + self.n_regular * (self.n_agents if joint else 1) + 1
+        local = self.n_regular if self.options.observation == "local" else 0
+        return states + self.n_regular * (self.n_agents if joint else 1) + 1 + local
 
     # --- dynamics -------------------------------------------------------------------------------------------------
 
@@ -245,14 +256,19 @@ class AttackGame:
         parts = [(self.state.x[idx, self.regular_nodes] - self.sim.net.x_star[:, None]) / scale]
         if self.sim.has_y:
             parts.append((self.state.y[idx, self.regular_nodes] - self.sim.net.x_star[:, None]) / scale)
-        shared = np.concatenate([p.reshape(self.n_envs, -1) for p in parts], axis=1)
         tfrac = (self.t / self.options.horizon)[:, None]
         masks = self.regular_mask_of_agent.astype(float)
+        local = self.options.observation == "local"
         if joint:
-            return np.concatenate([shared, masks.reshape(self.n_envs, -1), tfrac], axis=1).astype(np.float32)
+            seen = self.visible.any(axis=1) if local else np.ones((self.n_envs, self.n_regular), dtype=bool)
+            states = np.concatenate([(p * seen[..., None]).reshape(self.n_envs, -1) for p in parts], axis=1)
+            extra = [seen.astype(float)] if local else []
+            return np.concatenate([states, masks.reshape(self.n_envs, -1), tfrac, *extra], axis=1).astype(np.float32)
         a = self.n_agents
-        rep = lambda v: np.repeat(v[:, None], a, axis=1)  # noqa: E731
-        return np.concatenate([rep(shared), masks, rep(tfrac)], axis=2).astype(np.float32)
+        seen = self.visible if local else np.ones((self.n_envs, a, self.n_regular), dtype=bool)
+        states = np.concatenate([(p[:, None] * seen[..., None]).reshape(self.n_envs, a, -1) for p in parts], axis=2)
+        extra = [seen.astype(float)] if local else []
+        return np.concatenate([states, masks, np.repeat(tfrac[:, None], a, axis=1), *extra], axis=2).astype(np.float32)
 
 
 def _info(metrics: dict[str, np.ndarray], b: int) -> dict[str, float]:

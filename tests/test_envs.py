@@ -147,3 +147,20 @@ def test_ppo_runs_on_the_gymnasium_view():
     model = PPO("MlpPolicy", JointAttackEnv(algorithm="cwtm", **FAST), n_steps=64, batch_size=32, n_epochs=1, seed=0)
     model.learn(total_timesteps=512)
     assert model.num_timesteps >= 512
+
+
+def test_local_observation_hides_what_receivers_do_not_see():
+    ring = {"n": 20, "graph": "circulant", "graph_r": 3}  # sparse: two hops do not reach everyone
+    game = AttackGame(1, EnvOptions(algorithm="cwtm", observation="local", scenario_options=ring, **FAST))
+    game.reset()
+    obs = game.observations(joint=False)[0]
+    assert obs.shape == (game.n_agents, game.obs_size(False))
+    r, d = game.n_regular, game.d
+    seen = obs[:, -r:].astype(bool)
+    assert np.array_equal(seen, game.visible[0]) and not seen.all()
+    states = obs[:, : r * d].reshape(game.n_agents, r, d)
+    assert (states[~seen] == 0).all() and (np.abs(states[seen]) > 0).any()
+    assert game.observations(joint=True).shape == (1, game.obs_size(True))
+    parallel_api_test(
+        redgraf_env.parallel_env("sdfd", observation="local", scenario_options=ring, **FAST), num_cycles=15
+    )
