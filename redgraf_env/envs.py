@@ -296,7 +296,7 @@ def _box(shape: tuple[int, ...], bound: float = np.inf) -> spaces.Box:
 class ParallelAttackEnv(ParallelEnv):
     """PettingZoo parallel view: one agent per Byzantine node (``byzantine_<node>``), one network."""
 
-    metadata = {"name": "redgraf_v0", "render_modes": ["rgb_array", "human"], "is_parallelizable": True}
+    metadata = {"name": "redgraf_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, seed: int | None = 0, **options: Any) -> None:
         self.options = EnvOptions(**options)
@@ -364,7 +364,7 @@ class ParallelAttackEnv(ParallelEnv):
             return None
         from redgraf_env.plotting import render_game
 
-        return render_game(self.game, 0, show=self.render_mode == "human")
+        return render_game(self.game, 0)
 
     def close(self) -> None:
         pass
@@ -373,7 +373,7 @@ class ParallelAttackEnv(ParallelEnv):
 class JointAttackEnv(gym.Env):
     """Gymnasium single-agent view: one policy sends every Byzantine node's messages (they may coordinate)."""
 
-    metadata = {"render_modes": ["rgb_array", "human"]}
+    metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(self, render_mode: str | None = None, **options: Any) -> None:
         self.options = EnvOptions(**options)
@@ -401,7 +401,7 @@ class JointAttackEnv(gym.Env):
             return None
         from redgraf_env.plotting import render_game
 
-        return render_game(self.game, 0, show=self.render_mode == "human")
+        return render_game(self.game, 0)
 
 
 class AttackVecEnv(VecEnv):

@@ -56,7 +56,7 @@ def convergence_figure(
     return path
 
 
-def render_game(game, b: int = 0, show: bool = False) -> np.ndarray:
+def render_game(game, b: int = 0) -> np.ndarray:
     """An RGB frame of network ``b``: regular states, the messages in flight, x*, x_c and the R* ball (first two
     coordinates for d > 2)."""
     net, state = game.sim.net, game.state
@@ -81,7 +81,5 @@ def render_game(game, b: int = 0, show: bool = False) -> np.ndarray:
     ax.legend(fontsize=7, loc="upper right")
     fig.canvas.draw()
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    if show:
-        plt.show(block=False)
     plt.close(fig)
     return frame

@@ -16,6 +16,34 @@ def test_pettingzoo_parallel_api(algorithm):
     parallel_api_test(env, num_cycles=30)
 
 
+def test_pettingzoo_render_test():
+    from pettingzoo.test import render_test
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    from redgraf_env.envs import ParallelAttackEnv
+
+    render_test(
+        lambda render_mode=None: parallel_to_aec(ParallelAttackEnv(render_mode=render_mode, horizon=3, warm_start=0))
+    )
+
+
+def test_pettingzoo_episode_determinism():
+    def episode(seed):
+        env = redgraf_env.parallel_env("sdmmfd", **FAST)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        while env.agents:
+            obs, rew, *_ = env.step({a: rng.uniform(-1, 1, env.action_space(a).shape) for a in env.agents})
+            out.append((obs, rew))
+        return out
+
+    a, b = episode(3), episode(3)
+    assert len(a) == FAST["horizon"] + 1
+    assert repr(a) == repr(b)
+    assert repr(a) != repr(episode(4))
+
+
 def test_pettingzoo_render_rgb_array():
     env = redgraf_env.parallel_env("sdfd", render_mode="rgb_array", **FAST)
     env.reset(seed=0)
@@ -144,9 +172,9 @@ def test_ppo_runs_on_the_gymnasium_view():
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
-    model = PPO("MlpPolicy", JointAttackEnv(algorithm="cwtm", **FAST), n_steps=64, batch_size=32, n_epochs=1, seed=0)
-    model.learn(total_timesteps=512)
-    assert model.num_timesteps >= 512
+    model = PPO("MlpPolicy", JointAttackEnv(algorithm="cwtm", **FAST), n_steps=256, batch_size=64, n_epochs=1, seed=0)
+    model.learn(total_timesteps=2048)
+    assert model.num_timesteps >= 2048
 
 
 def test_local_observation_hides_what_receivers_do_not_see():
