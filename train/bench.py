@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
+from redgraf_env.train.output import write_json
 from rich.console import Console
 from rich.table import Table
 
@@ -75,10 +75,7 @@ def bench(
             )
     console.print(table)
     payload = {"weights": weights, "results": rows}
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(payload, indent=2))
-        console.print(f"wrote {json_path}")
+    write_json(json_path, payload, console)
     return payload
 
 
@@ -161,8 +158,5 @@ def bench_env(
     console.print(table)
     if supersuit:
         console.print(f"native / SuperSuit = {native / supersuit:.2f}x")
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(payload, indent=2))
-        console.print(f"wrote {json_path}")
+    write_json(json_path, payload, console)
     return payload

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
+from redgraf_env.train.output import write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -124,10 +124,7 @@ def reproduce(
                 reference=base.min_local,
             )
             console.print(f"wrote {path}")
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(payload, indent=2))
-        console.print(f"wrote {json_path}")
+    write_json(json_path, payload, console)
     return payload
 
 
