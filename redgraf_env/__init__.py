@@ -1,6 +1,7 @@
 """redgraf-env: Byzantine-resilient distributed optimisation (REDGRAF) as a batched simulator and RL environments.
 
-``import redgraf_env`` registers the Gymnasium id ``redgraf_env/REDGRAF-v0`` (the joint single-agent view);
+``import redgraf_env`` registers ``redgraf_env/REDGRAF-v0`` with Gymnasium (the joint single-agent view) and in
+PettingZoo's parallel registry (``pettingzoo.make("parallel", "redgraf_env/REDGRAF-v0", algorithm=...)``);
 ``redgraf_env.parallel_env`` and ``redgraf_env.make_vec_env`` build the PettingZoo and SB3 views (``redgraf_env.envs``).
 """
 
@@ -9,8 +10,10 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium
+import pettingzoo
 
 gymnasium.register("redgraf_env/REDGRAF-v0", entry_point="redgraf_env.envs:JointAttackEnv")
+pettingzoo.register("parallel", "redgraf_env/REDGRAF-v0", entry_point="redgraf_env.envs:ParallelAttackEnv")
 
 
 def parallel_env(algorithm: str = "cwtm", scenario: str = "paper", **options: Any):

@@ -271,6 +271,19 @@ class AttackGame:
         return np.concatenate([states, masks, np.repeat(tfrac[:, None], a, axis=1), *extra], axis=2).astype(np.float32)
 
 
+def _render(game: AttackGame, mode: str | None) -> np.ndarray | None:
+    """``rgb_array``: the frame; ``human``: shown through matplotlib when a display exists, returns None."""
+    if mode is None:
+        return None
+    from redgraf_env.plotting import render_game, show_frame
+
+    frame = render_game(game, 0)
+    if mode == "human":
+        show_frame(frame)
+        return None
+    return frame
+
+
 def _info(metrics: dict[str, np.ndarray], b: int) -> dict[str, float]:
     """Per-env info dict; ``ratio_R`` only where R* applies."""
     return {k: float(v[b]) for k, v in metrics.items() if k != "ratio_R" or np.isfinite(v[b])}
@@ -296,7 +309,7 @@ def _box(shape: tuple[int, ...], bound: float = np.inf) -> spaces.Box:
 class ParallelAttackEnv(ParallelEnv):
     """PettingZoo parallel view: one agent per Byzantine node (``byzantine_<node>``), one network."""
 
-    metadata = {"name": "redgraf_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+    metadata = {"name": "redgraf_v0", "render_modes": ["rgb_array", "human"], "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, seed: int | None = 0, **options: Any) -> None:
         self.options = EnvOptions(**options)
@@ -360,11 +373,7 @@ class ParallelAttackEnv(ParallelEnv):
         return self.game.observations(joint=True)[0]
 
     def render(self):
-        if self.render_mode is None:
-            return None
-        from redgraf_env.plotting import render_game
-
-        return render_game(self.game, 0)
+        return _render(self.game, self.render_mode)
 
     def close(self) -> None:
         pass
@@ -373,7 +382,7 @@ class ParallelAttackEnv(ParallelEnv):
 class JointAttackEnv(gym.Env):
     """Gymnasium single-agent view: one policy sends every Byzantine node's messages (they may coordinate)."""
 
-    metadata = {"render_modes": ["rgb_array"]}
+    metadata = {"render_modes": ["rgb_array", "human"]}
 
     def __init__(self, render_mode: str | None = None, **options: Any) -> None:
         self.options = EnvOptions(**options)
@@ -397,11 +406,7 @@ class JointAttackEnv(gym.Env):
         return self.game.observations(joint=True)[0], float(reward[0]), False, bool(truncated[0]), info
 
     def render(self):
-        if self.render_mode is None:
-            return None
-        from redgraf_env.plotting import render_game
-
-        return render_game(self.game, 0)
+        return _render(self.game, self.render_mode)
 
 
 class AttackVecEnv(VecEnv):

@@ -83,3 +83,13 @@ def render_game(game, b: int = 0) -> np.ndarray:
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
     return frame
+
+
+def show_frame(frame: np.ndarray) -> None:
+    """Show a frame in a matplotlib window (``render_mode="human"``); a no-op without a display."""
+    if matplotlib.get_backend().lower() == "agg":
+        return
+    plt.figure("redgraf", clear=True)
+    plt.imshow(frame)
+    plt.axis("off")
+    plt.pause(0.001)

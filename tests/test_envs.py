@@ -16,6 +16,13 @@ def test_pettingzoo_parallel_api(algorithm):
     parallel_api_test(env, num_cycles=30)
 
 
+def test_pettingzoo_registry():
+    import pettingzoo
+
+    env = pettingzoo.make("parallel", "redgraf_env/REDGRAF-v0", algorithm="sdfd", **FAST)
+    assert env.metadata["name"] == "redgraf_v0" and len(env.possible_agents) == 2
+
+
 def test_pettingzoo_render_test():
     from pettingzoo.test import render_test
     from pettingzoo.utils.conversions import parallel_to_aec
