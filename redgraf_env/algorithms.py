@@ -2,35 +2,51 @@
 
 Each algorithm's ``filt`` is Step III of Algorithmic Framework 1: from the received multisets X_i[k] (and Y_i[k]) to
 the filtered point x~_i[k] (and y~_i[k]). ``V`` is the mask of the slots N_i^in ∪ {v_i} that hold a usable value,
-``weights(shape)`` gives positive unnormalised averaging weights (or 1.0 for uniform weights).
+``weights(shape)`` gives positive unnormalised averaging weights (or 1.0 for uniform weights). Each returns a
+``Filtered``: x~_i, y~_i (None without y) and, for RVO, the mask of nodes whose safe point fell back to the own value.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.filters import cw_average, cw_mm_filt, dist_filt, full_average, full_mm_filt
+from redgraf_env.safe_point import safe_point, safe_size
 
 if TYPE_CHECKING:
     from redgraf_env.scenario import Scenario
 
 Weights = Callable[[tuple[int, ...]], "np.ndarray | float"]
-Filt = Callable[[np.ndarray, np.ndarray | None, np.ndarray, int, Weights], tuple[np.ndarray, np.ndarray | None]]
+
+
+class Filtered(NamedTuple):
+    x: np.ndarray
+    y: np.ndarray | None = None
+    fallback: np.ndarray | None = None
+
+
+Filt = Callable[[np.ndarray, np.ndarray | None, np.ndarray, int, Weights], Filtered]
 
 
 def dgd_filt(X, Y, V, f, weights):
     """DGD, the unfiltered control: x~_i = full_average(N_i^in ∪ {v_i}, X_i)."""
-    return full_average(V, X, weights(V.shape)), None
+    return Filtered(full_average(V, X, weights(V.shape)))
 
 
 def cwtm_filt(X, Y, V, f, weights):
     """CWTM: x~_i = cw_average(cw_mm_filt(N_i^in ∪ {v_i}, X_i, F), X_i)."""
-    return cw_average(cw_mm_filt(V, X, f), X, weights(X.shape)), None
+    return Filtered(cw_average(cw_mm_filt(V, X, f), X, weights(X.shape)))
+
+
+def rvo_filt(X, Y, V, f, weights):
+    """RVO: x~_i = safe_point(N_i^in ∪ {v_i}, X_i, F) (no averaging weights: the safe point is the average)."""
+    x_tilde, fallback = safe_point(V, X, f)
+    return Filtered(x_tilde, fallback=fallback)
 
 
 def _y_update(Y, V, f, weights):
@@ -41,14 +57,14 @@ def _y_update(Y, V, f, weights):
 def sdfd_filt(X, Y, V, f, weights):
     """SDFD: x~_i = full_average(dist_filt(N_i^in ∪ {v_i}, Z_i, F), X_i); y~_i as in SDMMFD."""
     v_dist = dist_filt(V, X, Y[..., 0], f)
-    return full_average(v_dist, X, weights(V.shape)), _y_update(Y, V, f, weights)
+    return Filtered(full_average(v_dist, X, weights(V.shape)), _y_update(Y, V, f, weights))
 
 
 def sdmmfd_filt(X, Y, V, f, weights):
     """SDMMFD: x~_i = full_average(full_mm_filt(dist_filt(N_i^in ∪ {v_i}, Z_i, F), X_i, F), X_i); y~_i = CWTM(Y_i)."""
     v_dist = dist_filt(V, X, Y[..., 0], f)
     v_mm = full_mm_filt(v_dist, X, f)
-    return full_average(v_mm, X, weights(V.shape)), _y_update(Y, V, f, weights)
+    return Filtered(full_average(v_mm, X, weights(V.shape)), _y_update(Y, V, f, weights))
 
 
 @dataclass(frozen=True)
@@ -57,7 +73,7 @@ class Algorithm:
 
     ``min_in_degree(d, F)`` is the fewest in-neighbours a regular node needs for the filter to be well defined:
     a trimming filter needs more than 2F values, SDMMFD's min-max stage more than 2dF survivors of the distance
-    filter (|N_i^in| + 1 - F > 2dF).
+    filter (|N_i^in| + 1 - F > 2dF), RVO's safe region (d + 1)F + 1 values to be non-empty.
     """
 
     name: str
@@ -75,6 +91,8 @@ class Algorithm:
             reason = {
                 "sdmmfd": f"SDMMFD's min-max stage needs more than 2dF = {2 * scenario.d * scenario.F} survivors of "
                 f"the distance filter, i.e. |N_i^in| >= (2d+1)F = {need}",
+                "rvo": f"RVO's safe region Safe_F is only guaranteed non-empty with (d+1)F+1 = {need + 1} values, "
+                f"i.e. |N_i^in| >= (d+1)F = {need}",
             }.get(self.name, f"{self.name.upper()}'s trimming needs more than 2F = {2 * scenario.F} in-neighbours")
             raise ConfigurationError(
                 f"{self.name}: regular node {i} has only {int(deg[i])} in-neighbours; {reason} (F = {scenario.F}, "
@@ -87,6 +105,7 @@ ALGORITHMS: dict[str, Algorithm] = {
     "cwtm": Algorithm("cwtm", cwtm_filt, False, lambda d, f: 2 * f + 1),
     "sdfd": Algorithm("sdfd", sdfd_filt, True, lambda d, f: 2 * f + 1),
     "sdmmfd": Algorithm("sdmmfd", sdmmfd_filt, True, lambda d, f: (2 * d + 1) * f),
+    "rvo": Algorithm("rvo", rvo_filt, False, lambda d, f: safe_size(d, f) - 1),
 }
 
 

@@ -250,7 +250,8 @@ class Simulator:
         self, state: State, messages: Messages, rng: np.random.Generator | None = None
     ) -> tuple[State, dict[str, np.ndarray]]:
         """One iteration k -> k+1 (Steps II-IV). Returns the next state and an info dict with ``x_tilde`` (B, N, d)
-        and per-network counts ``rejected`` (discarded non-finite messages) and ``clipped``."""
+        and per-network counts ``rejected`` (discarded non-finite messages), ``clipped`` and ``fallback`` (RVO nodes
+        whose safe region was empty, so they kept their own value)."""
         net = self.net
         X, bad_x, rejected, clipped = self._received(state.x, messages.x)
         V = net.slot_valid.copy()
@@ -262,11 +263,17 @@ class Simulator:
             Y, bad_y, rej_y, clip_y = self._received(state.y, messages.y)
             V[..., 1:] &= ~bad_y
             rejected, clipped = rejected + rej_y, clipped + clip_y
-        x_tilde, y_tilde = self.algorithm.filt(X, Y, V, net.F, self._weights(rng))
+        x_tilde, y_tilde, fallback = self.algorithm.filt(X, Y, V, net.F, self._weights(rng))
         reg = net.regular[..., None]
         x_next = np.where(reg, x_tilde - self.alpha * net.gradient(x_tilde), np.nan)
         y_next = np.where(reg, y_tilde, np.nan) if self.has_y else None
-        info = {"x_tilde": np.where(reg, x_tilde, np.nan), "rejected": rejected, "clipped": clipped}
+        n_fallback = np.zeros(net.batch, dtype=int) if fallback is None else (fallback & net.regular).sum(axis=1)
+        info = {
+            "x_tilde": np.where(reg, x_tilde, np.nan),
+            "rejected": rejected,
+            "clipped": clipped,
+            "fallback": n_fallback,
+        }
         return State(x_next, y_next, state.k + 1), info
 
     # --- metrics over regular nodes -------------------------------------------------------------------------------

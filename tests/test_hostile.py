@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from test_safe_point import hull_residual
 
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import MESSAGE_LIMIT, Messages, Simulator
@@ -37,7 +38,7 @@ def run_step(algorithm, x, y, msgs, msgs_y, weights):
     return sim, state, nxt, info
 
 
-@pytest.mark.parametrize("algorithm", ["dgd", "cwtm", "sdfd", "sdmmfd"])
+@pytest.mark.parametrize("algorithm", ["dgd", "cwtm", "sdfd", "sdmmfd", "rvo"])
 @pytest.mark.parametrize("weights", ["random", "uniform"])
 @settings(max_examples=60, deadline=None)
 @given(x=state_arrays, y=state_arrays, msgs=message_arrays, msgs_y=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
@@ -63,6 +64,18 @@ def test_cwtm_stays_in_regular_coordinate_range(x, msgs, copy_mask):
     lo, hi = reg.min(axis=0), reg.max(axis=0)
     span = np.abs(reg).max() * 1e-12
     assert (xt[REGULAR] >= lo - span).all() and (xt[REGULAR] <= hi + span).all()
+
+
+@settings(max_examples=100, deadline=None)
+@given(x=state_arrays, msgs=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
+def test_rvo_stays_in_regular_hull(x, msgs, copy_mask):
+    """The safe point is a convex combination of regular values only (equation 'eqn: convex comb')."""
+    msgs = crafted(x, msgs, copy_mask)
+    _, state, _, info = run_step("rvo", x, x, msgs, None, "random")
+    reg = state.x[0, REGULAR]
+    assert info["fallback"][0] == 0
+    for i in np.flatnonzero(REGULAR):
+        assert hull_residual(reg, info["x_tilde"][0, i]) <= 1e-9 * max(np.abs(reg).max(), 1e-300)
 
 
 @pytest.mark.parametrize("algorithm", ["sdfd", "sdmmfd"])

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from redgraf_env.train.cli import main
 
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Messages, Simulator, honest_spread, random_messages
@@ -19,7 +20,7 @@ def stubborn(target):
     return attack
 
 
-@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd", "sdmmfd"])
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd", "sdmmfd", "rvo"])
 def test_stubborn_attacker_drags_dgd_not_filters(paper44, algorithm):
     far = paper44.x_star + 50.0
     dgd = rollout(Simulator(paper44, "dgd"), stubborn(far), 150, np.random.default_rng(0))
@@ -70,7 +71,7 @@ def test_batch_rows_are_independent(paper44):
 
 def test_isotropic_states_stay_within_theory_bounds():
     sc = make_scenario("isotropic", seed=2)
-    for alg in ["cwtm", "sdfd", "sdmmfd"]:
+    for alg in ["cwtm", "sdfd", "sdmmfd", "rvo"]:
         sim = Simulator([sc] * 2, alg)
         run = rollout(sim, random_messages, 120, np.random.default_rng(5))
         y_inf = run.final.y[:, sc.regular].mean(axis=(0, 1)) if sim.has_y else None
@@ -99,14 +100,14 @@ def test_reproduce_cli_json_and_trace(tmp_path):
                 "--trace",
                 str(tmp_path / "trace"),
                 "--algorithms",
-                "sdmmfd,cwtm,dgd",
+                "sdmmfd,cwtm,rvo,dgd",
             ]
         )
         == 0
     )
     payload = json.loads(out.read_text())
     assert set(payload["results"]) == {"0.02", "0.04"}
-    for alg in ["sdmmfd", "cwtm", "dgd"]:
+    for alg in ["sdmmfd", "cwtm", "rvo", "dgd"]:
         for metric in ["dist", "gap", "diameter"]:
             assert set(payload["results"]["0.04"][alg][metric]) == {"mean", "std"}
     assert set(payload["min_local"]) == {"dist", "gap"}
@@ -129,3 +130,14 @@ def test_bench_cli_json(tmp_path):
     rows = json.loads(out.read_text())["results"]
     assert [(r["algorithm"], r["batch"]) for r in rows] == [("cwtm", 1), ("cwtm", 4)]
     assert all(r["env_steps_per_s"] > 0 for r in rows)
+
+
+def test_rvo_reports_fallbacks_and_checks_in_degree():
+    sc = make_scenario("paper", seed=3, n=12, F=2, graph="complete", byzantine=(0, 5))
+    sim = Simulator(sc, "rvo")
+    state = sim.init(np.random.default_rng(0))
+    _, info = sim.step(state, random_messages(sim, state, np.random.default_rng(1)), np.random.default_rng(2))
+    assert info["fallback"][0] == 0
+    sparse = make_scenario("paper", seed=3, n=12, F=2, graph="circulant", graph_r=2, byzantine=(0,))
+    with pytest.raises(ConfigurationError, match=r"RVO's safe region.*\(d\+1\)F = 6"):
+        Simulator(sparse, "rvo")

@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=int, default=44, help="scenario seed (default 44)")
     rep.add_argument("--rounds", type=int, default=4, help="independent rounds, run as one batch (default 4)")
     rep.add_argument("--steps", type=int, default=300)
-    rep.add_argument("--algorithms", type=_names, default=["sdmmfd", "sdfd", "cwtm"])
+    rep.add_argument("--algorithms", type=_names, default=["sdmmfd", "sdfd", "cwtm", "rvo"])
     rep.add_argument("--weights", choices=["random", "uniform"], default="random")
     rep.add_argument("--scenario", default="paper")
     rep.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="folder for the PNG figures")
@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     ben = sub.add_parser("bench", help="simulator steps per second")
-    ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd"])
+    ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
     ben.add_argument("--batch", type=_ints, default=[1, 64, 1024])
     ben.add_argument("--weights", choices=["random", "uniform"], default="random")
     ben.add_argument("--repeats", type=int, default=7)

@@ -70,7 +70,7 @@ def reproduce(
 ) -> dict:
     """Run every (alpha, algorithm) on ``rounds`` copies of one instance; return the JSON-shaped results."""
     console = console or Console()
-    algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm"]
+    algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm", "rvo"]
     base = make_scenario(scenario, seed=seed)
     results: dict[str, dict] = {}
     curves: dict[str, dict[str, dict[str, np.ndarray]]] = {}

@@ -1,0 +1,276 @@
+"""``safe_point(V_i, X_i, F)`` of Section 4.2 and the safe region it draws from.
+
+Safe_F(X) is the intersection of conv(S) over every sub-multiset S of X with |S| = |X| - F: whichever F values are
+Byzantine, a point of Safe_F(X) is a convex combination of regular values only (equation 'eqn: convex comb'). It is the
+region of Tukey depth >= F + 1 and is non-empty whenever |X| >= (d + 1)F + 1 (``safe_size``), a bound an adversary
+can make tight.
+
+Which point of Safe we return matters: projecting the own state onto Safe, or taking the extreme point in a fixed
+direction, stalls consensus (REFERENCE 3). We return the mean of its 2d coordinate-extreme points (the points of
+Safe with the largest and smallest value of each coordinate; on a face, its midpoint in the 2-D path), which converges.
+
+Two exact methods:
+
+- ``"lp"`` (any d): each extreme is a linear programme over z and, for every S, convex weights lambda_S with
+  sum_j lambda_S,j x_j = z (HiGHS through ``scipy.optimize.linprog``). C(|X|, F) subsets: exact, but slow.
+- ``"2d"`` (d = 2, the default there): Safe is the intersection of the closed half-planes bounded by a line through
+  two of the points with at most F points strictly on the other side; a compiled kernel clips a box by each of them
+  (Sutherland-Hodgman) and reads the extremes off the polygon. Collinear point sets are handled on their line.
+
+Numerics: each point set is centred on its coordinate-wise median and scaled by r, the (|X| - F)-th smallest distance
+to it (Safe lies in that unit ball). Points within 1e-11 of a line (plus its rounding error) count as on it, no line is drawn
+through two points closer than 1e-11 (their direction would be rounding noise), and clipping keeps vertices up to
+1e-10 outside a half-plane: the result is the safe region of a point set moved by about that much, so it stays in the
+regular hull up to about 1e-10 r, and a region that is exactly a point or a segment does not come out empty. When |X| < (d + 1)F + 1, or Safe comes
+out numerically empty, the node keeps its own value (slot 0): the step reports these as ``fallback``, it never raises.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+from numba import njit
+from scipy import sparse
+from scipy.optimize import linprog
+
+METHODS = ("auto", "2d", "lp")
+_ON_LINE = 1e-11  # in the unit frame: a point this close to a line (plus rounding) is on it
+_SAME = 1e-11  # in the unit frame: two points this close are treated as one point when drawing lines
+_TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a half-plane
+
+
+def safe_size(d: int, f: int) -> int:
+    """(d + 1)F + 1: the fewest points for which Safe_F is non-empty whatever the points are."""
+    return (d + 1) * f + 1
+
+
+def safe_point(V: np.ndarray, X: np.ndarray, f: int, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+    """``safe_point(V_i, X_i, F)`` for every node: X (..., d, M) with slot 0 the own value, V (..., M).
+
+    Returns the points (..., d) and a mask (...) of the nodes that fell back to their own value.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown safe-point method {method!r}; choose one of {METHODS}")
+    d, m = X.shape[-2:]
+    lead = V.shape[:-1]
+    P = np.ascontiguousarray(np.moveaxis(X, -1, -2).reshape(-1, m, d), dtype=float)
+    valid = np.ascontiguousarray(V.reshape(-1, m))
+    if method == "2d" or (method == "auto" and d == 2):
+        if d != 2:
+            raise ValueError(f"the '2d' safe-point method needs d = 2, got d = {d}")
+        point, ok = np.empty((P.shape[0], 2)), np.empty(P.shape[0], dtype=np.bool_)
+        _safe_points_2d(P, valid, f, point, ok)
+    else:
+        point, ok = _safe_points_lp(P, valid, f)
+    point = np.where(ok[:, None], point, P[:, 0])
+    return point.reshape(*lead, d), ~ok.reshape(lead)
+
+
+# --- normalisation shared by both methods ---------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _frame(points: np.ndarray, f: int) -> tuple[np.ndarray, float]:
+    """Centre (coordinate-wise median) and scale ((m - F)-th smallest distance to it) of an (m, d) point set."""
+    m, d = points.shape
+    centre = np.empty(d)
+    for l in range(d):
+        centre[l] = np.median(points[:, l])
+    dist = np.sqrt(((points - centre) ** 2).sum(axis=1))
+    return centre, np.sort(dist)[m - f - 1]
+
+
+# --- the exact LP, any dimension ------------------------------------------------------------------------------------
+
+
+def safe_extremes_lp(points: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The 2d coordinate-extreme points of Safe_F(points) by linear programming, shape (2, d, d):
+    ``[0, l]`` maximises and ``[1, l]`` minimises coordinate l. None when Safe is empty."""
+    points = np.asarray(points, dtype=float)
+    m, d = points.shape
+    if m < f + 1:
+        return None
+    centre, scale = _frame(points, f)
+    if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
+        return np.broadcast_to(centre, (2, d, d)).copy()
+    q = (points - centre) / scale
+    subsets = [np.setdiff1d(np.arange(m), drop) for drop in combinations(range(m), f)]
+    k = m - f
+    n_var = d + len(subsets) * k
+    rows, cols, vals = [], [], []
+    for s, keep in enumerate(subsets):
+        lam = d + s * k + np.arange(k)
+        for l in range(d):  # sum_j lambda_j q_jl - z_l = 0
+            rows += [s * (d + 1) + l] * (k + 1)
+            cols += [*lam, l]
+            vals += [*q[keep, l], -1.0]
+        rows += [s * (d + 1) + d] * k  # sum_j lambda_j = 1
+        cols += list(lam)
+        vals += [1.0] * k
+    A = sparse.csr_array((vals, (rows, cols)), shape=(len(subsets) * (d + 1), n_var))
+    rhs = np.tile(np.r_[np.zeros(d), 1.0], len(subsets))
+    bounds = [(None, None)] * d + [(0, None)] * (n_var - d)
+    out = np.empty((2, d, d))
+    for side, sign in enumerate((-1.0, 1.0)):
+        for l in range(d):
+            c = np.zeros(n_var)
+            c[l] = sign
+            res = linprog(c, A_eq=A, b_eq=rhs, bounds=bounds, method="highs")
+            if res.status != 0:
+                return None
+            out[side, l] = res.x[:d]
+    return out * scale + centre
+
+
+def _safe_points_lp(P: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
+    d = P.shape[-1]
+    point, ok = np.zeros((P.shape[0], d)), np.zeros(P.shape[0], dtype=bool)
+    for s in range(P.shape[0]):  # one LP per node: the general-dimension path is exact, not fast
+        pts = P[s, valid[s]]
+        if len(pts) < safe_size(d, f):
+            continue
+        ext = safe_extremes_lp(pts, f)
+        if ext is not None:
+            point[s], ok[s] = ext.reshape(-1, d).mean(axis=0), True
+    return point, ok
+
+
+# --- the exact 2-D path, compiled -----------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _clip(poly: np.ndarray, nv: int, nx: float, ny: float, c: float, work: np.ndarray) -> int:
+    """Clip the convex polygon ``poly[:nv]`` to {z : nx z_0 + ny z_1 <= c}; returns the new vertex count."""
+    out = 0
+    for k in range(nv):
+        j = (k + 1) % nv
+        ek = nx * poly[k, 0] + ny * poly[k, 1] - c
+        ej = nx * poly[j, 0] + ny * poly[j, 1] - c
+        if ek <= _TOL:
+            work[out, 0], work[out, 1] = poly[k, 0], poly[k, 1]
+            out += 1
+        if (ek <= _TOL) != (ej <= _TOL):
+            t = ek / (ek - ej)
+            work[out, 0] = poly[k, 0] + t * (poly[j, 0] - poly[k, 0])
+            work[out, 1] = poly[k, 1] + t * (poly[j, 1] - poly[k, 1])
+            out += 1
+    poly[:out] = work[:out]
+    return out
+
+
+@njit(cache=True)
+def _extreme_mean(poly: np.ndarray, nv: int) -> tuple[float, float]:
+    """Mean of the four coordinate-extreme points of a polygon (a face's midpoint where the extreme is a face)."""
+    sx, sy = 0.0, 0.0
+    for axis in range(2):
+        for sign in (1.0, -1.0):
+            best = -np.inf
+            for k in range(nv):
+                best = max(best, sign * poly[k, axis])
+            lo_x, hi_x, lo_y, hi_y = np.inf, -np.inf, np.inf, -np.inf
+            for k in range(nv):  # the face attaining the extreme: take its midpoint
+                if sign * poly[k, axis] >= best - _TOL:
+                    lo_x, hi_x = min(lo_x, poly[k, 0]), max(hi_x, poly[k, 0])
+                    lo_y, hi_y = min(lo_y, poly[k, 1]), max(hi_y, poly[k, 1])
+            sx += 0.5 * (lo_x + hi_x)
+            sy += 0.5 * (lo_y + hi_y)
+    return 0.25 * sx, 0.25 * sy
+
+
+@njit(cache=True)
+def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
+    """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
+
+    A collinear set gives a degenerate polygon on its line: the segment between its (F+1)-th values from either end.
+    """
+    b = 1.0 + _TOL
+    poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
+    poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
+    nv = 4
+    lines = 0
+    for a in range(m):
+        for c in range(a + 1, m):
+            tx, ty = q[c, 0] - q[a, 0], q[c, 1] - q[a, 1]
+            length = np.hypot(tx, ty)
+            if length <= _SAME:  # (near-)duplicates: the line through them is noise, and skipping it only enlarges
+                continue
+            nx, ny = -ty / length, tx / length
+            base = a if abs(q[a, 0]) + abs(q[a, 1]) <= abs(q[c, 0]) + abs(q[c, 1]) else c
+            pos, neg = 0, 0
+            for j in range(m):
+                if j == a or j == c:  # noqa: PLR1714 (numba compiles this form)
+                    continue
+                dx, dy = q[j, 0] - q[base, 0], q[j, 1] - q[base, 1]
+                s = nx * dx + ny * dy
+                tol = _ON_LINE + 4e-16 * (abs(dx) + abs(dy))  # snapping plus the rounding of s
+                if s > tol:
+                    pos += 1
+                elif s < -tol:
+                    neg += 1
+                if pos > f and neg > f:  # no constraint from this line
+                    break
+            lines += 1
+            if lines == 1 and pos == 0 and neg == 0:  # every point on one line: Safe is a segment of it
+                return _collinear_segment(q, m, f, tx / length, ty / length, poly)
+            offset = nx * q[base, 0] + ny * q[base, 1]
+            # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base
+            offset_err = 8e-16 * (abs(q[base, 0]) + abs(q[base, 1]) + 1.0)
+            if pos <= f:
+                nv = _clip(poly, nv, nx, ny, offset + offset_err, work)
+            if neg <= f and nv > 0:
+                nv = _clip(poly, nv, -nx, -ny, -offset + offset_err, work)
+            if nv == 0:
+                return 0
+    return nv
+
+
+@njit(cache=True)
+def _collinear_segment(q: np.ndarray, m: int, f: int, ux: float, uy: float, poly: np.ndarray) -> int:
+    proj = np.empty(m)
+    for j in range(m):
+        proj[j] = ux * q[j, 0] + uy * q[j, 1]
+    order = np.argsort(proj)
+    lo, hi = order[f], order[m - 1 - f]
+    poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = q[lo, 0], q[lo, 1], q[hi, 0], q[hi, 1]
+    return 2
+
+
+@njit(cache=True)
+def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> int:
+    """Safe_F(pts) as the polygon ``poly[:count]`` in the original coordinates; returns count (0: empty)."""
+    m = pts.shape[0]
+    centre, scale = _frame(pts, f)
+    if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
+        poly[0] = centre
+        return 1
+    count = _safe_region_2d((pts - centre) / scale, m, f, poly, work)
+    for k in range(count):
+        poly[k] = centre + scale * poly[k]
+    return count
+
+
+@njit(cache=True)
+def _safe_points_2d(P: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray, ok: np.ndarray) -> None:
+    """For each set s: ``point[s]`` = mean of Safe's coordinate extremes of the valid rows of ``P[s]``, ``ok[s]``
+    false when too few points or Safe is empty (see the module docstring for the frame and tolerances)."""
+    m_max = P.shape[1]
+    poly = np.empty((4 + m_max * m_max, 2))
+    work = np.empty_like(poly)
+    for s in range(P.shape[0]):
+        pts = P[s][valid[s]]
+        nv = _polygon_2d(pts, f, poly, work) if pts.shape[0] >= 3 * f + 1 else 0
+        ok[s] = nv > 0
+        if nv > 0:
+            point[s, 0], point[s, 1] = _extreme_mean(poly, nv)
+
+
+def safe_polygon(points: np.ndarray, f: int) -> np.ndarray:
+    """The vertices (k, 2) of Safe_F(points) for a 2-D point set, in order (k = 0 when it is empty; a collinear set
+    gives a segment, k = 2; a point, k = 1)."""
+    pts = np.ascontiguousarray(points, dtype=float)
+    if len(pts) < f + 1:
+        return np.empty((0, 2))
+    poly = np.empty((4 + len(pts) ** 2, 2))
+    count = _polygon_2d(pts, f, poly, np.empty_like(poly))
+    return poly[:count].copy()

@@ -1,0 +1,171 @@
+"""safe_point: hand cases, the 2-D kernel against the LP, and hull containment under adversarial inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from redgraf_env.safe_point import safe_extremes_lp, safe_point, safe_polygon, safe_size
+
+
+def one(points: np.ndarray, f: int, method: str = "auto") -> tuple[np.ndarray, bool]:
+    """safe_point of a single (m, d) point set, own value in row 0."""
+    p, fb = safe_point(np.ones((1, len(points)), bool), points.T[None], f, method)
+    return p[0], bool(fb[0])
+
+
+def hull_residual(regular: np.ndarray, p: np.ndarray) -> float:
+    """Independent check: min over convex weights of ||sum_j w_j r_j - p||_inf (an LP on re-centred points)."""
+    centre = regular.mean(axis=0)
+    scale = max(float(np.abs(regular - centre).max()), np.finfo(float).tiny)
+    r, q = (regular - centre) / scale, (p - centre) / scale
+    n, d = r.shape
+    # variables: w (n), t; rows: +-(r'w - q) <= t, sum w = 1
+    A_ub = np.block([[r.T, -np.ones((d, 1))], [-r.T, -np.ones((d, 1))]])
+    b_ub = np.r_[q, -q]
+    res = linprog(
+        np.r_[np.zeros(n), 1.0],
+        A_ub=A_ub,
+        b_ub=b_ub,
+        A_eq=np.r_[np.ones(n), 0.0][None],
+        b_eq=[1.0],
+        bounds=[(0, None)] * (n + 1),
+        method="highs",
+        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    )
+    w = np.clip(res.x[:n], 0, None)
+    w /= w.sum()
+    return float(np.abs(w @ r - q).max()) * scale
+
+
+def adversarial_set(seed: int, f: int, d: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """(regular points, Byzantine points): regular sets of several shapes, at most F Byzantine points crafted to
+    skew or empty the region (far, on the hull, duplicated, collinear, 1e15 away)."""
+    rng = np.random.default_rng(seed)
+    n_reg = int(rng.integers(2 * f + 1, 11))
+    centre = rng.uniform(-1e3, 1e3, d) * rng.choice([0.0, 1.0])
+    shape = rng.choice(["normal", "cluster", "collinear", "duplicates", "grid"])
+    if shape == "normal":
+        reg = centre + rng.normal(size=(n_reg, d)) * 10.0 ** rng.uniform(-3, 3)
+    elif shape == "cluster":
+        reg = centre + rng.normal(size=(n_reg, d)) * 1e-9
+    elif shape == "collinear":
+        reg = centre + np.outer(rng.normal(size=n_reg), rng.normal(size=d))
+    elif shape == "duplicates":
+        base = rng.normal(size=(max(n_reg // 3, 1), d))
+        reg = centre + base[rng.integers(0, len(base), n_reg)]
+    else:
+        reg = centre + rng.integers(-2, 3, size=(n_reg, d)).astype(float)
+    n_byz = int(rng.integers(max(safe_size(d, f) - n_reg, 0), f + 1)) if n_reg < safe_size(d, f) + f else int(
+        rng.integers(0, f + 1)
+    )
+    byz = []
+    for _ in range(n_byz):
+        kind = rng.choice(["far", "huge", "copy", "extend", "hull", "near"])
+        a, b = reg[rng.integers(n_reg)], reg[rng.integers(n_reg)]
+        byz.append(
+            {
+                "far": centre + rng.normal(size=d) * 1e6,
+                "huge": rng.choice([-1, 1], size=d) * 1e15,
+                "copy": a,
+                "extend": a + (a - b) * 10.0 ** rng.uniform(0, 6),
+                "hull": reg[np.argmax(reg @ rng.normal(size=d))],
+                "near": a + rng.normal(size=d) * 1e-12,
+            }[kind]
+        )
+    return reg, np.array(byz).reshape(-1, d)
+
+
+@pytest.mark.parametrize("f", [1, 2])
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_safe_point_in_regular_hull(f, seed):
+    reg, byz = adversarial_set(seed, f)
+    pts = np.concatenate([reg, byz])
+    pts = pts[np.random.default_rng(seed).permutation(len(pts))]
+    p, fell_back = one(pts, f)
+    assert np.isfinite(p).all()
+    if fell_back:  # allowed only where Safe is numerically empty: at most a sliver 1e-8 of the spread wide
+        assert np.array_equal(p, pts[0])
+        if len(pts) >= safe_size(2, f):
+            ext = safe_extremes_lp(pts, f)
+            assert ext is None or np.ptp(ext.reshape(-1, 2), axis=0).max() <= 1e-8 * np.ptp(pts, axis=0).max()
+    else:
+        assert len(pts) >= safe_size(2, f)
+        assert hull_residual(reg, p) <= 1e-9 * max(float(np.abs(reg).max()), 1e-300)
+
+
+@pytest.mark.parametrize("f", [1, 2])
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_2d_path_agrees_with_lp(f, seed):
+    """Safe's support values (largest and smallest value of each coordinate) from the polygon and from the LP."""
+    reg, byz = adversarial_set(seed, f)
+    pts = np.concatenate([reg, byz])[:10]
+    if len(pts) < safe_size(2, f) or np.abs(pts).max() > 1e9:
+        return  # the LP's own tolerance (1e-7) cannot resolve 1e15-wide sets; the hull test covers them
+    ext = safe_extremes_lp(pts, f)
+    poly = safe_polygon(pts, f)
+    assert ext is not None and len(poly) > 0
+    spread = max(float(np.ptp(pts, axis=0).max()), 1e-300)
+    assert np.allclose(poly.max(axis=0), ext[0].diagonal(), atol=1e-7 * spread, rtol=0)
+    assert np.allclose(poly.min(axis=0), ext[1].diagonal(), atol=1e-7 * spread, rtol=0)
+
+
+def test_2d_extremes_equal_lp_extremes():
+    """On points in general position the maximisers are unique: both methods return the same point."""
+    rng = np.random.default_rng(0)
+    for f in (1, 2, 3):
+        for _ in range(10):
+            pts = rng.normal(size=(3 * f + 1 + int(rng.integers(0, 5)), 2))
+            ext = safe_extremes_lp(pts, f)
+            assert np.allclose(one(pts, f, "2d")[0], ext.reshape(-1, 2).mean(axis=0), atol=1e-7)
+
+
+def test_hand_cases():
+    line = np.array([[0.0, 0.0], [1, 1], [2, 2], [3, 3], [4, 4]])
+    assert np.allclose(one(line, 1)[0], [2, 2])  # collinear: midpoint of the 2nd and 4th points
+    square = np.array([[0.0, 0.0], [1, 0], [0, 1], [1, 1], [0.5, 0.5]])
+    assert np.allclose(one(square, 1)[0], [0.5, 0.5])
+    same = np.ones((7, 2))
+    assert np.array_equal(one(same, 2)[0], [1.0, 1.0])
+    # a Byzantine point 1e15 away does not move the safe point of four honest corners and their centre
+    skew = np.vstack([square, [[1e15, -1e15]]])
+    p, fb = one(skew, 1)
+    assert not fb and hull_residual(square, p) <= 1e-12
+
+
+def test_too_few_points_fall_back_to_own_value():
+    pts = np.random.default_rng(1).normal(size=(safe_size(2, 2) - 1, 2))
+    p, fb = one(pts, 2)
+    assert fb and np.array_equal(p, pts[0])
+    V = np.ones((1, 9), bool)
+    V[0, 3:] = False  # only 3 valid values
+    p, fb = safe_point(V, np.random.default_rng(2).normal(size=(1, 2, 9)), 1)
+    assert fb[0]
+
+
+def test_100k_random_calls_never_raise():
+    rng = np.random.default_rng(3)
+    n, m, f = 100_000, 10, 2
+    X = rng.normal(size=(n, 2, m)) * 10.0 ** rng.integers(-9, 16, size=(n, 1, 1))
+    kind = rng.integers(0, 4, size=n)
+    X[kind == 1, :, 1:4] = X[kind == 1, :, :1]  # duplicates of the own value
+    X[kind == 2, 1] = 3.0 * X[kind == 2, 0]  # collinear sets
+    X[kind == 3, :, -2:] = rng.choice([-1e15, 1e15], size=(int((kind == 3).sum()), 2, 2))  # extreme outliers
+    V = rng.random((n, m)) < 0.9
+    V[:, 0] = True
+    p, fb = safe_point(V, X, f)
+    assert np.isfinite(p).all()
+    assert np.array_equal(fb[V.sum(1) < safe_size(2, f)], np.ones(int((V.sum(1) < safe_size(2, f)).sum()), bool))
+
+
+def test_lp_path_in_three_dimensions():
+    rng = np.random.default_rng(4)
+    reg = rng.normal(size=(8, 3))
+    pts = np.vstack([reg, [[1e6, 0, 0]]])
+    p, fb = one(pts, 1)
+    assert not fb and hull_residual(reg, p) <= 1e-7
