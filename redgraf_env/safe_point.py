@@ -199,7 +199,7 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
             base = a if abs(q[a, 0]) + abs(q[a, 1]) <= abs(q[c, 0]) + abs(q[c, 1]) else c
             pos, neg = 0, 0
             for j in range(m):
-                if j == a or j == c:  # noqa: PLR1714 (numba compiles this form)
+                if j == a or j == c:  # noqa: SIM109 (numba compiles this form)
                     continue
                 dx, dy = q[j, 0] - q[base, 0], q[j, 1] - q[base, 1]
                 s = nx * dx + ny * dy
