@@ -1,4 +1,5 @@
-"""Figures: convergence curves like the paper's Figure 3, with mean +- 1 std bands and reference lines."""
+"""Figures: convergence curves like the paper's Figure 3 (mean +- 1 std bands, reference lines), game frames and
+network renders."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.collections
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -93,3 +95,28 @@ def show_frame(frame: np.ndarray) -> None:
     plt.imshow(frame)
     plt.axis("off")
     plt.pause(0.001)
+
+
+def network_figure(scenario, title: str = ""):
+    """The communication graph on a circle, Byzantine nodes in red, regular nodes shaded by in-degree."""
+    g = scenario.graph
+    angle = 2 * np.pi * np.arange(g.n) / g.n
+    pos = np.c_[np.cos(angle), np.sin(angle)]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    dst, src = np.nonzero(g.adjacency)
+    byz_edge = scenario.byzantine[src]
+    for mask, colour, alpha in ((~byz_edge, "0.6", 0.15), (byz_edge, "C3", 0.5)):
+        segments = np.stack([pos[src[mask]], pos[dst[mask]]], axis=1)
+        ax.add_collection(matplotlib.collections.LineCollection(segments, colors=colour, alpha=alpha, lw=0.6))
+    reg = scenario.regular
+    dots = ax.scatter(*pos[reg].T, c=g.in_degree[reg], cmap="viridis", s=60, zorder=3, label="regular")
+    ax.scatter(*pos[~reg].T, c="C3", s=90, marker="s", zorder=3, label="Byzantine")
+    for i in range(g.n):
+        ax.annotate(str(i), pos[i] * 1.08, ha="center", va="center", fontsize=7)
+    fig.colorbar(dots, ax=ax, shrink=0.7, label="in-degree")
+    ax.set_aspect("equal")
+    ax.axis("off")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig

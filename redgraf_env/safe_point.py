@@ -188,7 +188,6 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
     poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
     poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
     nv = 4
-    lines = 0
     for a in range(m):
         for c in range(a + 1, m):
             tx, ty = q[c, 0] - q[a, 0], q[c, 1] - q[a, 1]
@@ -210,8 +209,7 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
                     neg += 1
                 if pos > f and neg > f:  # no constraint from this line
                     break
-            lines += 1
-            if lines == 1 and pos == 0 and neg == 0:  # every point on one line: Safe is a segment of it
+            if pos == 0 and neg == 0:  # every point on this line (within tolerance): Safe is a segment of it
                 return _collinear_segment(q, m, f, tx / length, ty / length, poly)
             offset = nx * q[base, 0] + ny * q[base, 1]
             # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base

@@ -96,10 +96,27 @@ SCENARIOS: dict[str, ScenarioSpec] = {
 }
 
 
-def make_scenario(name: str = "paper", seed: int = 0, algorithm: str | None = None, **overrides) -> Scenario:
-    """Build a named scenario, with any ScenarioSpec field overridden; optionally check it against an algorithm."""
+ROBUSTNESS_CHECKS = ("strict", "warn", "off")
+
+
+def make_scenario(
+    name: str = "paper",
+    seed: int = 0,
+    algorithm: str | None = None,
+    robustness_check: str = "strict",
+    robustness_time_limit: float = 60.0,
+    **overrides,
+) -> Scenario:
+    """Build a named scenario, with any ScenarioSpec field overridden; optionally check it against an algorithm.
+
+    With ``algorithm``, every regular node must have the in-degree the filter needs, and the graph the robustness the
+    theory assumes (``redgraf_env.robustness.check_robustness``): certified too low is an error ("strict") or a
+    warning ("warn"); "off" skips the robustness check.
+    """
     if name not in SCENARIOS:
         raise ConfigurationError(f"unknown scenario {name!r}; named scenarios are {sorted(SCENARIOS)}")
+    if robustness_check not in ROBUSTNESS_CHECKS:
+        raise ConfigurationError(f"robustness_check must be one of {ROBUSTNESS_CHECKS}, got {robustness_check!r}")
     known = {f.name for f in fields(ScenarioSpec)}
     unknown = set(overrides) - known
     if unknown:
@@ -107,8 +124,18 @@ def make_scenario(name: str = "paper", seed: int = 0, algorithm: str | None = No
     scenario = replace(SCENARIOS[name], **overrides).build(seed)
     if algorithm is not None:
         from redgraf_env.algorithms import get_algorithm
+        from redgraf_env.robustness import check_robustness
 
         get_algorithm(algorithm).check(scenario)
+        if robustness_check != "off":
+            check_robustness(
+                scenario.graph,
+                algorithm,
+                scenario.d,
+                scenario.F,
+                robustness_time_limit,
+                strict=robustness_check == "strict",
+            )
     return scenario
 
 

@@ -59,8 +59,10 @@ def adversarial_set(seed: int, f: int, d: int = 2) -> tuple[np.ndarray, np.ndarr
         reg = centre + base[rng.integers(0, len(base), n_reg)]
     else:
         reg = centre + rng.integers(-2, 3, size=(n_reg, d)).astype(float)
-    n_byz = int(rng.integers(max(safe_size(d, f) - n_reg, 0), f + 1)) if n_reg < safe_size(d, f) + f else int(
-        rng.integers(0, f + 1)
+    n_byz = (
+        int(rng.integers(max(safe_size(d, f) - n_reg, 0), f + 1))
+        if n_reg < safe_size(d, f) + f
+        else int(rng.integers(0, f + 1))
     )
     byz = []
     for _ in range(n_byz):
@@ -105,8 +107,11 @@ def test_2d_path_agrees_with_lp(f, seed):
     """Safe's support values (largest and smallest value of each coordinate) from the polygon and from the LP."""
     reg, byz = adversarial_set(seed, f)
     pts = np.concatenate([reg, byz])[:10]
-    if len(pts) < safe_size(2, f) or np.abs(pts).max() > 1e9:
-        return  # the LP's own tolerance (1e-7) cannot resolve 1e15-wide sets; the hull test covers them
+    if len(pts) < safe_size(2, f):
+        return
+    dist = np.sort(np.linalg.norm(pts - np.median(pts, axis=0), axis=1))
+    if dist[-1] > 1e6 * dist[len(pts) - f - 1]:
+        return  # the LP's own tolerance (1e-7) cannot resolve sets spread over 1e6 their core; the hull test covers them
     ext = safe_extremes_lp(pts, f)
     poly = safe_polygon(pts, f)
     assert ext is not None and len(poly) > 0

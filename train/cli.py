@@ -25,6 +25,17 @@ def _ints(text: str) -> list[int]:
     return [int(t) for t in text.split(",") if t]
 
 
+def _allow_weak_graph(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--allow-weak-graph",
+        action="store_const",
+        const="warn",
+        default="strict",
+        dest="robustness_check",
+        help="run even when the graph is certified less robust than the theory assumes (a warning, not an error)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redgraf", description="REDGRAF Byzantine-resilient optimisation toolkit")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -42,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--trace", type=Path, default=None, help="write DIR/<algorithm>.npz for round 0 of the first alpha"
     )
+    _allow_weak_graph(rep)
 
     ben = sub.add_parser("bench", help="simulator steps per second")
     ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
@@ -51,6 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
     ben.add_argument("--json", type=Path, default=None, dest="json_path")
     ben.add_argument("--env", action="store_true", help="benchmark the RL environments and PPO instead")
     ben.add_argument("--ppo-steps", type=int, default=16_384, help="timed PPO steps per run (with --env)")
+
+    gra = sub.add_parser("graph", help="a scenario's graph: degrees, certified robustness, each algorithm's needs")
+    gra.add_argument("--scenario", default="paper")
+    gra.add_argument("--seed", type=int, default=44)
+    gra.add_argument("--time-limit", type=float, default=120.0, help="seconds for the robustness MILP (default 120)")
+    gra.add_argument("--json", type=Path, default=None, dest="json_path")
+    gra.add_argument("--plot", type=Path, default=None, help="PNG file for a render of the network")
     return parser
 
 
@@ -71,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                 out=args.out,
                 json_path=args.json_path,
                 trace=args.trace,
+                robustness_check=args.robustness_check,
             )
         elif args.command == "bench":
             from redgraf_env.train.bench import bench, bench_env
@@ -79,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
                 bench_env(args.algorithms[0], args.batch, ppo_steps=args.ppo_steps, json_path=args.json_path)
             else:
                 bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, json_path=args.json_path)
+        elif args.command == "graph":
+            from redgraf_env.train.graph import graph_report
+
+            graph_report(args.scenario, args.seed, args.time_limit, json_path=args.json_path, plot=args.plot)
     except ConfigurationError as err:
         raise SystemExit(f"redgraf: configuration error: {err}") from None
     return 0

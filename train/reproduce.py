@@ -11,6 +11,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from redgraf_env.plotting import convergence_figure
+from redgraf_env.robustness import check_robustness
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
@@ -66,12 +67,17 @@ def reproduce(
     out: Path | None = Path("runs/reproduce"),
     json_path: Path | None = None,
     trace: Path | None = None,
+    robustness_check: str = "strict",
     console: Console | None = None,
 ) -> dict:
-    """Run every (alpha, algorithm) on ``rounds`` copies of one instance; return the JSON-shaped results."""
+    """Run every (alpha, algorithm) on ``rounds`` copies of one instance; return the JSON-shaped results.
+
+    Each algorithm's robustness assumption is checked first (``robustness_check`` "strict" or "warn")."""
     console = console or Console()
     algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm", "rvo"]
     base = make_scenario(scenario, seed=seed)
+    for alg in algorithms:
+        check_robustness(base.graph, alg, base.d, base.F, strict=robustness_check == "strict")
     results: dict[str, dict] = {}
     curves: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     theories: dict[str, dict] = {}
