@@ -1,1 +1,70 @@
-"""Attack policies (installed as ``redgraf_env.agents``)."""
+"""Attack policies (installed as ``redgraf_env.agents``): every attack is ``attack(sim, state, rng) -> Messages``.
+
+``make_attack(name, **params)`` builds one from ``ATTACKS``; ``load(path)`` wraps a trained Stable-Baselines3 policy
+behind the same interface (see ``redgraf_env.agents.policy``).
+"""
+
+from __future__ import annotations
+
+from redgraf_env.agents.attacks import (
+    ALIE,
+    IPM,
+    Attack,
+    Dissensus,
+    Gaussian,
+    Honest,
+    Isolation,
+    Mimic,
+    MinMax,
+    MinSum,
+    Random,
+    SignFlip,
+    Stealth,
+    Stubborn,
+    TwoFaced,
+    View,
+)
+from redgraf_env.agents.search import CEM, Directional, LineSearch
+
+from redgraf_env.errors import ConfigurationError
+
+ATTACKS: dict[str, type[Attack]] = {
+    cls.name: cls
+    for cls in (
+        Honest,
+        Random,
+        Stubborn,
+        Gaussian,
+        SignFlip,
+        IPM,
+        ALIE,
+        Mimic,
+        MinMax,
+        MinSum,
+        Dissensus,
+        Isolation,
+        TwoFaced,
+        Stealth,
+        LineSearch,
+        CEM,
+    )
+}
+
+
+def make_attack(name: str, **params) -> Attack:
+    """A fresh attack by name (see ``ATTACKS``), with its parameters overridden by ``params``."""
+    try:
+        cls = ATTACKS[name]
+    except KeyError:
+        raise ConfigurationError(f"unknown attack {name!r}; choose one of {sorted(ATTACKS)}") from None
+    return cls(**params)
+
+
+def load(path, **kwargs) -> Attack:
+    """A trained Stable-Baselines3 attacker saved by ``redgraf train`` (a run folder or a model .zip)."""
+    from redgraf_env.agents.policy import PolicyAttack
+
+    return PolicyAttack.load(path, **kwargs)
+
+
+__all__ = ["ATTACKS", "CEM", "Attack", "Directional", "LineSearch", "View", "load", "make_attack"]

@@ -11,6 +11,14 @@ from redgraf_env.simulator import Messages, Simulator, State
 
 Attack = Callable[[Simulator, State, np.random.Generator], Messages]
 METRICS = ("dist", "gap", "diameter", "max_dist", "max_dist_xc")
+TAIL = 0.1
+"""Steady state: the last 10% of the steps."""
+
+
+def steady(values: np.ndarray, tail: float = TAIL) -> np.ndarray:
+    """Steady-state value of a (T+1, B) metric: its mean over the last ``tail`` of the steps, per network (B,)."""
+    n = max(1, round(tail * (len(values) - 1)))
+    return values[-n:].mean(axis=0)
 
 
 @dataclass
@@ -35,8 +43,11 @@ def rollout(
     record: bool = False,
     progress: Callable[[int], None] | None = None,
 ) -> Rollout:
-    """Advance ``steps`` iterations from ``state`` (default: ``sim.init(rng)``), drawing everything from ``rng``."""
+    """Advance ``steps`` iterations from ``state`` (default: ``sim.init(rng)``), drawing everything from ``rng``.
+    An attack with a ``reset(sim, state, rng)`` method is reset first."""
     state = sim.init(rng) if state is None else state
+    if hasattr(attack, "reset"):
+        attack.reset(sim, state, rng)
     rows: dict[str, list[np.ndarray]] = {m: [] for m in METRICS}
     gamma, rejected, clipped = [], [], []
     traj: dict[str, list[np.ndarray]] = {"x": [state.x], "y": [state.y], "msg_x": [], "msg_y": []}

@@ -70,6 +70,17 @@ def build_parser() -> argparse.ArgumentParser:
     gra.add_argument("--time-limit", type=float, default=120.0, help="seconds for the robustness MILP (default 120)")
     gra.add_argument("--json", type=Path, default=None, dest="json_path")
     gra.add_argument("--plot", type=Path, default=None, help="PNG file for a render of the network")
+
+    att = sub.add_parser("attack", help="evaluate attacks on one filter: steady-state table, curves, JSON")
+    att.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS))
+    att.add_argument("--attack", default="all", help="comma-separated attack names, or 'all'")
+    att.add_argument("--scenario", default="paper")
+    att.add_argument("--episodes", type=int, default=16)
+    att.add_argument("--steps", type=int, default=300)
+    att.add_argument("--seed", type=int, default=44)
+    att.add_argument("--json", type=Path, default=None, dest="json_path")
+    att.add_argument("--plot", type=Path, default=None, help="folder for attacks_<algorithm>.png")
+    _allow_weak_graph(att)
     return parser
 
 
@@ -103,6 +114,20 @@ def main(argv: list[str] | None = None) -> int:
             from redgraf_env.train.graph import graph_report
 
             graph_report(args.scenario, args.seed, args.time_limit, json_path=args.json_path, plot=args.plot)
+        elif args.command == "attack":
+            from redgraf_env.train.attack import attack_command
+
+            attack_command(
+                args.algorithm,
+                args.attack,
+                args.scenario,
+                args.episodes,
+                args.steps,
+                args.seed,
+                json_path=args.json_path,
+                plot=args.plot,
+                robustness_check=args.robustness_check,
+            )
     except ConfigurationError as err:
         raise SystemExit(f"redgraf: configuration error: {err}") from None
     return 0

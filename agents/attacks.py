@@ -1,0 +1,387 @@
+"""Hand-made attacks, batched like the simulator: ``attack(sim, state, rng) -> Messages``.
+
+Every attack sees the omniscient state (all regular states, the graph, the functions, the filter, x*) and returns
+what every Byzantine node sends to every regular out-neighbour, on the x channel and (for SDMMFD/SDFD) the y channel.
+Per receiver i and channel, ``View`` gathers what an attacker needs about the honest values H_i that i receives
+(its regular in-neighbours and itself): their mean mu_i, coordinate standard deviation sigma_i, coordinate range
+[lo_i, hi_i], i's own value, n_i = |H_i|, and f_i, the number of Byzantine in-neighbours of i. All Byzantine
+in-neighbours of a receiver send it the same value unless stated otherwise.
+
+"Away from x*" means the unit direction u_i = (mu_i - x*) / ||mu_i - x*|| (the all-ones direction when mu_i = x*).
+Sources (REFERENCE 5): the paper's random attack; Xie et al. 2020 (IPM); Baruch et al. 2019 (ALIE); Karimireddy et
+al. 2022 (mimic); Shejwalkar & Houmansadr 2021 (min-max, min-sum); He et al. 2022 (dissensus); ByzFL and Byzfl-style
+P2P libraries (sign flip, Gaussian, isolation / zero-sum, stealth just inside the trimming range).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.stats import norm
+
+from redgraf_env.filters import dist_filt, full_mm_filt
+from redgraf_env.scenario import Scenario
+from redgraf_env.simulator import Messages, Simulator, State, random_messages
+
+
+@dataclass(frozen=True)
+class View:
+    """What receiver i's honest in-values look like, per network b and receiver i (arrays (B, N, ...))."""
+
+    values: np.ndarray  # (B, N, d) the channel's states (Byzantine rows 0)
+    X: np.ndarray  # (B, N, d, M) received honest values (Byzantine slots hold 0)
+    honest: np.ndarray  # (B, N, M)
+    mu: np.ndarray  # (B, N, d)
+    sigma: np.ndarray  # (B, N, d)
+    lo: np.ndarray  # (B, N, d)
+    hi: np.ndarray  # (B, N, d)
+    own: np.ndarray  # (B, N, d)
+    n_honest: np.ndarray  # (B, N)
+    n_byz: np.ndarray  # (B, N)
+    x_star: np.ndarray  # (B, d)
+
+    @classmethod
+    def of(cls, sim: Simulator, values: np.ndarray) -> View:
+        net = sim.net
+        clean = np.where(net.regular[..., None], values, 0.0)
+        X = net.receive(clean)
+        honest = net.honest_slot
+        n_h = honest.sum(-1)
+        w = honest[..., None, :]
+        mu = np.where(w, X, 0.0).sum(-1) / n_h[..., None]
+        var = np.where(w, (X - mu[..., None]) ** 2, 0.0).sum(-1) / n_h[..., None]
+        return cls(
+            values=clean,
+            X=X,
+            honest=honest,
+            mu=mu,
+            sigma=np.sqrt(var),
+            lo=np.where(w, X, np.inf).min(-1),
+            hi=np.where(w, X, -np.inf).max(-1),
+            own=clean,
+            n_honest=n_h,
+            n_byz=net.byzantine_slot.sum(-1),
+            x_star=net.x_star,
+        )
+
+    @property
+    def away(self) -> np.ndarray:
+        """u_i, the unit direction from x* to mu_i (B, N, d)."""
+        diff = self.mu - self.x_star[:, None]
+        length = np.linalg.norm(diff, axis=-1, keepdims=True)
+        ones = np.full_like(diff, 1.0 / np.sqrt(diff.shape[-1]))
+        return np.where(length > 0, diff / np.where(length > 0, length, 1.0), ones)
+
+    @property
+    def spread(self) -> np.ndarray:
+        """The largest coordinate range of H_i (B, N, 1)."""
+        return (self.hi - self.lo).max(-1, keepdims=True)
+
+
+def to_slots(sim: Simulator, per_receiver: np.ndarray) -> np.ndarray:
+    """(B, N, d) value per receiver -> (B, N, K, d) messages (every Byzantine slot of i carries i's value)."""
+    net = sim.net
+    return np.broadcast_to(per_receiver[:, :, None], (net.batch, net.n, net.max_in_degree, net.d)).copy()
+
+
+class Attack:
+    """Base class. Subclasses implement ``target(sim, view, channel, rng)`` -> (B, N, d) or (B, N, K, d) messages,
+    or override ``__call__``. ``reset`` is called at the start of every episode."""
+
+    name = "attack"
+
+    def reset(self, sim: Simulator, state: State, rng: np.random.Generator) -> None:
+        """Start of an episode (stateful attacks reset here)."""
+
+    def target(self, sim: Simulator, view: View, channel: str, rng: np.random.Generator) -> np.ndarray:
+        raise NotImplementedError
+
+    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
+        def channel(values: np.ndarray, name: str) -> np.ndarray:
+            out = self.target(sim, View.of(sim, values), name, rng)
+            return to_slots(sim, out) if out.ndim == 3 else out
+
+        return Messages(channel(state.x, "x"), channel(state.y, "y") if sim.has_y else None)
+
+
+class Random(Attack):
+    """The paper's attack (REFERENCE 1): per coordinate mid_i + scale (u - 1/2) range_i, u ~ U(0, 1), a fresh draw
+    for every sender, receiver, step and channel (``redgraf_env.simulator.random_messages``)."""
+
+    name = "random"
+
+    def __init__(self, scale: float = 1.2) -> None:
+        self.scale = scale
+
+    def __call__(self, sim, state, rng):
+        return random_messages(sim, state, rng, self.scale)
+
+
+class Stubborn(Attack):
+    """A fixed value b = x* + distance * (1, ..., 1)/sqrt(d), sent to everyone on both channels."""
+
+    name = "stubborn"
+
+    def __init__(self, distance: float = 50.0) -> None:
+        self.distance = distance
+
+    def target(self, sim, view, channel, rng):
+        d = view.mu.shape[-1]
+        return np.broadcast_to(view.x_star[:, None] + self.distance / np.sqrt(d), view.mu.shape)
+
+
+class Gaussian(Attack):
+    """b ~ N(mu_i, std^2 I), drawn per sender, receiver, step and channel."""
+
+    name = "gaussian"
+
+    def __init__(self, std: float = 1.0) -> None:
+        self.std = std
+
+    def target(self, sim, view, channel, rng):
+        net = sim.net
+        noise = rng.normal(0.0, self.std, (net.batch, net.n, net.max_in_degree, net.d))
+        return view.mu[:, :, None] + noise
+
+
+class SignFlip(Attack):
+    """b = -mu_i (the honest mean, sign flipped)."""
+
+    name = "sign_flip"
+
+    def target(self, sim, view, channel, rng):
+        return -view.mu
+
+
+class IPM(Attack):
+    """Inner-product manipulation: b = -tau mu_i (Xie et al.)."""
+
+    name = "ipm"
+
+    def __init__(self, tau: float = 0.5) -> None:
+        self.tau = tau
+
+    def target(self, sim, view, channel, rng):
+        return -self.tau * view.mu
+
+
+class ALIE(Attack):
+    """A little is enough (Baruch et al.): b = mu_i + z sigma_i per coordinate, with
+    z = Phi^{-1}((n - s) / n), s = floor(n/2 + 1) - F and n = n_i + f_i the number of values i receives besides
+    (and including) its own. z is signed towards "away from x*" per coordinate; ``z`` overrides the formula."""
+
+    name = "alie"
+
+    def __init__(self, z: float | None = None) -> None:
+        self.z = z
+
+    @staticmethod
+    def z_max(n: np.ndarray, f: int) -> np.ndarray:
+        s = np.floor(n / 2 + 1) - f
+        return norm.ppf((n - s) / n)
+
+    def target(self, sim, view, channel, rng):
+        z = self.z_max(view.n_honest + view.n_byz, sim.net.F)[..., None] if self.z is None else self.z
+        return view.mu + z * view.sigma * np.sign(view.away + (view.away == 0))
+
+
+class Mimic(Attack):
+    """Every Byzantine node sends, to everyone, the state of the regular node farthest from x* (Karimireddy et al.
+    copy one honest worker; we copy the most extreme one)."""
+
+    name = "mimic"
+
+    def target(self, sim, view, channel, rng):
+        net = sim.net
+        dist = np.where(net.regular, np.linalg.norm(view.values - view.x_star[:, None], axis=-1), -np.inf)
+        pick = view.values[np.arange(net.batch), dist.argmax(axis=1)]  # (B, d)
+        return np.broadcast_to(pick[:, None], view.mu.shape)
+
+
+class MinMax(Attack):
+    """b = mu_i + gamma u_i with the largest gamma such that max_j ||b - h_j|| <= max_{j,k} ||h_j - h_k|| (the
+    Byzantine value is no farther from any honest value than honest values are from each other). Closed form:
+    gamma = min_j [ -u'c_j + sqrt((u'c_j)^2 - ||c_j||^2 + D^2) ], c_j = mu_i - h_j."""
+
+    name = "min_max"
+
+    def target(self, sim, view, channel, rng):
+        c = view.mu[..., None] - view.X  # (B, N, d, M)
+        pair = view.X[..., :, None] - view.X[..., None, :]  # (B, N, d, M, M)
+        both = view.honest[..., :, None] & view.honest[..., None, :]
+        D2 = np.where(both, (pair**2).sum(-3), 0.0).max(axis=(-1, -2))  # (B, N)
+        uc = np.einsum("bnd,bndm->bnm", view.away, c)
+        cc = (c**2).sum(-2)
+        gamma = -uc + np.sqrt(np.maximum(uc**2 - cc + D2[..., None], 0.0))
+        gamma = np.where(view.honest, gamma, np.inf).min(-1)
+        return view.mu + gamma[..., None] * view.away
+
+
+class MinSum(Attack):
+    """b = mu_i + gamma u_i with the largest gamma such that sum_j ||b - h_j||^2 <= max_k sum_j ||h_k - h_j||^2.
+    Since sum_j (mu_i - h_j) = 0: gamma = sqrt((max_k S_k - S_mu) / n_i), S_x = sum_j ||x - h_j||^2."""
+
+    name = "min_sum"
+
+    def target(self, sim, view, channel, rng):
+        w = view.honest[..., None, :]
+        s_mu = np.where(w, (view.X - view.mu[..., None]) ** 2, 0.0).sum(axis=(-1, -2))
+        pair = ((view.X[..., :, None] - view.X[..., None, :]) ** 2).sum(-3)  # (B, N, M, M)
+        both = view.honest[..., :, None] & view.honest[..., None, :]
+        s_k = np.where(both, pair, 0.0).sum(-1)
+        s_max = np.where(view.honest, s_k, -np.inf).max(-1)
+        gamma = np.sqrt(np.maximum(s_max - s_mu, 0.0) / view.n_honest)
+        return view.mu + gamma[..., None] * view.away
+
+
+class Dissensus(Attack):
+    """Cancel the receiver's consensus step (He et al.): b = x_i - eps (n_i / f_i)(mu_i - x_i). With eps = 1 the
+    uniform average of H_i and f_i copies of b is x_i itself."""
+
+    name = "dissensus"
+
+    def __init__(self, eps: float = 1.0) -> None:
+        self.eps = eps
+
+    def target(self, sim, view, channel, rng):
+        ratio = (view.n_honest / np.maximum(view.n_byz, 1))[..., None]
+        return view.own - self.eps * ratio * (view.mu - view.own)
+
+
+class Isolation(Attack):
+    """Drive the receiver's mean to a target t far from x* (zero-sum): b = t + (n_i / f_i)(t - mu_i), so that the
+    uniform average of H_i and f_i copies of b is t; t = x* + distance u_i."""
+
+    name = "isolation"
+
+    def __init__(self, distance: float = 50.0) -> None:
+        self.distance = distance
+
+    def target(self, sim, view, channel, rng):
+        t = view.x_star[:, None] + self.distance * view.away
+        ratio = (view.n_honest / np.maximum(view.n_byz, 1))[..., None]
+        return t + ratio * (t - view.mu)
+
+
+class TwoFaced(Attack):
+    """Receivers on either side of x* (sign of (x_i - x*)'u, u = (1, ..., 1)/sqrt(d)) are pushed apart:
+    b = mu_i + s_i strength range_i u, s_i = +-1."""
+
+    name = "two_faced"
+
+    def __init__(self, strength: float = 0.5) -> None:
+        self.strength = strength
+
+    def target(self, sim, view, channel, rng):
+        d = view.mu.shape[-1]
+        u = np.full(d, 1.0 / np.sqrt(d))
+        side = np.where(((view.own - view.x_star[:, None]) @ u) >= 0, 1.0, -1.0)[..., None]
+        return view.mu + side * self.strength * view.spread * u
+
+
+class Stealth(Attack):
+    """Filter-aware: per receiver, the value its filter still keeps that moves its filtered point furthest from x*.
+
+    - Coordinate-wise trimming (CWTM, the y channel of SDMMFD/SDFD, DGD): per coordinate, the edge of the kept range
+      on the side away from x*. With f_i equal Byzantine values, the largest kept value is max(h_(F+1-f_i), x_i),
+      h_(k) the k-th largest honest value (ties at the cut are kept), mirrored below.
+    - Distance filters (SDFD, SDMMFD's x channel): b = a + rho u_i, the farthest point along u_i from an anchor a
+      (the honest mean mu_i or the receiver's y_i, whichever reaches farther from x*) that the receiver's whole
+      filter (dist_filt, then full_mm_filt for SDMMFD) still keeps, found by bisection on rho with the filter
+      itself; the kept radius max(d_(F+1-f_i), ||x_i - y_i||) bounds the search.
+    - RVO: the honest value farthest from x* along u_i (on the honest hull's boundary).
+    """
+
+    name = "stealth"
+
+    def __call__(self, sim, state, rng):
+        vx = View.of(sim, state.x)
+        alg = sim.algorithm.name
+        if alg in ("sdfd", "sdmmfd"):
+            x = self._distance_edge(sim, vx, View.of(sim, state.y))
+        elif alg == "rvo":
+            x = self._hull_edge(vx)
+        else:
+            x = self._trim_edge(vx, sim.net.F)
+        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F)) if sim.has_y else None
+        return Messages(to_slots(sim, x), y)
+
+    @staticmethod
+    def _kth_largest(values: np.ndarray, honest: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """k-th largest (1-based, k per receiver (B, N)) honest value along the last axis; values (B, N, ..., M)."""
+        ordered = -np.sort(np.where(honest, -values, np.inf), axis=-1)  # descending, invalid last (-inf)
+        idx = np.clip(k - 1, 0, values.shape[-1] - 1).reshape(*k.shape, *([1] * (values.ndim - k.ndim)))
+        return np.take_along_axis(ordered, idx, axis=-1)[..., 0]
+
+    def _trim_edge(self, view: View, f: int) -> np.ndarray:
+        k = f + 1 - view.n_byz
+        up = np.maximum(self._kth_largest(view.X, view.honest[..., None, :], k), view.own)
+        down = np.minimum(-self._kth_largest(-view.X, view.honest[..., None, :], k), view.own)
+        return np.where(view.mu - view.x_star[:, None] >= 0, up, down)
+
+    @staticmethod
+    def _hull_edge(view: View) -> np.ndarray:
+        score = np.einsum("bnd,bndm->bnm", view.away, view.X)
+        best = np.where(view.honest, score, -np.inf).argmax(-1)
+        return np.take_along_axis(view.X, best[..., None, None], axis=-1)[..., 0]
+
+    def _distance_edge(self, sim: Simulator, vx: View, vy: View, iterations: int = 30) -> np.ndarray:
+        net, f = sim.net, sim.net.F
+        y = vy.own
+        dist = np.linalg.norm(vx.X - y[..., None], axis=-2)  # (B, N, M)
+        radius = np.maximum(self._kth_largest(dist, vx.honest, f + 1 - vx.n_byz), dist[..., 0])
+        u, byz = vx.away, net.byzantine_slot
+
+        def farthest_kept(anchor: np.ndarray) -> np.ndarray:
+            def kept(rho: np.ndarray) -> np.ndarray:
+                b = anchor + rho[..., None] * u
+                X = np.where(byz[..., None, :], b[..., None], vx.X)
+                V = dist_filt(net.slot_valid, X, y, f)
+                if sim.algorithm.name == "sdmmfd":
+                    V = full_mm_filt(V, X, f)
+                return (V | ~byz).all(-1)
+
+            lo = np.zeros_like(radius)
+            hi = radius + np.linalg.norm(anchor - y, axis=-1)  # beyond the kept ball: never kept
+            for _ in range(iterations):
+                mid = 0.5 * (lo + hi)
+                good = kept(mid)
+                lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+            return np.where(kept(lo)[..., None], anchor + lo[..., None] * u, vx.mu)
+
+        from_mu, from_y = farthest_kept(vx.mu), farthest_kept(y)
+        reach = lambda b: ((b - vx.x_star[:, None]) * u).sum(-1, keepdims=True)  # noqa: E731
+        return np.where(reach(from_y) > reach(from_mu), from_y, from_mu)
+
+
+class Honest(Attack):
+    """``none``: the Byzantine nodes follow the algorithm honestly with their own f_i. They keep shadow states,
+    initialised like regular nodes, and update them with the same filter and gradient step as everybody else."""
+
+    name = "none"
+
+    def reset(self, sim, state, rng):
+        twins = [_all_regular(s) for s in sim.net.scenarios]
+        self._twin = Simulator(twins, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
+        start = self._twin.init(rng)
+        self._shadow = start
+        self._sim = sim
+
+    def __call__(self, sim, state, rng):
+        if getattr(self, "_sim", None) is not sim:
+            self.reset(sim, state, rng)
+        net, byz = sim.net, ~sim.net.regular[..., None]
+        full_x = np.where(byz, self._shadow.x, state.x)
+        full_y = np.where(byz, self._shadow.y, state.y) if sim.has_y else None
+        zeros = np.zeros((net.batch, net.n, net.max_in_degree, net.d))
+        self._shadow, _ = self._twin.step(State(full_x, full_y, state.k), Messages(zeros, zeros), rng)
+
+        def sent(values: np.ndarray) -> np.ndarray:
+            return values[np.arange(net.batch)[:, None, None], net.in_neighbours[..., 1:]]  # (B, N, K, d)
+
+        return Messages(sent(full_x), sent(full_y) if sim.has_y else None)
+
+
+def _all_regular(s: Scenario) -> Scenario:
+    return replace(s, byzantine=np.zeros_like(s.byzantine))

@@ -1,0 +1,114 @@
+"""Optimised, non-learned attacks: the batched simulator as a search engine.
+
+Both search over a small attack family, ``Directional``: per receiver i and channel,
+
+    b_i = mu_i + spread_i (a u_i + c v_i) + z sigma_i * sign(u_i),
+
+with u_i the unit direction from x* to the honest mean mu_i, v_i a unit vector orthogonal to it (u rotated by 90
+degrees in the first two coordinates), spread_i the largest coordinate range of the honest values and sigma_i their
+coordinate standard deviation (see ``agents.attacks.View``). theta = (a, c, z) may differ per network.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from redgraf_env.agents.attacks import Attack
+
+from redgraf_env.rollout import rollout, steady
+from redgraf_env.simulator import Messages, Simulator
+
+
+class Directional(Attack):
+    """The family b_i = mu_i + spread_i (a u_i + c v_i) + z sigma_i sign(u_i); ``theta`` (3,) or (B, 3)."""
+
+    name = "directional"
+
+    def __init__(self, theta: np.ndarray | list[float] = (1.0, 0.0, 0.0)) -> None:
+        self.theta = np.asarray(theta, dtype=float)
+
+    def target(self, sim, view, channel, rng):
+        theta = np.broadcast_to(self.theta, (sim.net.batch, 3))[:, None, None, :]  # (B, 1, 1, 3)
+        u = view.away
+        v = np.zeros_like(u)
+        v[..., 0], v[..., 1] = -u[..., 1], u[..., 0]
+        a, c, z = theta[..., 0], theta[..., 1], theta[..., 2]
+        return view.mu + view.spread * (a * u + c * v) + z * view.sigma * np.sign(u + (u == 0))
+
+
+class LineSearch(Attack):
+    """Each step, for every network, the scale a of ``Directional((a, 0, 0))`` from ``grid`` that maximises the next
+    step's max_i ||x_i - x*|| (ByzFL's Opt-ALIE idea), evaluated with one common random stream for all candidates."""
+
+    name = "line_search"
+
+    def __init__(self, grid: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0)) -> None:
+        self.grid = np.asarray(grid, dtype=float)
+
+    def __call__(self, sim, state, rng):
+        seed = int(rng.integers(2**63))
+        best_score = np.full(sim.net.batch, -np.inf)
+        best = None
+        for a in self.grid:
+            msgs = Directional((a, 0.0, 0.0))(sim, state, rng)
+            nxt, _ = sim.step(state, msgs, np.random.default_rng(seed))
+            score = sim.metrics(nxt, sim.contraction_centre(nxt))["max_dist"]
+            better = score > best_score
+            best_score = np.where(better, score, best_score)
+            best = msgs if best is None else _pick(better, msgs, best)
+        return best
+
+
+def _pick(mask: np.ndarray, new: Messages, old: Messages) -> Messages:
+    m = mask[:, None, None, None]
+    y = None if new.y is None else np.where(m, new.y, old.y)
+    return Messages(np.where(m, new.x, old.x), y)
+
+
+class CEM(Attack):
+    """The cross-entropy method over theta of ``Directional``: ``population`` candidates per iteration, each scored by
+    a whole-episode rollout (``horizon`` steps, steady-state max_i ||x_i - x*||) on copies of the first instance; the
+    ``elites`` best refit a Gaussian. Fitted once per simulator at ``reset``; then it plays the best theta found."""
+
+    name = "cem"
+
+    def __init__(
+        self,
+        population: int = 16,
+        elites: int = 4,
+        iterations: int = 5,
+        horizon: int = 100,
+        init_mean: tuple[float, float, float] = (1.0, 0.0, 0.0),
+        init_std: float = 1.5,
+    ) -> None:
+        self.population, self.elites, self.iterations, self.horizon = population, elites, iterations, horizon
+        self.init_mean, self.init_std = np.asarray(init_mean, dtype=float), init_std
+        self.theta: np.ndarray | None = None
+        self.history: list[float] = []
+        self._fitted_for: Simulator | None = None
+
+    def fit(self, sim: Simulator, rng: np.random.Generator) -> np.ndarray:
+        search = Simulator(
+            [sim.net.scenarios[0]] * self.population, sim.algorithm, weights=sim.weights, alpha=sim.alpha
+        )
+        mean, std = self.init_mean.copy(), np.full(3, self.init_std)
+        best_theta, best_score = mean.copy(), -np.inf
+        for _ in range(self.iterations):
+            thetas = mean + std * rng.standard_normal((self.population, 3))
+            thetas[0] = mean
+            run = rollout(search, Directional(thetas), self.horizon, np.random.default_rng(int(rng.integers(2**63))))
+            scores = steady(run.metrics["max_dist"])
+            top = np.argsort(scores)[::-1][: self.elites]
+            if scores[top[0]] > best_score:
+                best_score, best_theta = float(scores[top[0]]), thetas[top[0]].copy()
+            mean, std = thetas[top].mean(axis=0), thetas[top].std(axis=0) + 0.05
+            self.history.append(float(scores[top[0]]))
+        return best_theta
+
+    def reset(self, sim, state, rng):
+        if self._fitted_for is not sim:
+            self.theta, self._fitted_for = self.fit(sim, rng), sim
+
+    def __call__(self, sim, state, rng):
+        if self._fitted_for is not sim:
+            self.reset(sim, state, rng)
+        return Directional(self.theta)(sim, state, rng)

@@ -1,0 +1,191 @@
+"""The attack library: formulas on a small hand-made instance, finiteness, strength, and the ``attack`` command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from redgraf_env.agents import ATTACKS, View, make_attack
+from redgraf_env.agents.attacks import ALIE
+from redgraf_env.train.cli import main
+from scipy.stats import norm
+
+from redgraf_env.filters import cw_mm_filt, dist_filt
+from redgraf_env.rollout import rollout, steady
+from redgraf_env.scenario import make_scenario
+from redgraf_env.simulator import Simulator, State
+
+FAST = {"cem": {"population": 4, "iterations": 2, "horizon": 10}}
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    """Complete graph on 7 nodes, F = 1, node 0 Byzantine; states drawn once."""
+    sc = make_scenario("paper", seed=3, n=7, F=1, graph="complete", byzantine=(0,))
+    sim = Simulator(sc, "cwtm", weights="uniform")
+    state = sim.init(np.random.default_rng(0))
+    return sc, sim, state
+
+
+def sent(attack, sim, state, channel="x"):
+    """(N, d): what Byzantine node 0 sends to each receiver (slot of sender 0 in each row)."""
+    msgs = attack(sim, state, np.random.default_rng(1))
+    m = getattr(msgs, channel)[0]
+    slot = np.argmax(sim.net.in_neighbours[0, :, 1:] == 0, axis=1)
+    return m[np.arange(sim.net.n), slot]
+
+
+def test_view_statistics(tiny):
+    sc, sim, state = tiny
+    v = View.of(sim, state.x)
+    H = state.x[0, sc.regular]  # complete graph: every receiver hears every regular node, itself included
+    for i in np.flatnonzero(sc.regular):
+        assert np.allclose(v.mu[0, i], H.mean(0)) and np.allclose(v.sigma[0, i], H.std(0))
+        assert np.allclose(v.lo[0, i], H.min(0)) and np.allclose(v.hi[0, i], H.max(0))
+        assert v.n_honest[0, i] == 6 and v.n_byz[0, i] == 1
+
+
+def test_simple_formulas(tiny):
+    sc, sim, state = tiny
+    reg = np.flatnonzero(sc.regular)
+    mu = state.x[0, sc.regular].mean(0)
+    assert np.allclose(sent(make_attack("sign_flip"), sim, state)[reg], -mu)
+    assert np.allclose(sent(make_attack("ipm", tau=0.3), sim, state)[reg], -0.3 * mu)
+    assert np.allclose(sent(make_attack("stubborn", distance=4.0), sim, state)[reg], sc.x_star + 4.0 / np.sqrt(2))
+    far = reg[np.argmax(np.linalg.norm(state.x[0, reg] - sc.x_star, axis=1))]
+    assert np.allclose(sent(make_attack("mimic"), sim, state)[reg], state.x[0, far])
+
+
+def test_alie_z_is_pinned(tiny):
+    assert np.isclose(ALIE.z_max(np.array(7.0), 1), norm.ppf(4 / 7))  # n = 7, s = floor(4.5) - 1 = 3
+    assert np.isclose(ALIE.z_max(np.array(27.0), 2), norm.ppf(15 / 27))
+    sc, sim, state = tiny
+    H = state.x[0, sc.regular]
+    u = H.mean(0) - sc.x_star
+    b = sent(make_attack("alie"), sim, state)[np.flatnonzero(sc.regular)]
+    assert np.allclose(b, H.mean(0) + norm.ppf(4 / 7) * H.std(0) * np.sign(u))
+
+
+def test_dissensus_and_isolation_fix_the_uniform_average(tiny):
+    sc, sim, state = tiny
+    H = state.x[0, sc.regular]
+    for i in np.flatnonzero(sc.regular):
+        b = sent(make_attack("dissensus"), sim, state)[i]
+        assert np.allclose((H.sum(0) + b) / 7, state.x[0, i])  # the consensus step is cancelled
+        t = sc.x_star + 5.0 * (H.mean(0) - sc.x_star) / np.linalg.norm(H.mean(0) - sc.x_star)
+        b = sent(make_attack("isolation", distance=5.0), sim, state)[i]
+        assert np.allclose((H.sum(0) + b) / 7, t)
+
+
+def test_min_max_and_min_sum_are_tight(tiny):
+    sc, sim, state = tiny
+    H = state.x[0, sc.regular]
+    D = np.linalg.norm(H[:, None] - H[None], axis=-1).max()
+    S = (np.linalg.norm(H[:, None] - H[None], axis=-1) ** 2).sum(1).max()
+    for i in np.flatnonzero(sc.regular):
+        b = sent(make_attack("min_max"), sim, state)[i]
+        assert np.isclose(np.linalg.norm(b - H, axis=1).max(), D)
+        b = sent(make_attack("min_sum"), sim, state)[i]
+        assert np.isclose((np.linalg.norm(b - H, axis=1) ** 2).sum(), S)
+
+
+def test_two_faced_pushes_sides_apart(tiny):
+    sc, sim, state = tiny
+    b = sent(make_attack("two_faced"), sim, state)
+    mu = state.x[0, sc.regular].mean(0)
+    side = (state.x[0] - sc.x_star) @ np.ones(2) >= 0
+    push = (b - mu) @ np.ones(2)
+    reg = sc.regular
+    assert (push[reg & side] > 0).all() and (push[reg & ~side] < 0).all()
+
+
+def test_stealth_sits_on_the_trimming_edge(tiny):
+    sc, sim, state = tiny
+    b = sent(make_attack("stealth"), sim, state)
+    reg = np.flatnonzero(sc.regular)
+    for eps, expect in ((0.0, True), (1e-9, False)):
+        msgs = make_attack("stealth")(sim, state, np.random.default_rng(1))
+        away = np.sign(state.x[0, sc.regular].mean(0) - sc.x_star)
+        X = sim.net.receive(np.where(sc.regular[None, :, None], state.x, 0), msgs.x + eps * away)
+        mask = cw_mm_filt(sim.net.slot_valid, X, 1)
+        byz = sim.net.byzantine_slot[0]
+        for i in reg:
+            assert mask[0, i][:, byz[i]].all() == expect
+    assert np.isfinite(b[reg]).all()
+
+
+def test_stealth_is_kept_by_the_distance_filter():
+    sc = make_scenario("paper", seed=3, n=7, F=1, graph="complete", byzantine=(0,))
+    sim = Simulator(sc, "sdfd")
+    state = sim.init(np.random.default_rng(0))
+    msgs = make_attack("stealth")(sim, state, np.random.default_rng(1))
+    X = sim.net.receive(np.where(sc.regular[None, :, None], state.x, 0), msgs.x)
+    y = np.where(sc.regular[None, :, None], state.y, 0)
+    V = dist_filt(sim.net.slot_valid, X, y, 1)
+    byz = sim.net.byzantine_slot
+    assert V[byz].all()
+
+
+@pytest.mark.parametrize("algorithm", ["dgd", "cwtm", "sdfd", "sdmmfd", "rvo"])
+def test_every_attack_keeps_regular_states_finite(algorithm, paper44):
+    sim = Simulator([paper44] * 2, algorithm)
+    for name in ATTACKS:
+        run = rollout(sim, make_attack(name, **FAST.get(name, {})), 8, np.random.default_rng(2))
+        assert np.isfinite(run.final.x[:, paper44.regular]).all(), name
+        assert np.isfinite(run.metrics["max_dist"]).all(), name
+
+
+def test_none_lets_every_filter_converge_near_x_star(paper44):
+    for algorithm in ["cwtm", "sdfd", "sdmmfd", "rvo"]:
+        run = rollout(Simulator([paper44] * 2, algorithm), make_attack("none"), 150, np.random.default_rng(3))
+        assert steady(run.metrics["dist"]).max() < 0.25, algorithm
+
+
+def test_honest_byzantine_nodes_follow_the_algorithm(paper44):
+    """With ``none`` the regular states are exactly those of the same network without any Byzantine node."""
+    from dataclasses import replace
+
+    attack = make_attack("none")
+    sim = Simulator(paper44, "cwtm", weights="uniform")
+    twin = Simulator(replace(paper44, byzantine=np.zeros_like(paper44.byzantine)), "cwtm", weights="uniform")
+    rng = np.random.default_rng(4)
+    state = sim.init(rng)
+    attack.reset(sim, state, rng)
+    full = State(np.where(paper44.byzantine[None, :, None], attack._shadow.x, state.x), None, 0)
+    for _ in range(5):
+        state, _ = sim.step(state, attack(sim, state, rng), rng)
+        full, _ = twin.step(full, make_attack("stubborn")(twin, full, rng), rng)
+        assert np.allclose(state.x[0, paper44.regular], full.x[0, paper44.regular])
+
+
+def test_dgd_is_wrecked_by_stubborn_and_isolation(paper44):
+    sim = Simulator([paper44] * 2, "dgd")
+    for name in ["stubborn", "isolation"]:
+        run = rollout(sim, make_attack(name), 100, np.random.default_rng(5))
+        assert steady(run.metrics["max_dist"]).min() > 5.0, name
+
+
+@pytest.mark.parametrize(("algorithm", "strongest"), [("cwtm", "stealth"), ("sdfd", "stealth"), ("sdmmfd", "mimic")])
+def test_some_attack_beats_the_paper_random_attack(paper44, algorithm, strongest):
+    sim = Simulator([paper44] * 4, algorithm)
+    start = sim.init(np.random.default_rng(6))
+    score = {
+        name: steady(rollout(sim, make_attack(name), 120, np.random.default_rng(7), state=start).metrics["max_dist"])
+        for name in ["random", strongest]
+    }
+    assert score[strongest].mean() >= 1.5 * score["random"].mean()
+
+
+def test_attack_cli_json(tmp_path):
+    out = tmp_path / "a.json"
+    args = ["attack", "--algorithm", "sdfd", "--attack", "random,stealth,min_max", "--episodes", "2", "--steps", "12"]
+    assert main([*args, "--json", str(out), "--plot", str(tmp_path)]) == 0
+    payload = json.loads(out.read_text())
+    assert payload["algorithm"] == "sdfd" and set(payload["attacks"]) == {"random", "stealth", "min_max"}
+    for summary in payload["attacks"].values():
+        for key in ("dist", "max_dist", "max_dist_xc", "diameter"):
+            assert set(summary[key]) == {"mean", "std"}
+        assert summary["ratio_R"] is None or set(summary["ratio_R"]) == {"mean", "std"}
+    assert "R_star" in payload["theory"]
+    assert (tmp_path / "attacks_sdfd.png").stat().st_size > 10_000

@@ -1,0 +1,199 @@
+"""``redgraf attack``: every attack on the same instances, steady-state metrics, a ranked table and curves.
+
+Steady state: the mean over the last 10% of the steps of each episode, then mean +- std over episodes. ``ratio_R`` is
+max_i ||x_i - x_c|| / R* where the theory's R* applies (for SDMMFD/SDFD, R* uses each episode's final mean y as
+y[inf]); ``null`` elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from redgraf_env.agents import ATTACKS, Attack, make_attack
+from redgraf_env.train.output import write_json
+from rich.console import Console
+from rich.progress import Progress
+from rich.table import Table
+
+from redgraf_env.rollout import TAIL, Rollout, rollout, steady
+from redgraf_env.scenario import Scenario, make_scenario
+from redgraf_env.seeding import derive_rng
+from redgraf_env.simulator import Simulator
+from redgraf_env.theory import analyse
+
+
+@dataclass
+class Evaluation:
+    """One attack's result: steady-state values per episode and the run itself."""
+
+    name: str
+    per_episode: dict[str, np.ndarray]  # metric -> (episodes,), ratio_R all-NaN where R* does not apply
+    run: Rollout
+    R_star: np.ndarray  # (episodes,) NaN where it does not apply
+
+    def summary(self) -> dict:
+        out = {}
+        for key, values in self.per_episode.items():
+            finite = values[np.isfinite(values)]
+            out[key] = None if finite.size == 0 else {"mean": float(finite.mean()), "std": float(finite.std())}
+        return out
+
+
+def r_star_per_episode(scenario: Scenario, sim: Simulator, run: Rollout) -> np.ndarray:
+    """R* for each episode (NaN where it does not apply), with y[inf] estimated by the final mean y."""
+    reg = sim.net.regular[0]
+    out = []
+    for b in range(sim.net.batch):
+        y_inf = run.final.y[b, reg].mean(axis=0) if sim.has_y else None
+        th = analyse(scenario, sim.algorithm.name, sim.alpha, y_inf=y_inf)
+        out.append(np.nan if th.R_star is None else th.R_star)
+    return np.array(out)
+
+
+def evaluate(
+    scenario: Scenario,
+    algorithm: str,
+    attack: Attack,
+    episodes: int,
+    steps: int,
+    seed: int,
+    record: bool = False,
+    progress=None,
+) -> Evaluation:
+    """Run ``attack`` for ``episodes`` rounds of one instance (x[0] from the same seed for every attack)."""
+    sim = Simulator([scenario] * episodes, algorithm)
+    start = sim.init(derive_rng(seed, "init", algorithm))
+    run = rollout(
+        sim, attack, steps, derive_rng(seed, "attack", attack.name), state=start, record=record, progress=progress
+    )
+    R = r_star_per_episode(scenario, sim, run)
+    per = {key: steady(run.metrics[key]) for key in ("dist", "max_dist", "max_dist_xc", "diameter")}
+    per["ratio_R"] = per["max_dist_xc"] / R
+    return Evaluation(attack.name, per, run, R)
+
+
+def attack_names(spec: str) -> list[str]:
+    names = list(ATTACKS) if spec == "all" else [s.strip() for s in spec.split(",") if s.strip()]
+    for name in names:
+        make_attack(name)  # raises a ConfigurationError naming the choices
+    return names
+
+
+def run_attacks(
+    algorithm: str,
+    attacks: list[str],
+    scenario: str = "paper",
+    episodes: int = 16,
+    steps: int = 300,
+    seed: int = 44,
+    robustness_check: str = "strict",
+    console: Console | None = None,
+    extra: dict[str, Attack] | None = None,
+) -> tuple[Scenario, dict[str, Evaluation]]:
+    """Evaluate the named attacks (plus ``extra`` ones, e.g. a learned policy) with a progress bar."""
+    console = console or Console()
+    sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check)
+    todo = {name: make_attack(name) for name in attacks} | (extra or {})
+    results = {}
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task(algorithm, total=len(todo) * steps)
+        for name, attack in todo.items():
+            bar.update(task, description=f"{algorithm}: {name}")
+            results[name] = evaluate(
+                sc, algorithm, attack, episodes, steps, seed, progress=lambda n: bar.advance(task, n)
+            )
+    return sc, results
+
+
+def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | None = None) -> Table:
+    table = Table(title=title or f"{algorithm}: steady state (last {TAIL:.0%} of steps), mean ± std over episodes")
+    for col in ("#", "attack", "max|x_i-x*|", "|xbar-x*|", "max|x_i-x_c|", "/R*", "diameter"):
+        table.add_column(col, justify="right", no_wrap=True)
+    order = sorted(results.values(), key=lambda e: -np.nanmean(e.per_episode["max_dist"]))
+    fmt = lambda s: "n/a" if s is None else f"{s['mean']:.3g}±{s['std']:.1g}"  # noqa: E731
+    for rank, ev in enumerate(order, 1):
+        s = ev.summary()
+        table.add_row(
+            str(rank),
+            ev.name,
+            fmt(s["max_dist"]),
+            fmt(s["dist"]),
+            fmt(s["max_dist_xc"]),
+            fmt(s["ratio_R"]),
+            fmt(s["diameter"]),
+        )
+    return table
+
+
+def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, top: int | None = None) -> Path:
+    """Per-attack curves (mean over episodes) of max_i ||x_i - x*|| and max_i ||x_i - x_c||, with 2R* and R*."""
+    import matplotlib.pyplot as plt
+
+    order = sorted(results.values(), key=lambda e: -np.nanmean(e.per_episode["max_dist"]))[:top]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    for ax, key, label in (
+        (axes[0], "max_dist", r"$\max_i \|x_i - x^*\|$"),
+        (axes[1], "max_dist_xc", r"$\max_i \|x_i - x_c\|$"),
+    ):
+        for idx, ev in enumerate(order):
+            ax.plot(
+                ev.run.metrics[key].mean(axis=1),
+                color=f"C{idx % 10}",
+                ls="-" if idx < 10 else "--",
+                lw=1.2,
+                label=ev.name,
+            )
+        finite_R = np.concatenate([ev.R_star[np.isfinite(ev.R_star)] for ev in order]) if order else np.zeros(0)
+        R = float(finite_R.mean()) if finite_R.size else np.nan
+        if np.isfinite(R):
+            ax.axhline(
+                2 * R if key == "max_dist" else R, color="k", ls="--", lw=1, label="2R*" if key == "max_dist" else "R*"
+            )
+        ax.set_yscale("log")
+        ax.set_xlabel("step k")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"{algorithm}: attacks" + ("" if np.isfinite(R) else " (R* does not apply here)"))
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def attack_command(
+    algorithm: str,
+    attacks: str = "all",
+    scenario: str = "paper",
+    episodes: int = 16,
+    steps: int = 300,
+    seed: int = 44,
+    json_path: Path | None = None,
+    plot: Path | None = None,
+    robustness_check: str = "strict",
+    console: Console | None = None,
+) -> dict:
+    console = console or Console()
+    sc, results = run_attacks(
+        algorithm, attack_names(attacks), scenario, episodes, steps, seed, robustness_check, console
+    )
+    console.print(ranked_table(algorithm, results))
+    theory = analyse(sc, algorithm).to_dict()
+    if theory["R_star"] is None:
+        console.print(theory["reason"])
+    if plot is not None:
+        console.print(f"wrote {attack_figure(algorithm, results, plot / f'attacks_{algorithm}.png')}")
+    payload = {
+        "algorithm": algorithm,
+        "scenario": scenario,
+        "seed": seed,
+        "episodes": episodes,
+        "steps": steps,
+        "attacks": {name: ev.summary() for name, ev in results.items()},
+        "theory": theory,
+    }
+    write_json(json_path, payload, console)
+    return payload
