@@ -13,10 +13,15 @@ Observation (omniscient, the paper's threat model), a float32 vector:
   with r* the radius of the minimum enclosing ball of the regular local minimisers. ``observation="local"`` shows an
   agent only what its receivers see (the states of its regular receivers and of their regular in-neighbours; the
   joint view shows the union over agents): the other states read 0 and a visibility mask (R) is appended.
-Action, per agent: ``Box(-1, 1, (max_receivers, d_msg))``, d_msg = d (x channel) or 2d (x then y), one row per regular
-  out-neighbour in increasing node order, padding rows ignored. The joint view stacks agents: (A, max_receivers, d_msg).
+Action, per agent: ``Box(-1, 1, (action_rows, d_msg))``, d_msg = d (x channel) or 2d (x then y), one row per regular
+  out-neighbour in increasing node order, padding rows ignored (action_rows = max_receivers); with
+  ``per_receiver=False`` a single row that every receiver gets (action_rows = 1). The joint view stacks agents:
+  (A, action_rows, d_msg).
   ``action_mode="box"``: message = mid_r + (scale / 2) * a * range_r per coordinate, mid and range over receiver r's
   regular in-neighbours plus r, so uniform random actions with scale 1.2 are exactly the paper's random attack.
+  ``action_mode="oriented"``: the same with each coordinate of a signed so that +1 points away from x*
+  (a * sign(mid_r - x*)); uniform random actions are still exactly the paper's attack, and a constant action is a
+  consistent push away from the minimiser.
   ``action_mode="absolute"``: message = x* + radius * r* * a. Actions outside the box are clipped; a non-finite or
   wrongly shaped action raises ValueError naming the agent.
 Reward (shared by all agents): ``mean`` (default) mean_i ||x_i[k+1] - x*|| / r*, ``max`` max_i of the same,
@@ -24,6 +29,8 @@ Reward (shared by all agents): ``mean`` (default) mean_i ||x_i[k+1] - x*|| / r*,
 Start: x_i[0] ~ U(-20, 20)^d, y_i[0] = x_i*, then ``warm_start`` steps of the paper's random attack before the agents
   act, so the reward measures the steady state that the R* bound is about.
 Episode end: truncation after ``horizon`` agent steps; there is no termination.
+Instance: the scenario built from ``instance_seed`` (default: the env's seed), or a fresh one per episode with
+  ``fresh_instances``.
 Infos: dist, gap, diameter, max_dist, max_dist_xc, ratio_R (max_dist_xc / R* where the theory applies, else NaN),
   rejected (discarded non-finite messages).
 """
@@ -43,7 +50,7 @@ from redgraf_env.theory import analyse
 
 REWARDS = ("mean", "max", "centroid", "gap")
 OBSERVATIONS = ("omniscient", "local")
-ACTION_MODES = ("box", "absolute")
+ACTION_MODES = ("box", "oriented", "absolute")
 
 
 @dataclass(frozen=True)
@@ -63,6 +70,8 @@ class EnvOptions:
     delta: bool = False
     fresh_instances: bool = False
     observation: str = "omniscient"
+    instance_seed: int | None = None
+    per_receiver: bool = True
 
     def __post_init__(self) -> None:
         if self.observation not in OBSERVATIONS:
@@ -87,7 +96,7 @@ class AttackGame:
         self.n_envs = n_envs
         self.spec = replace(SCENARIOS[options.scenario], **options.scenario_options)
         self.seed(seed)
-        first = self.spec.build(self._base_seed)
+        first = self.spec.build(self._base_seed if options.instance_seed is None else options.instance_seed)
         self.n_agents = int(first.byzantine.sum())
         if self.n_agents == 0:
             raise ConfigurationError("the scenario has no Byzantine node, so there is no agent")
@@ -154,6 +163,10 @@ class AttackGame:
         return self.d * (2 if self.sim.has_y else 1)
 
     @property
+    def action_rows(self) -> int:
+        return self.max_receivers if self.options.per_receiver else 1
+
+    @property
     def n_regular(self) -> int:
         return self.regular_nodes.shape[1]
 
@@ -187,18 +200,21 @@ class AttackGame:
         self._last = self._reward_quantity(self.state)
 
     def messages(self, actions: np.ndarray) -> Messages:
-        """Turn (B, A, max_receivers, d_msg) actions in [-1, 1] into per-slot Byzantine messages."""
+        """Turn (B, A, action_rows, d_msg) actions in [-1, 1] into per-slot Byzantine messages."""
         opt, net, d = self.options, self.sim.net, self.d
-        a = np.clip(actions, -1.0, 1.0)
+        a = np.broadcast_to(np.clip(actions, -1.0, 1.0), (self.n_envs, self.n_agents, self.max_receivers, self.d_msg))
         channels = [self.state.x] + ([self.state.y] if self.sim.has_y else [])
         out = []
         b, ag, r, recv, slot = self._edges
         for c, values in enumerate(channels):
             act = a[..., c * d : (c + 1) * d]
-            if opt.action_mode == "box":
+            if opt.action_mode in ("box", "oriented"):
                 mid, spread = honest_spread(net, values)
                 idx = np.arange(self.n_envs)[:, None, None]
-                msg = mid[idx, self.receivers] + 0.5 * opt.scale * act * spread[idx, self.receivers]
+                mid, spread = mid[idx, self.receivers], spread[idx, self.receivers]
+                if opt.action_mode == "oriented":  # +1 points away from x*, coordinate by coordinate
+                    act = act * np.where(mid >= net.x_star[:, None, None, :], 1.0, -1.0)
+                msg = mid + 0.5 * opt.scale * act * spread
             else:
                 msg = net.x_star[:, None, None, :] + opt.radius * self.r_star[:, None, None, None] * act
             inbox = np.zeros((self.n_envs, net.n, net.max_in_degree, d))
@@ -207,7 +223,7 @@ class AttackGame:
         return Messages(out[0], out[1] if self.sim.has_y else None)
 
     def validate(self, actions: np.ndarray) -> np.ndarray:
-        want = (self.n_envs, self.n_agents, self.max_receivers, self.d_msg)
+        want = (self.n_envs, self.n_agents, self.action_rows, self.d_msg)
         actions = np.asarray(actions, dtype=float)
         if actions.shape != want:
             raise ValueError(
@@ -318,7 +334,7 @@ class ParallelAttackEnv(ParallelEnv):
         self.possible_agents = [f"byzantine_{int(v)}" for v in self.game.agent_nodes[0]]
         self.agents: list[str] = []
         self._obs_space = _box((self.game.obs_size(False),))
-        self._act_space = spaces.Box(-1.0, 1.0, (self.game.max_receivers, self.game.d_msg), np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, (self.game.action_rows, self.game.d_msg), np.float32)
         self.state_space = _box((self.game.obs_size(True),))
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -390,7 +406,7 @@ class JointAttackEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_space = _box((self.game.obs_size(True),))
         self.action_space = spaces.Box(
-            -1.0, 1.0, (self.game.n_agents, self.game.max_receivers, self.game.d_msg), np.float32
+            -1.0, 1.0, (self.game.n_agents, self.game.action_rows, self.game.d_msg), np.float32
         )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -421,9 +437,9 @@ class AttackVecEnv(VecEnv):
         self.game = AttackGame(n_envs, self.options, seed)
         g = self.game
         if mode == "joint":
-            obs, act, num = _box((g.obs_size(True),)), (g.n_agents, g.max_receivers, g.d_msg), n_envs
+            obs, act, num = _box((g.obs_size(True),)), (g.n_agents, g.action_rows, g.d_msg), n_envs
         else:
-            obs, act, num = _box((g.obs_size(False),)), (g.max_receivers, g.d_msg), n_envs * g.n_agents
+            obs, act, num = _box((g.obs_size(False),)), (g.action_rows, g.d_msg), n_envs * g.n_agents
         super().__init__(num, obs, spaces.Box(-1.0, 1.0, act, np.float32))
         self._actions: np.ndarray | None = None
 
@@ -446,7 +462,7 @@ class AttackVecEnv(VecEnv):
 
     def step_wait(self):
         g = self.game
-        actions = self._actions.reshape(g.n_envs, g.n_agents, g.max_receivers, g.d_msg)
+        actions = self._actions.reshape(g.n_envs, g.n_agents, g.action_rows, g.d_msg)
         reward, truncated, metrics = g.step(actions)
         obs = self._obs()
         per = 1 if self.mode == "joint" else g.n_agents

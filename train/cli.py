@@ -81,6 +81,32 @@ def build_parser() -> argparse.ArgumentParser:
     att.add_argument("--json", type=Path, default=None, dest="json_path")
     att.add_argument("--plot", type=Path, default=None, help="folder for attacks_<algorithm>.png")
     _allow_weak_graph(att)
+
+    tra = sub.add_parser("train", help="train an SB3 attacker against one filter (resumable)")
+    tra.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS), help="the filter to attack")
+    tra.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm")
+    tra.add_argument("--scenario", default="paper")
+    tra.add_argument("--instance-seed", type=int, default=44, help="seed of the scenario instance (default 44)")
+    tra.add_argument("--timesteps", type=int, default=100_000)
+    tra.add_argument("--n-envs", type=int, default=None, help="networks per batch (default: the config's)")
+    tra.add_argument("--mode", choices=["joint", "shared"], default=None)
+    tra.add_argument("--seed", type=int, default=0)
+    tra.add_argument("--out", type=Path, default=Path("runs/train"))
+    tra.add_argument("--config", type=Path, default=None, help="YAML merged over the algorithm's defaults")
+    tra.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. hyperparams.n_steps=64"
+    )
+    tra.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/latest")
+    tra.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    st = sub.add_parser("stress", help="stress-test each filter's R* bound with every attack and a learned one")
+    st.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
+    st.add_argument("--scenario", default="paper", help="paper, or isotropic (where every filter's R* applies)")
+    st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
+    st.add_argument("--seed", type=int, default=44)
+    st.add_argument("--out", type=Path, default=Path("runs/stress"))
+    st.add_argument("--json", type=Path, default=None, dest="json_path")
+    _allow_weak_graph(st)
     return parser
 
 
@@ -127,6 +153,30 @@ def main(argv: list[str] | None = None) -> int:
                 json_path=args.json_path,
                 plot=args.plot,
                 robustness_check=args.robustness_check,
+            )
+        elif args.command == "train":
+            from redgraf_env.train.train import train
+
+            train(
+                args.algorithm,
+                args.algo,
+                args.scenario,
+                args.timesteps,
+                args.n_envs,
+                args.mode,
+                args.seed,
+                args.out,
+                args.config,
+                args.set,
+                args.resume,
+                args.instance_seed,
+                progress_bar=not args.no_progress,
+            )
+        elif args.command == "stress":
+            from redgraf_env.train.stress import stress
+
+            stress(
+                args.algorithms, args.scenario, args.budget, args.seed, args.out, args.json_path, args.robustness_check
             )
     except ConfigurationError as err:
         raise SystemExit(f"redgraf: configuration error: {err}") from None

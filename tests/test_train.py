@@ -1,0 +1,150 @@
+"""Training: crash-safe resume, determinism, off-policy buffers, the learned attack's interface, the stress command."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from redgraf_env.agents import load
+from redgraf_env.train import stress as stress_module
+from redgraf_env.train.cli import main
+from redgraf_env.train.train import load_config
+
+from redgraf_env.rollout import rollout
+from redgraf_env.scenario import make_scenario
+from redgraf_env.simulator import Simulator
+
+SMALL = ["--set", "n_envs=4", "--set", "eval.episodes=2", "--set", "eval.steps=20", "--no-progress"]
+
+
+def train_args(out: Path, timesteps: int, *extra: str) -> list[str]:
+    return ["train", "--algorithm", "cwtm", "--timesteps", str(timesteps), "--out", str(out), *SMALL, *extra]
+
+
+def params(path: Path) -> dict[str, torch.Tensor]:
+    from stable_baselines3 import PPO
+
+    return PPO.load(path, device="cpu").policy.state_dict()
+
+
+def test_config_overrides_and_errors(tmp_path):
+    cfg = load_config("ppo", overrides=["hyperparams.learning_rate=1e-3", "env.horizon=50", "mode=joint"])
+    assert cfg["hyperparams"]["learning_rate"] == 1e-3 and cfg["env"]["horizon"] == 50 and cfg["mode"] == "joint"
+    extra = tmp_path / "c.yaml"
+    extra.write_text("hyperparams: {n_steps: 64}\n")
+    assert load_config("ppo", extra)["hyperparams"]["n_steps"] == 64
+    with pytest.raises(SystemExit, match="configuration error"):
+        main(["train", "--resume", "--out", str(tmp_path / "nothing"), "--no-progress"])
+
+
+def test_same_seed_same_model(tmp_path):
+    for name in ("a", "b"):
+        assert main(train_args(tmp_path / name, 2048, "--seed", "3")) == 0
+    a, b = params(tmp_path / "a" / "final" / "model.zip"), params(tmp_path / "b" / "final" / "model.zip")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert main(train_args(tmp_path / "c", 2048, "--seed", "4")) == 0
+    c = params(tmp_path / "c" / "final" / "model.zip")
+    assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
+def test_resume_after_sigkill(tmp_path):
+    out, freq = tmp_path / "run", 1024
+    cmd = [
+        sys.executable,
+        "-m",
+        "redgraf_env.train.cli",
+        *train_args(out, 8192, "--set", f"checkpoint_freq={freq}", "--set", "eval.freq=2048"),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    latest = out / "checkpoints" / "latest"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if latest.exists() and int(latest.read_text().split("-")[1]) >= 3 * freq:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = json.loads((out / "status.json").read_text())["timesteps"]
+    # everything already written is intact: the published checkpoint and the best model load
+    ckpt = out / "checkpoints" / latest.read_text().strip()
+    params(ckpt / "model.zip")
+    assert load(out, which="best") is not None
+    assert main(["train", "--resume", "--timesteps", "8192", "--out", str(out), "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timesteps"] >= 8192
+    assert summary["resumed_from"] == int(ckpt.name.split("-")[1])
+    assert killed_at - summary["resumed_from"] <= freq + 1024  # at most one interval (and one rollout) lost
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_checkpoint_keeps_the_replay_buffer(tmp_path, algo):
+    out = tmp_path / algo
+    extra = [
+        "--algo",
+        algo,
+        "--set",
+        "hyperparams.learning_starts=64",
+        "--set",
+        "hyperparams.buffer_size=5000",
+        "--set",
+        "checkpoint_freq=256",
+        "--set",
+        "eval.freq=100000",
+        "--set",
+        "hyperparams.gradient_steps=1",
+    ]
+    assert main(train_args(out, 512, *extra)) == 0
+    ckpt = out / "checkpoints" / (out / "checkpoints" / "latest").read_text().strip()
+    assert (ckpt / "replay_buffer.pkl").stat().st_size > 1000
+    assert main(["train", "--resume", "--timesteps", "768", "--out", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "summary.json").read_text())["timesteps"] >= 768
+
+
+def test_learned_policy_is_an_attack(tmp_path, paper44):
+    assert main(train_args(tmp_path / "p", 1024)) == 0
+    attack = load(tmp_path / "p", which="final")
+    sim = Simulator([paper44] * 2, "cwtm")
+    run = rollout(sim, attack, 20, np.random.default_rng(0))
+    assert np.isfinite(run.final.x[:, paper44.regular]).all()
+    again = rollout(sim, load(tmp_path / "p", which="final"), 20, np.random.default_rng(0))
+    assert np.array_equal(run.metrics["max_dist"], again.metrics["max_dist"])
+
+
+def test_stress_smoke(tmp_path, monkeypatch):
+    monkeypatch.setitem(stress_module.BUDGETS, "quick", stress_module.Budget(episodes=2, steps=12, timesteps=512))
+    monkeypatch.setitem(stress_module.ATTACKS, "cem", stress_module.ATTACKS["random"])  # keep the smoke test short
+    out = tmp_path / "s"
+    assert (
+        main(
+            [
+                "stress",
+                "--algorithms",
+                "cwtm",
+                "--scenario",
+                "isotropic",
+                "--out",
+                str(out),
+                "--json",
+                str(tmp_path / "s.json"),
+            ]
+        )
+        == 0
+    )
+    payload = json.loads((tmp_path / "s.json").read_text())
+    entry = payload["algorithms"]["cwtm"]
+    assert entry["theory"]["R_star"] is not None and entry["assumptions_hold"] is True
+    assert entry["strongest"] in {*entry["attacks"], "learned"}
+    assert isinstance(entry["violation"], bool) and entry["tightness"] is not None
+    assert "max_dist_xc" in entry["learned"] and "max_dist_xc" in entry["attacks"]["stealth"]
+    for name in ("report.md", "results.json", "ratio.png", "curves_cwtm.png"):
+        assert (out / name).stat().st_size > 100
+    assert make_scenario("isotropic", seed=44).r_star > 0
