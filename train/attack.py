@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 from redgraf_env.agents import ATTACKS, Attack, make_attack
-from redgraf_env.train.output import write_json
+from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -93,7 +93,7 @@ def run_attacks(
     extra: dict[str, Attack] | None = None,
 ) -> tuple[Scenario, dict[str, Evaluation]]:
     """Evaluate the named attacks (plus ``extra`` ones, e.g. a learned policy) with a progress bar."""
-    console = console or Console()
+    console = console or make_console()
     sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check)
     todo = {name: make_attack(name) for name in attacks} | (extra or {})
     results = {}
@@ -176,7 +176,7 @@ def attack_command(
     robustness_check: str = "strict",
     console: Console | None = None,
 ) -> dict:
-    console = console or Console()
+    console = console or make_console()
     sc, results = run_attacks(
         algorithm, attack_names(attacks), scenario, episodes, steps, seed, robustness_check, console
     )

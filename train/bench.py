@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import write_json
+from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.table import Table
 
@@ -49,7 +49,7 @@ def bench(
     import torch
 
     torch.set_num_threads(1)
-    console = console or Console()
+    console = console or make_console()
     scenario = make_scenario("paper", seed=44)
     rows = []
     table = Table(title=f"Simulator.step on the paper scenario (N = 40, d = 2), {weights} weights, median of {repeats}")
@@ -106,7 +106,7 @@ def bench_env(
     import redgraf_env
 
     torch.set_num_threads(1)
-    console = console or Console()
+    console = console or make_console()
     n_envs = n_envs or [1, 64, 1024]
     rows = []
     env = redgraf_env.parallel_env(algorithm, warm_start=0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import write_json
+from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.table import Table
 
@@ -24,7 +24,7 @@ def graph_report(
     console: Console | None = None,
     **overrides,
 ) -> dict:
-    console = console or Console()
+    console = console or make_console()
     sc = make_scenario(scenario, seed=seed, **overrides)
     g = sc.graph
     deg = g.in_degree

@@ -15,3 +15,10 @@ def write_json(path: Path | None, payload: dict, console: Console) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(payload, indent=2))
     console.print(f"wrote {path}")
+
+
+def make_console() -> Console:
+    """A rich console; 140 columns wide when the output is not a terminal (logs), so tables are not truncated."""
+    import sys
+
+    return Console() if sys.stdout.isatty() else Console(width=140)

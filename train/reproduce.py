@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import write_json
+from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -73,7 +73,7 @@ def reproduce(
     """Run every (alpha, algorithm) on ``rounds`` copies of one instance; return the JSON-shaped results.
 
     Each algorithm's robustness assumption is checked first (``robustness_check`` "strict" or "warn")."""
-    console = console or Console()
+    console = console or make_console()
     algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm", "rvo"]
     base = make_scenario(scenario, seed=seed)
     for alg in algorithms:

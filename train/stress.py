@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from redgraf_env.agents import ATTACKS, load
 from redgraf_env.train.attack import Evaluation, attack_figure, evaluate, ranked_table, run_attacks
-from redgraf_env.train.output import write_json
+from redgraf_env.train.output import make_console, write_json
 from redgraf_env.train.train import train
 from rich.console import Console
 from rich.panel import Panel
@@ -202,7 +202,7 @@ def stress(
 ) -> dict:
     from redgraf_env.scenario import make_scenario
 
-    console = console or Console()
+    console = console or make_console()
     plan = BUDGETS[budget]
     out.mkdir(parents=True, exist_ok=True)
     report = {}

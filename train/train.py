@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 from redgraf_env.agents.policy import PolicyAttack, sb3_class
 from redgraf_env.train.attack import evaluate
+from redgraf_env.train.output import make_console
 from rich.console import Console
 
 from redgraf_env.envs import EnvOptions, make_vec_env
@@ -264,7 +265,7 @@ def train(
     import torch
 
     torch.set_num_threads(1)
-    console = console or Console()
+    console = console or make_console()
     out = Path(out)
     tb = out / "tb"
     if resume:
