@@ -189,3 +189,41 @@ def test_attack_cli_json(tmp_path):
         assert summary["ratio_R"] is None or set(summary["ratio_R"]) == {"mean", "std"}
     assert "R_star" in payload["theory"]
     assert (tmp_path / "attacks_sdfd.png").stat().st_size > 10_000
+
+
+def test_gaussian_is_centred_on_the_honest_mean(tiny):
+    sc, sim, state = tiny
+    msgs = make_attack("gaussian", std=0.5)(sim, state, np.random.default_rng(0))
+    mu = state.x[0, sc.regular].mean(0)
+    byz = sim.net.byzantine_slot[0, :, 1:]
+    drawn = msgs.x[0][byz] - mu  # one draw per receiver
+    assert drawn.shape == (6, 2) and np.abs(drawn).max() < 0.5 * 5
+
+
+def test_line_search_picks_the_best_scale_on_the_grid(paper44):
+    from redgraf_env.agents import Directional, LineSearch
+
+    sim = Simulator([paper44] * 2, "cwtm")
+    state = sim.init(np.random.default_rng(0))
+    grid = (0.0, 0.5, 2.0)
+    seed_rng = np.random.default_rng(1)
+    seed = int(np.random.default_rng(1).integers(2**63))
+    chosen = LineSearch(grid)(sim, state, seed_rng)
+    score = lambda m: sim.metrics(sim.step(state, m, np.random.default_rng(seed))[0], paper44.c_star[None])["max_dist"]  # noqa: E731
+    best = np.max([score(Directional((a, 0, 0))(sim, state, None)) for a in grid], axis=0)
+    assert np.allclose(score(chosen), best)
+
+
+def test_cem_finds_a_stronger_push_than_its_start(paper44):
+    from redgraf_env.agents import CEM, Directional
+
+    cem = CEM(population=8, elites=2, iterations=3, horizon=60, init_mean=(0.0, 0.0, 0.0), init_std=1.0)
+    sim = Simulator([paper44] * 2, "cwtm")
+    start = sim.init(np.random.default_rng(0))
+    cem.reset(sim, start, np.random.default_rng(1))
+    assert cem.theta.shape == (3,) and len(cem.history) == 3
+
+    def score(attack):
+        return steady(rollout(sim, attack, 60, np.random.default_rng(2), state=start).metrics["max_dist"]).mean()
+
+    assert score(Directional(cem.theta)) > 1.2 * score(Directional((0.0, 0.0, 0.0)))
