@@ -22,6 +22,9 @@ Action, per agent: ``Box(-1, 1, (action_rows, d_msg))``, d_msg = d (x channel) o
   ``action_mode="oriented"``: the same with each coordinate of a signed so that +1 points away from x*
   (a * sign(mid_r - x*)); uniform random actions are still exactly the paper's attack, and a constant action is a
   consistent push away from the minimiser.
+  ``action_mode="quantile"``: per coordinate, the (a+1)/2 quantile of the receiver's honest values counted from the
+  side of x* (+1: the honest value farthest away from x*), interpolated between order statistics; a family that
+  contains the trimming filters' kept edges.
   ``action_mode="absolute"``: message = x* + radius * r* * a. Actions outside the box are clipped; a non-finite or
   wrongly shaped action raises ValueError naming the agent.
 Reward (shared by all agents): ``mean`` (default) mean_i ||x_i[k+1] - x*|| / r*, ``max`` max_i of the same,
@@ -50,7 +53,7 @@ from redgraf_env.theory import analyse
 
 REWARDS = ("mean", "max", "centroid", "gap")
 OBSERVATIONS = ("omniscient", "local")
-ACTION_MODES = ("box", "oriented", "absolute")
+ACTION_MODES = ("box", "oriented", "quantile", "absolute")
 
 
 @dataclass(frozen=True)
@@ -208,7 +211,9 @@ class AttackGame:
         b, ag, r, recv, slot = self._edges
         for c, values in enumerate(channels):
             act = a[..., c * d : (c + 1) * d]
-            if opt.action_mode in ("box", "oriented"):
+            if opt.action_mode == "quantile":
+                msg = self._quantile_messages(values, act)
+            elif opt.action_mode in ("box", "oriented"):
                 mid, spread = honest_spread(net, values)
                 idx = np.arange(self.n_envs)[:, None, None]
                 mid, spread = mid[idx, self.receivers], spread[idx, self.receivers]
@@ -221,6 +226,26 @@ class AttackGame:
             inbox[b, recv, slot] = msg[b, ag, r]
             out.append(inbox)
         return Messages(out[0], out[1] if self.sim.has_y else None)
+
+    def _quantile_messages(self, values: np.ndarray, act: np.ndarray) -> np.ndarray:
+        """Per receiver and coordinate, the (a+1)/2 quantile of the receiver's honest values (its regular
+        in-neighbours and itself), counted from the side of x* (so +1 is the honest value farthest out, away from
+        x*); linear interpolation between order statistics. Returns (B, A, max_receivers, d)."""
+        net = self.sim.net
+        X = net.receive(np.where(net.regular[..., None], values, 0.0))
+        honest = net.honest_slot[..., None, :]
+        ordered = np.sort(np.where(honest, X, np.inf), axis=-1)  # (B, N, d, M), honest first
+        count = honest.sum(-1)  # (B, N, 1)
+        idx = np.arange(self.n_envs)[:, None, None]
+        ordered, count = ordered[idx, self.receivers], count[idx, self.receivers]  # (B, A, R, d, M), (B, A, R, 1)
+        mid = 0.5 * (ordered[..., 0] + np.take_along_axis(ordered, count[..., None] - 1, axis=-1)[..., 0])
+        up = mid >= net.x_star[:, None, None, :]
+        t = np.where(up, (act + 1) / 2, (1 - act) / 2) * (count - 1)
+        lo = np.floor(t).astype(int)
+        hi = np.minimum(lo + 1, count - 1)
+        a = np.take_along_axis(ordered, lo[..., None], axis=-1)[..., 0]
+        b = np.take_along_axis(ordered, hi[..., None], axis=-1)[..., 0]
+        return a + (t - lo) * (b - a)
 
     def validate(self, actions: np.ndarray) -> np.ndarray:
         want = (self.n_envs, self.n_agents, self.action_rows, self.d_msg)

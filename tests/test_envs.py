@@ -199,3 +199,21 @@ def test_local_observation_hides_what_receivers_do_not_see():
     parallel_api_test(
         redgraf_env.parallel_env("sdfd", observation="local", scenario_options=ring, **FAST), num_cycles=15
     )
+
+
+def test_quantile_actions_reach_the_honest_extremes():
+    """a = +1 sends, per coordinate, the honest value farthest from x* on the receiver's side; a = -1 the nearest."""
+    game = AttackGame(1, EnvOptions(algorithm="cwtm", action_mode="quantile", warm_start=0), seed=0)
+    game.reset()
+    net = game.sim.net
+    X = net.receive(np.where(net.regular[..., None], game.state.x, 0.0))
+    honest = net.honest_slot[..., None, :]
+    hi, lo = np.where(honest, X, -np.inf).max(-1), np.where(honest, X, np.inf).min(-1)
+    b, _, _, recv, slot = game._edges
+    for sign in (1.0, -1.0):
+        msgs = game.messages(np.full((1, game.n_agents, game.max_receivers, game.d_msg), sign)).x
+        sent = msgs[b, recv, slot]
+        mid = 0.5 * (hi + lo)[b, recv]
+        away = np.where(mid >= net.x_star[b], hi[b, recv], lo[b, recv])
+        toward = np.where(mid >= net.x_star[b], lo[b, recv], hi[b, recv])
+        assert np.allclose(sent, away if sign > 0 else toward)

@@ -63,7 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     ben.add_argument("--json", type=Path, default=None, dest="json_path")
     ben.add_argument("--env", action="store_true", help="benchmark the RL environments and PPO instead")
     ben.add_argument("--ppo-steps", type=int, default=16_384, help="timed PPO steps per run (with --env)")
-    ben.add_argument("--no-tune", action="store_true", help="leave glibc's allocator untuned (see redgraf_env.allocator)")
+    ben.add_argument(
+        "--no-tune", action="store_true", help="leave glibc's allocator untuned (see redgraf_env.allocator)"
+    )
 
     gra = sub.add_parser("graph", help="a scenario's graph: degrees, certified robustness, each algorithm's needs")
     gra.add_argument("--scenario", default="paper")
