@@ -136,7 +136,9 @@ def ratio_figure(report: dict, path: Path) -> Path:
             entry = report[alg]["learned"] if name == "learned" else report[alg]["attacks"][name]
             grid[r, c] = np.nan if entry["ratio_R"] is None else entry["ratio_R"]
     fig, ax = plt.subplots(figsize=(1 + 0.6 * len(names), 1.2 + 0.6 * len(algs)))
-    im = ax.imshow(grid, cmap="magma", aspect="auto")
+    cmap = plt.get_cmap("magma").copy()
+    cmap.set_bad("0.85")
+    im = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, aspect="auto")
     ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
     ax.set_yticks(range(len(algs)), algs)
     for r in range(len(algs)):
@@ -149,7 +151,7 @@ def ratio_figure(report: dict, path: Path) -> Path:
                 ha="center",
                 va="center",
                 fontsize=6,
-                color="w" if np.isnan(grid[r, c]) or grid[r, c] < np.nanmax(grid) / 2 else "k",
+                color="w" if np.isfinite(grid[r, c]) and grid[r, c] < np.nanmax(grid) / 2 else "k",
             )
     fig.colorbar(im, ax=ax, label="max ||x_i - x_c|| / R*")
     ax.set_title("achieved / R* (n/a: R* does not apply)")
