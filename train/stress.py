@@ -179,7 +179,21 @@ def _markdown(report: dict, scenario: str, budget: str, seed: int) -> str:
         )
     lines += ["", "![achieved / R*](ratio.png)", ""]
     for alg, r in report.items():
-        lines += [f"## {alg}", "", f"Theory: {r['theory']['reason']}", ""]
+        th, rob = r["theory"], r["robustness"] or {}
+        fmt = lambda v: "n/a" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+        lines += [
+            f"## {alg}",
+            "",
+            "| gamma | x_c | r_c | R* | 2R* | rate | reduction | robustness needed | certified |",
+            "|---|---|---|---|---|---|---|---|---|",
+            f"| {fmt(th['gamma'])} | {th['x_c_source']} | {fmt(th['r_c'])} | {fmt(th['R_star'])} | "
+            f"{fmt(th['two_R_star'])} | {fmt(th['rate'])} | {th['reduction'] or 'none'} | "
+            f"{th['robustness_needed']} | {rob.get('lower', '?')}..{rob.get('upper', '?')} "
+            f"({'holds' if rob.get('holds') else 'not certified'}) |",
+            "",
+            f"Theory: {th['reason']}",
+            "",
+        ]
         lines += ["| attack | max ‖x_i−x*‖ | ‖x̄−x*‖ | max ‖x_i−x_c‖ | / R* | diameter |", "|---|---|---|---|---|---|"]
         rows = {**r["attacks"], "learned": r["learned"]}
         for name, e in sorted(rows.items(), key=lambda kv: -kv[1]["max_dist"]):
