@@ -18,7 +18,8 @@ Two exact methods:
   (Sutherland-Hodgman) and reads the extremes off the polygon. Collinear point sets are handled on their line.
 
 Numerics: each point set is centred on its coordinate-wise median and scaled by r, the (|X| - F)-th smallest distance
-to it (Safe lies in that unit ball). Points within 1e-11 of a line (plus its rounding error) count as on it, no line is drawn
+to it (Safe lies in that unit ball; norms are computed without underflow, and points more than 1e100 frame radii
+away are pulled in along their direction, so nothing overflows). Points within 1e-11 of a line (plus its rounding error) count as on it, no line is drawn
 through two points closer than 1e-11 (their direction would be rounding noise), and clipping keeps vertices up to
 1e-10 outside a half-plane: the result is the safe region of a point set moved by about that much, so it stays in the
 regular hull up to about 1e-10 r, and a region that is exactly a point or a segment does not come out empty. When |X| < (d + 1)F + 1, or Safe comes
@@ -77,8 +78,32 @@ def _frame(points: np.ndarray, f: int) -> tuple[np.ndarray, float]:
     centre = np.empty(d)
     for l in range(d):
         centre[l] = np.median(points[:, l])
-    dist = np.sqrt(((points - centre) ** 2).sum(axis=1))
+    dist = np.empty(m)
+    for j in range(m):  # each norm scaled by its largest coordinate: no underflow for 1e-300-wide sets
+        dev = points[j] - centre
+        big = np.abs(dev).max()
+        dist[j] = 0.0 if big == 0.0 else big * np.sqrt(((dev / big) ** 2).sum())
     return centre, np.sort(dist)[m - f - 1]
+
+
+_FAR = 1e100
+"""In the unit frame, points beyond this radius are pulled in along their direction (no overflow: a point 1e100
+frame radii away already lies on the same side of every line through the region as one farther out)."""
+
+
+@njit(cache=True)
+def _to_frame(points: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
+    """(points - centre) / scale, with points farther than _FAR frame radii moved radially to _FAR."""
+    q = np.empty_like(points)
+    for j in range(points.shape[0]):
+        dev = points[j] - centre
+        big = np.abs(dev).max()
+        if big > _FAR * scale:
+            unit = dev / big
+            q[j] = _FAR * unit / np.sqrt((unit**2).sum())
+        else:
+            q[j] = dev / scale
+    return q
 
 
 # --- the exact LP, any dimension ------------------------------------------------------------------------------------
@@ -94,7 +119,7 @@ def safe_extremes_lp(points: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray
     centre, scale = _frame(points, f)
     if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
         return np.broadcast_to(centre, (2, d, d)).copy()
-    q = (points - centre) / scale
+    q = _to_frame(points, centre, scale)
     subsets = [np.setdiff1d(np.arange(m), drop) for drop in combinations(range(m), f)]
     k = m - f
     n_var = d + len(subsets) * k
@@ -242,7 +267,7 @@ def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> 
     if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
         poly[0] = centre
         return 1
-    count = _safe_region_2d((pts - centre) / scale, m, f, poly, work)
+    count = _safe_region_2d(_to_frame(pts, centre, scale), m, f, poly, work)
     for k in range(count):
         poly[k] = centre + scale * poly[k]
     return count
@@ -258,9 +283,9 @@ def _safe_points_2d(P: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray,
     for s in range(P.shape[0]):
         pts = P[s][valid[s]]
         nv = _polygon_2d(pts, f, poly, work) if pts.shape[0] >= 3 * f + 1 else 0
-        ok[s] = nv > 0
         if nv > 0:
             point[s, 0], point[s, 1] = _extreme_mean(poly, nv)
+        ok[s] = nv > 0 and np.isfinite(point[s, 0]) and np.isfinite(point[s, 1])
 
 
 def safe_polygon(points: np.ndarray, f: int) -> np.ndarray:

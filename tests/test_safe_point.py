@@ -174,3 +174,21 @@ def test_lp_path_in_three_dimensions():
     pts = np.vstack([reg, [[1e6, 0, 0]]])
     p, fb = one(pts, 1)
     assert not fb and hull_residual(reg, p) <= 1e-7
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_extreme_scales_neither_underflow_nor_overflow(seed):
+    """Regular sets from 1e-305 to 1e8 wide, Byzantine points anywhere from 1e-300 to 1e15 (the message limit)."""
+    rng = np.random.default_rng(seed)
+    f = int(rng.integers(1, 3))
+    scale = 10.0 ** rng.uniform(-305, 8)
+    reg = (
+        rng.normal(size=2) * scale * rng.choice([0, 1, 1e6])
+        + rng.normal(size=(int(rng.integers(2 * f + 1, 11)), 2)) * scale
+    )
+    byz = rng.choice([-1, 1], size=(f, 2)) * 10.0 ** rng.uniform(-300, 15, size=(f, 2))
+    pts = np.vstack([reg, byz])[rng.permutation(len(reg) + f)]
+    p, fell_back = one(pts, f)
+    assert np.isfinite(p).all() and not fell_back
+    assert hull_residual(reg, p) <= 1e-9 * max(float(np.abs(reg).max()), 1e-300)
