@@ -79,11 +79,23 @@ def _frame(points: np.ndarray, f: int) -> tuple[np.ndarray, float]:
     for l in range(d):
         centre[l] = np.median(points[:, l])
     dist = np.empty(m)
-    for j in range(m):  # each norm scaled by its largest coordinate: no underflow for 1e-300-wide sets
-        dev = points[j] - centre
-        big = np.abs(dev).max()
-        dist[j] = 0.0 if big == 0.0 else big * np.sqrt(((dev / big) ** 2).sum())
+    for j in range(m):
+        dist[j] = _norm(points[j], centre)
     return centre, np.sort(dist)[m - f - 1]
+
+
+@njit(cache=True)
+def _norm(p: np.ndarray, centre: np.ndarray) -> float:
+    """||p - centre||, scaled by its largest coordinate first: no underflow for 1e-300-wide sets, no overflow."""
+    big = 0.0
+    for l in range(p.shape[0]):
+        big = max(big, abs(p[l] - centre[l]))
+    if big == 0.0:
+        return 0.0
+    total = 0.0
+    for l in range(p.shape[0]):
+        total += ((p[l] - centre[l]) / big) ** 2
+    return big * np.sqrt(total)
 
 
 _FAR = 1e100
@@ -96,13 +108,10 @@ def _to_frame(points: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarra
     """(points - centre) / scale, with points farther than _FAR frame radii moved radially to _FAR."""
     q = np.empty_like(points)
     for j in range(points.shape[0]):
-        dev = points[j] - centre
-        big = np.abs(dev).max()
-        if big > _FAR * scale:
-            unit = dev / big
-            q[j] = _FAR * unit / np.sqrt((unit**2).sum())
-        else:
-            q[j] = dev / scale
+        length = _norm(points[j], centre)
+        shrink = _FAR / length if length > _FAR * scale else 1.0 / scale
+        for l in range(points.shape[1]):
+            q[j, l] = (points[j, l] - centre[l]) * shrink
     return q
 
 
