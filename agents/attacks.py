@@ -16,6 +16,7 @@ P2P libraries (sign flip, Gaussian, isolation / zero-sum, stealth just inside th
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from scipy.stats import norm
@@ -29,14 +30,13 @@ from redgraf_env.simulator import Messages, Simulator, State, random_messages
 class View:
     """What receiver i's honest in-values look like, per network b and receiver i (arrays (B, N, ...))."""
 
-    values: np.ndarray  # (B, N, d) the channel's states (Byzantine rows 0)
+    values: np.ndarray  # (B, N, d) the channel's states (Byzantine rows 0): row i is receiver i's own value
     X: np.ndarray  # (B, N, d, M) received honest values (Byzantine slots hold 0)
     honest: np.ndarray  # (B, N, M)
     mu: np.ndarray  # (B, N, d)
     sigma: np.ndarray  # (B, N, d)
     lo: np.ndarray  # (B, N, d)
     hi: np.ndarray  # (B, N, d)
-    own: np.ndarray  # (B, N, d)
     n_honest: np.ndarray  # (B, N)
     n_byz: np.ndarray  # (B, N)
     x_star: np.ndarray  # (B, d)
@@ -59,11 +59,21 @@ class View:
             sigma=np.sqrt(var),
             lo=np.where(w, X, np.inf).min(-1),
             hi=np.where(w, X, -np.inf).max(-1),
-            own=clean,
             n_honest=n_h,
             n_byz=net.byzantine_slot.sum(-1),
             x_star=net.x_star,
         )
+
+    @property
+    def own(self) -> np.ndarray:
+        """Receiver i's own value (B, N, d)."""
+        return self.values
+
+    @cached_property
+    def pair_sq(self) -> np.ndarray:
+        """||h_j - h_k||^2 over pairs of honest values of each receiver, 0 for other pairs (B, N, M, M)."""
+        sq = ((self.X[..., :, None] - self.X[..., None, :]) ** 2).sum(-3)
+        return np.where(self.honest[..., :, None] & self.honest[..., None, :], sq, 0.0)
 
     @property
     def away(self) -> np.ndarray:
@@ -208,9 +218,7 @@ class MinMax(Attack):
 
     def target(self, sim, view, channel, rng):
         c = view.mu[..., None] - view.X  # (B, N, d, M)
-        pair = view.X[..., :, None] - view.X[..., None, :]  # (B, N, d, M, M)
-        both = view.honest[..., :, None] & view.honest[..., None, :]
-        D2 = np.where(both, (pair**2).sum(-3), 0.0).max(axis=(-1, -2))  # (B, N)
+        D2 = view.pair_sq.max(axis=(-1, -2))  # (B, N)
         uc = np.einsum("bnd,bndm->bnm", view.away, c)
         cc = (c**2).sum(-2)
         gamma = -uc + np.sqrt(np.maximum(uc**2 - cc + D2[..., None], 0.0))
@@ -227,9 +235,7 @@ class MinSum(Attack):
     def target(self, sim, view, channel, rng):
         w = view.honest[..., None, :]
         s_mu = np.where(w, (view.X - view.mu[..., None]) ** 2, 0.0).sum(axis=(-1, -2))
-        pair = ((view.X[..., :, None] - view.X[..., None, :]) ** 2).sum(-3)  # (B, N, M, M)
-        both = view.honest[..., :, None] & view.honest[..., None, :]
-        s_k = np.where(both, pair, 0.0).sum(-1)
+        s_k = view.pair_sq.sum(-1)
         s_max = np.where(view.honest, s_k, -np.inf).max(-1)
         gamma = np.sqrt(np.maximum(s_max - s_mu, 0.0) / view.n_honest)
         return view.mu + gamma[..., None] * view.away
@@ -297,14 +303,15 @@ class Stealth(Attack):
 
     def __call__(self, sim, state, rng):
         vx = View.of(sim, state.x)
+        vy = View.of(sim, state.y) if sim.has_y else None
         alg = sim.algorithm.name
         if alg in ("sdfd", "sdmmfd"):
-            x = self._distance_edge(sim, vx, View.of(sim, state.y))
+            x = self._distance_edge(sim, vx, vy)
         elif alg == "rvo":
             x = self._hull_edge(vx)
         else:
             x = self._trim_edge(vx, sim.net.F)
-        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F)) if sim.has_y else None
+        y = to_slots(sim, self._trim_edge(vy, sim.net.F)) if sim.has_y else None
         return Messages(to_slots(sim, x), y)
 
     @staticmethod

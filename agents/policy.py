@@ -7,6 +7,7 @@ messages through the game's action mapping. It acts deterministically unless tol
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -30,7 +31,7 @@ def sb3_class(algo: str):
 
 
 class PolicyAttack(Attack):
-    """``model`` predicts actions from (normalised) observations; ``obs_rms`` is VecNormalize's running mean/var."""
+    """``model`` predicts actions from observations passed through ``normalize`` (VecNormalize's ``normalize_obs``)."""
 
     name = "learned"
 
@@ -39,14 +40,12 @@ class PolicyAttack(Attack):
         model,
         options: EnvOptions,
         mode: str,
-        obs_rms=None,
-        clip_obs: float = 10.0,
-        epsilon: float = 1e-8,
+        normalize: Callable[[np.ndarray], np.ndarray] | None = None,
         deterministic: bool = True,
     ) -> None:
-        self.model, self.mode, self.obs_rms = model, mode, obs_rms
+        self.model, self.mode, self.normalize = model, mode, normalize
         self.options = replace(options, fresh_instances=False)
-        self.clip_obs, self.epsilon, self.deterministic = clip_obs, epsilon, deterministic
+        self.deterministic = deterministic
         self._game: AttackGame | None = None
         self._sim: Simulator | None = None
 
@@ -64,14 +63,14 @@ class PolicyAttack(Attack):
         if not (folder / "model.zip").exists():
             raise ConfigurationError(f"no model.zip in {folder}: train first, or pick 'best' / 'final'")
         model = sb3_class(config["algo"]).load(folder / "model.zip", device="cpu")
-        obs_rms = None
+        normalize = None
         if (folder / "vecnormalize.pkl").exists():
             import pickle
 
             with open(folder / "vecnormalize.pkl", "rb") as fh:
                 norm: VecNormalize = pickle.load(fh)
-            obs_rms = norm.obs_rms if norm.norm_obs else None
-        return cls(model, EnvOptions(**config["env"]), config["mode"], obs_rms, deterministic=deterministic)
+            normalize = norm.normalize_obs if norm.norm_obs else None
+        return cls(model, EnvOptions(**config["env"]), config["mode"], normalize, deterministic=deterministic)
 
     def reset(self, sim, state, rng):
         if self._sim is not sim:
@@ -89,9 +88,7 @@ class PolicyAttack(Attack):
         joint = self.mode == "joint"
         obs = game.observations(joint)
         flat = obs if joint else obs.reshape(game.n_envs * game.n_agents, -1)
-        if self.obs_rms is not None:
-            flat = np.clip(
-                (flat - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon), -self.clip_obs, self.clip_obs
-            )
+        if self.normalize is not None:
+            flat = self.normalize(flat)
         action, _ = self.model.predict(flat.astype(np.float32), deterministic=self.deterministic)
         return game.messages(np.asarray(action).reshape(game.n_envs, game.n_agents, game.action_rows, game.d_msg))

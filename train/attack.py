@@ -82,29 +82,25 @@ def attack_names(spec: str) -> list[str]:
 
 
 def run_attacks(
+    sc: Scenario,
     algorithm: str,
     attacks: list[str],
-    scenario: str = "paper",
     episodes: int = 16,
     steps: int = 300,
     seed: int = 44,
-    robustness_check: str = "strict",
     console: Console | None = None,
-    extra: dict[str, Attack] | None = None,
-) -> tuple[Scenario, dict[str, Evaluation]]:
-    """Evaluate the named attacks (plus ``extra`` ones, e.g. a learned policy) with a progress bar."""
+) -> dict[str, Evaluation]:
+    """Evaluate the named attacks on one instance with a progress bar."""
     console = console or make_console()
-    sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check)
-    todo = {name: make_attack(name) for name in attacks} | (extra or {})
     results = {}
     with Progress(console=console, transient=True) as bar:
-        task = bar.add_task(algorithm, total=len(todo) * steps)
-        for name, attack in todo.items():
+        task = bar.add_task(algorithm, total=len(attacks) * steps)
+        for name in attacks:
             bar.update(task, description=f"{algorithm}: {name}")
             results[name] = evaluate(
-                sc, algorithm, attack, episodes, steps, seed, progress=lambda n: bar.advance(task, n)
+                sc, algorithm, make_attack(name), episodes, steps, seed, progress=lambda n: bar.advance(task, n)
             )
-    return sc, results
+    return results
 
 
 def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | None = None) -> Table:
@@ -177,9 +173,9 @@ def attack_command(
     console: Console | None = None,
 ) -> dict:
     console = console or make_console()
-    sc, results = run_attacks(
-        algorithm, attack_names(attacks), scenario, episodes, steps, seed, robustness_check, console
-    )
+    names = attack_names(attacks)
+    sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check)
+    results = run_attacks(sc, algorithm, names, episodes, steps, seed, console)
     console.print(ranked_table(algorithm, results))
     theory = analyse(sc, algorithm).to_dict()
     if theory["R_star"] is None:

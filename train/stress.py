@@ -58,9 +58,7 @@ def stress_one(
     sc: Scenario, algorithm: str, budget: Budget, seed: int, out: Path, console: Console, robustness_check: str
 ) -> dict:
     rob = check_robustness(sc.graph, algorithm, sc.d, sc.F, strict=robustness_check == "strict")
-    _, results = run_attacks(
-        algorithm, list(ATTACKS), sc.name, budget.episodes, budget.steps, seed, robustness_check, console
-    )
+    results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
     model_dir = out / "models" / algorithm
     train(
         algorithm,

@@ -9,7 +9,6 @@ the highest steady-state max_i ||x_i - x*|| under the same evaluation as ``redgr
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import pickle
@@ -190,7 +189,7 @@ def load_checkpoint(root: Path, config: dict, tb: Path):
 # --- the callback: checkpoints, evaluation, status -----------------------------------------------------------------
 
 
-def _callback(root: Path, config: dict, off_policy: bool, console: Console):
+def _callback(root: Path, config: dict, off_policy: bool):
     from stable_baselines3.common.callbacks import BaseCallback
 
     scenario = make_scenario(config["scenario"], seed=config["instance_seed"])
@@ -209,11 +208,10 @@ def _callback(root: Path, config: dict, off_policy: bool, console: Console):
             self.next_eval = t + ev["freq"]
 
         def evaluate(self) -> dict:
-            env = self.model.get_env()
-            rms = copy.deepcopy(env.obs_rms) if hasattr(env, "obs_rms") else None
-            attack = PolicyAttack(
-                self.model, EnvOptions(algorithm=config["algorithm"], **config["env"]), config["mode"], rms
-            )
+            env = self.model.get_env()  # evaluation runs inside the callback: the statistics do not move meanwhile
+            normalize = env.normalize_obs if hasattr(env, "obs_rms") else None
+            options = EnvOptions(algorithm=config["algorithm"], **config["env"])
+            attack = PolicyAttack(self.model, options, config["mode"], normalize)
             result = evaluate(scenario, config["algorithm"], attack, ev["episodes"], ev["steps"], config["seed"])
             return result.summary()
 
@@ -293,7 +291,7 @@ def train(
         env = build_env(config)
         model, start = build_model(config, env, tb), 0
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
-    callback = _callback(out, config, off_policy, console)
+    callback = _callback(out, config, off_policy)
     model.learn(
         remaining, callback=callback, reset_num_timesteps=not resume, progress_bar=progress_bar, tb_log_name="run"
     )
