@@ -20,7 +20,7 @@ Action, per agent: ``Box(-1, 1, (action_rows, d_msg))``, d_msg = d (x channel) o
   ``action_mode="box"``: message = mid_r + (scale / 2) * a * range_r per coordinate, mid and range over receiver r's
   regular in-neighbours plus r, so uniform random actions with scale 1.2 are exactly the paper's random attack.
   ``action_mode="oriented"``: the same with each coordinate of a signed so that +1 points away from x*
-  (a * sign(mid_r - x*)); uniform random actions are still exactly the paper's attack, and a constant action is a
+  (a * sign(mid_r - x*)); uniform random actions still give the paper's attack in distribution, and a constant action is a
   consistent push away from the minimiser.
   ``action_mode="quantile"``: per coordinate, the (a+1)/2 quantile of the receiver's honest values counted from the
   side of x* (+1: the honest value farthest away from x*), interpolated between order statistics; a family that

@@ -166,7 +166,8 @@ def _safe_points_lp(P: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarra
             continue
         ext = safe_extremes_lp(pts, f)
         if ext is not None:
-            point[s], ok[s] = ext.reshape(-1, d).mean(axis=0), True
+            point[s] = ext.reshape(-1, d).mean(axis=0)
+            ok[s] = np.isfinite(point[s]).all()
     return point, ok
 
 

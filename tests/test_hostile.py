@@ -102,3 +102,20 @@ def test_filters_only_see_kept_values_when_attack_is_huge(small):
         out[alg] = np.abs(nxt.x[0, small.regular]).max()
         assert info["clipped"][0] == small.regular.sum()
     assert out["cwtm"] < 100 < 1e12 < out["dgd"]
+
+
+SCENARIO_3D = make_scenario("paper", seed=6, n=10, d=3, F=1, graph="complete", byzantine=(2,))
+
+
+@settings(max_examples=8, deadline=None)
+@given(msgs=arrays(np.float64, (1, 10, 9, 3), elements=st.one_of(special, finite, any_float)))
+def test_rvo_lp_path_in_three_dimensions_under_hostile_messages(msgs):
+    """d = 3 takes the LP path: still finite, no exception, inside the regular hull."""
+    sim = Simulator(SCENARIO_3D, "rvo")
+    state = sim.init(np.random.default_rng(0))
+    nxt, info = sim.step(state, Messages(msgs), np.random.default_rng(1))
+    reg = SCENARIO_3D.regular
+    assert np.isfinite(nxt.x[0, reg]).all() and info["fallback"][0] == 0
+    honest = state.x[0, reg]
+    for i in np.flatnonzero(reg):
+        assert hull_residual(honest, info["x_tilde"][0, i]) <= 1e-7 * np.abs(honest).max()
