@@ -129,19 +129,22 @@ def safe_extremes_lp(points: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray
     if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
         return np.broadcast_to(centre, (2, d, d)).copy()
     q = _to_frame(points, centre, scale)
+    # Column scaling mu_j = lambda_j w_j, w_j = max(1, ||q_j||): the same LP, but a point 1e14 frame radii away enters
+    # with O(1) coefficients instead of ones HiGHS cannot resolve (its 1e-7 tolerance times 1e14).
+    w = np.maximum(1.0, np.sqrt((q**2).sum(axis=1)))
     subsets = [np.setdiff1d(np.arange(m), drop) for drop in combinations(range(m), f)]
     k = m - f
     n_var = d + len(subsets) * k
     rows, cols, vals = [], [], []
     for s, keep in enumerate(subsets):
-        lam = d + s * k + np.arange(k)
-        for l in range(d):  # sum_j lambda_j q_jl - z_l = 0
+        mu = d + s * k + np.arange(k)
+        for l in range(d):  # sum_j mu_j q_jl / w_j - z_l = 0
             rows += [s * (d + 1) + l] * (k + 1)
-            cols += [*lam, l]
-            vals += [*q[keep, l], -1.0]
-        rows += [s * (d + 1) + d] * k  # sum_j lambda_j = 1
-        cols += list(lam)
-        vals += [1.0] * k
+            cols += [*mu, l]
+            vals += [*(q[keep, l] / w[keep]), -1.0]
+        rows += [s * (d + 1) + d] * k  # sum_j mu_j / w_j = 1
+        cols += list(mu)
+        vals += list(1.0 / w[keep])
     A = sparse.csr_array((vals, (rows, cols)), shape=(len(subsets) * (d + 1), n_var))
     rhs = np.tile(np.r_[np.zeros(d), 1.0], len(subsets))
     bounds = [(None, None)] * d + [(0, None)] * (n_var - d)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from test_safe_point import hull_residual
@@ -107,8 +107,16 @@ def test_filters_only_see_kept_values_when_attack_is_huge(small):
 SCENARIO_3D = make_scenario("paper", seed=6, n=10, d=3, F=1, graph="complete", byzantine=(2,))
 
 
-@settings(max_examples=8, deadline=None)
+def _clipped_corner() -> np.ndarray:
+    """Every message clipped to the -1e15 corner, one with a zero coordinate: once left HiGHS numerically stuck."""
+    msgs = np.full((1, 10, 9, 3), -1e300)
+    msgs[0, 6, 2, 2] = 0.0
+    return msgs
+
+
+@settings(max_examples=20, deadline=None)
 @given(msgs=arrays(np.float64, (1, 10, 9, 3), elements=st.one_of(special, finite, any_float)))
+@example(msgs=_clipped_corner())
 def test_rvo_lp_path_in_three_dimensions_under_hostile_messages(msgs):
     """d = 3 takes the LP path: still finite, no exception, inside the regular hull."""
     sim = Simulator(SCENARIO_3D, "rvo")

@@ -20,7 +20,9 @@ def one(points: np.ndarray, f: int, method: str = "auto") -> tuple[np.ndarray, b
 def hull_residual(regular: np.ndarray, p: np.ndarray) -> float:
     """Independent check: min over convex weights of ||sum_j w_j r_j - p||_inf (an LP on re-centred points)."""
     centre = regular.mean(axis=0)
-    scale = max(float(np.abs(regular - centre).max()), np.finfo(float).tiny)
+    scale = max(float(np.abs(regular - centre).max()), float(np.abs(p - centre).max()))
+    if scale == 0.0:
+        return 0.0
     r, q = (regular - centre) / scale, (p - centre) / scale
     n, d = r.shape
     # variables: w (n), t; rows: +-(r'w - q) <= t, sum w = 1
@@ -45,7 +47,7 @@ def adversarial_set(seed: int, f: int, d: int = 2) -> tuple[np.ndarray, np.ndarr
     """(regular points, Byzantine points): regular sets of several shapes, at most F Byzantine points crafted to
     skew or empty the region (far, on the hull, duplicated, collinear, 1e15 away)."""
     rng = np.random.default_rng(seed)
-    n_reg = int(rng.integers(2 * f + 1, 11))
+    n_reg = int(rng.integers(d * f + 1, 11))
     centre = rng.uniform(-1e3, 1e3, d) * rng.choice([0.0, 1.0])
     shape = rng.choice(["normal", "cluster", "collinear", "duplicates", "grid"])
     if shape == "normal":
@@ -81,22 +83,23 @@ def adversarial_set(seed: int, f: int, d: int = 2) -> tuple[np.ndarray, np.ndarr
     return reg, np.array(byz).reshape(-1, d)
 
 
+@pytest.mark.parametrize("d", [2, 3])  # d = 3 takes the LP path
 @pytest.mark.parametrize("f", [1, 2])
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
-def test_safe_point_in_regular_hull(f, seed):
-    reg, byz = adversarial_set(seed, f)
+def test_safe_point_in_regular_hull(d, f, seed):
+    reg, byz = adversarial_set(seed, f, d)
     pts = np.concatenate([reg, byz])
     pts = pts[np.random.default_rng(seed).permutation(len(pts))]
     p, fell_back = one(pts, f)
     assert np.isfinite(p).all()
     if fell_back:  # allowed only where Safe is numerically empty: at most a sliver 1e-8 of the spread wide
         assert np.array_equal(p, pts[0])
-        if len(pts) >= safe_size(2, f):
+        if len(pts) >= safe_size(d, f):
             ext = safe_extremes_lp(pts, f)
-            assert ext is None or np.ptp(ext.reshape(-1, 2), axis=0).max() <= 1e-8 * np.ptp(pts, axis=0).max()
+            assert ext is None or np.ptp(ext.reshape(-1, d), axis=0).max() <= 1e-8 * np.ptp(pts, axis=0).max()
     else:
-        assert len(pts) >= safe_size(2, f)
+        assert len(pts) >= safe_size(d, f)
         assert hull_residual(reg, p) <= 1e-9 * max(float(np.abs(reg).max()), 1e-300)
 
 
@@ -109,9 +112,6 @@ def test_2d_path_agrees_with_lp(f, seed):
     pts = np.concatenate([reg, byz])[:10]
     if len(pts) < safe_size(2, f):
         return
-    dist = np.sort(np.linalg.norm(pts - np.median(pts, axis=0), axis=1))
-    if dist[-1] > 1e6 * dist[len(pts) - f - 1]:
-        return  # the LP's own tolerance (1e-7) cannot resolve sets spread over 1e6 their core; the hull test covers them
     ext = safe_extremes_lp(pts, f)
     poly = safe_polygon(pts, f)
     assert ext is not None and len(poly) > 0
