@@ -2,7 +2,7 @@
 
 Each algorithm's ``filt`` is Step III of Algorithmic Framework 1: from the received multisets X_i[k] (and Y_i[k]) to
 the filtered point x~_i[k] (and y~_i[k]). ``V`` is the mask of the slots N_i^in ∪ {v_i} that hold a usable value,
-``weights(shape)`` gives positive unnormalised averaging weights (or 1.0 for uniform weights). Each returns a
+``weights(shape)`` gives positive unnormalised averaging weights (None for uniform weights). Each returns a
 ``Filtered``: x~_i, y~_i (None without y) and, for RVO, the mask of nodes whose safe point fell back to the own value.
 """
 
@@ -21,7 +21,7 @@ from redgraf_env.safe_point import safe_point, safe_size
 if TYPE_CHECKING:
     from redgraf_env.scenario import Scenario
 
-Weights = Callable[[tuple[int, ...]], "np.ndarray | float"]
+Weights = Callable[[tuple[int, ...]], "np.ndarray | None"]
 
 
 class Filtered(NamedTuple):

@@ -16,31 +16,123 @@ Semantics (W-MSR, as in the reference code and the text "removes the F highest a
 
 The paper's formal m_F / M_F use the F-th order statistic (removing F-1 per side); we follow its text instead.
 Slots outside ``V`` may hold any finite number; they are ignored.
+
+Each operation is a thin wrapper that flattens the leading axes into rows and calls a compiled kernel (no sort: the
+(F+1)-th order statistics come from running lists of the F+1 smallest and largest values of each row).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
+
+_BLOCK = 256
+"""Rows per block of the order-statistic kernel: a block's values are transposed so that the running minima and
+maxima of 256 rows advance together in vector registers."""
 
 
-def _cut_points(values: np.ndarray, V: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
-    """(F+1)-th smallest and (F+1)-th largest of ``values`` over the slots of ``V``, along the last axis.
+@njit(cache=True)
+def _cut_points(values: np.ndarray, V: np.ndarray, f: int, lower: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(F+1)-th smallest (only when ``lower``; else -inf) and largest value of each row of ``values`` (R, D, M),
+    slots outside ``V`` (R, M) counted as copies of the own value (slot 0): (R * D,) each.
 
-    Slots outside ``V`` are first set to the own value (slot 0). That leaves ``min(q_m, own)`` and ``max(q_M, own)``
-    unchanged (copies of the own value never move a cut across it), so the cut points sit at fixed positions of one
-    sort. With fewer than F+1 values the cut falls on the extremes.
+    Copies of the own value never move a cut across it, so this equals the order statistics of the valid values
+    wherever the cut matters; with F or fewer values the cuts reach the own value (all others removed). Each row
+    streams its values through the sorted lists of its F+1 smallest and largest (compare-exchange, no branches).
     """
-    ordered = np.where(V, values, values[..., :1])
-    ordered.sort(axis=-1)
-    m = ordered.shape[-1]
-    return ordered[..., min(f, m - 1)], ordered[..., max(m - 1 - f, 0)]
+    R, D, M = values.shape
+    k = min(f, M - 1) + 1
+    n = R * D
+    rows = values.reshape(n, M)
+    block = np.empty((M, _BLOCK + 8))  # + 8: a stride off a multiple of 4 KiB, no cache-set aliasing
+    small, large = np.empty((k, _BLOCK)), np.empty((k, _BLOCK))
+    carry_small, carry_large = np.empty(_BLOCK), np.empty(_BLOCK)
+    lo, hi = np.full(n, -np.inf), np.empty(n)
+    for start in range(0, n, _BLOCK):
+        size = min(_BLOCK, n - start)
+        for b in range(size):
+            i = start + b
+            for j in range(M):
+                block[j, b] = rows[i, j] if V[i // D, j] else rows[i, 0]
+        small[:, :size] = np.inf
+        large[:, :size] = -np.inf
+        for j in range(M):
+            for b in range(size):  # level 0 reads the value itself, deeper levels what the level above passed on
+                v = block[j, b]
+                s = large[0, b]
+                large[0, b], carry_large[b] = max(s, v), min(s, v)
+                if lower:
+                    s = small[0, b]
+                    small[0, b], carry_small[b] = min(s, v), max(s, v)
+            for a in range(1, k):
+                for b in range(size):
+                    s, c = large[a, b], carry_large[b]
+                    large[a, b], carry_large[b] = max(s, c), min(s, c)
+                    if lower:
+                        s, c = small[a, b], carry_small[b]
+                        small[a, b], carry_small[b] = min(s, c), max(s, c)
+        if lower:
+            lo[start : start + size] = small[k - 1, :size]
+        hi[start : start + size] = large[k - 1, :size]
+    return lo, hi
 
 
-def _within_trim(values: np.ndarray, V: np.ndarray, f: int) -> np.ndarray:
-    """Mask of the slots of ``V`` kept by two-sided trimming around the own value (slot 0)."""
-    lo, hi = _cut_points(values, V, f)
-    own = values[..., 0]
-    return V & (values >= np.minimum(lo, own)[..., None]) & (values <= np.maximum(hi, own)[..., None])
+@njit(cache=True)
+def _trim(values: np.ndarray, V: np.ndarray, f: int, lower: bool) -> np.ndarray:
+    """Rows of ``values`` (R, D, M) with slot mask ``V`` (R, M): keep[r, l, j] iff V[r, j] and
+    min(q_m, own) <= values[r, l, j] <= max(q_M, own) (the lower bound only when ``lower``), q_m, q_M the cut points."""
+    R, D, M = values.shape
+    q_m, q_M = _cut_points(values, V, f, lower)
+    keep = np.empty((R, D, M), dtype=np.bool_)
+    for r in range(R):
+        for l in range(D):
+            own = values[r, l, 0]
+            lo, hi = min(q_m[r * D + l], own), max(q_M[r * D + l], own)
+            for j in range(M):
+                v = values[r, l, j]
+                keep[r, l, j] = V[r, j] & (v <= hi) & (v >= lo)
+    return keep
+
+
+@njit(cache=True)
+def _distances(X: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """||x_j - y|| for rows X (R, d, M), y (R, d): (R, 1, M)."""
+    R, D, M = X.shape
+    out = np.zeros((R, 1, M))
+    for r in range(R):
+        for l in range(D):
+            for j in range(M):
+                out[r, 0, j] += (X[r, l, j] - y[r, l]) ** 2
+        for j in range(M):
+            out[r, 0, j] = np.sqrt(out[r, 0, j])
+    return out
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _weighted_mean(X: np.ndarray, keep: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """sum_j w x_j / sum_j w over the kept slots of rows X (R, D, M); ``keep`` is (R, 1 or D, M) and ``w`` broadcasts
+    against it (any axis of length 1). Sums are reassociated (vectorised): the last bits depend on the CPU's vector
+    width, not on the run."""
+    R, D, M = X.shape
+    coord_keep = keep.shape[1] > 1
+    rw, lw, jw = w.shape[0] > 1, w.shape[1] > 1, w.shape[2] > 1
+    out = np.empty((R, D))
+    for r in range(R):
+        for l in range(D):
+            num, den = 0.0, 0.0
+            for j in range(M):
+                u = w[r if rw else 0, l if lw else 0, j if jw else 0] if keep[r, l if coord_keep else 0, j] else 0.0
+                num += u * X[r, l, j]
+                den += u
+            out[r, l] = num / den
+    return out
+
+
+def _rows(a: np.ndarray, tail: int) -> np.ndarray:
+    """``a`` as a C-contiguous array whose leading axes are flattened into one, keeping the last ``tail`` axes."""
+    return np.ascontiguousarray(a).reshape(-1, *a.shape[a.ndim - tail :])
 
 
 def dist_filt(V: np.ndarray, X: np.ndarray, y: np.ndarray, f: int) -> np.ndarray:
@@ -48,32 +140,64 @@ def dist_filt(V: np.ndarray, X: np.ndarray, y: np.ndarray, f: int) -> np.ndarray
 
     Keeps j in V iff ||x_j - y_i|| <= max(q_M, ||x_i - y_i||), q_M the (F+1)-th largest distance over V.
     """
-    diff = X - y[..., None]
-    dist = np.sqrt(np.einsum("...lm,...lm->...m", diff, diff))
-    _, q_max = _cut_points(dist, V, f)
-    return V & (dist <= np.maximum(q_max, dist[..., 0])[..., None])
+    dist = _distances(_rows(np.asarray(X, dtype=float), 2), _rows(np.asarray(y, dtype=float), 1))
+    return _trim(dist, _rows(V, 1), f, False).reshape(V.shape)
 
 
 def cw_mm_filt(V: np.ndarray, X: np.ndarray, f: int) -> np.ndarray:
     """``cw_mm_filt(V_i, X_i, F)``: per coordinate, drop the F highest and F lowest values (one mask per coordinate)."""
-    return _within_trim(X, np.broadcast_to(V[..., None, :], X.shape), f)
+    return _trim(_rows(np.asarray(X, dtype=float), 2), _rows(V, 1), f, True).reshape(X.shape)
 
 
 def full_mm_filt(V: np.ndarray, X: np.ndarray, f: int) -> np.ndarray:
     """``full_mm_filt(V_i, X_i, F)``: drop every state that is extreme in any coordinate (one mask for all)."""
-    return np.logical_and.reduce(cw_mm_filt(V, X, f), axis=-2)
+    per_coord = cw_mm_filt(V, X, f)
+    keep = per_coord[..., 0, :].copy()
+    for l in range(1, per_coord.shape[-2]):
+        keep &= per_coord[..., l, :]
+    return keep
 
 
-def full_average(V: np.ndarray, X: np.ndarray, w: np.ndarray | float = 1.0) -> np.ndarray:
+def _average(keep: np.ndarray, X: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+    """Weighted mean of X (..., d, M) over ``keep`` (..., k, M), weights shaped like ``keep`` or None (uniform)."""
+    w = np.ones((1, 1, 1)) if w is None else _rows(np.broadcast_to(np.asarray(w, dtype=float), keep.shape), 2)
+    return _weighted_mean(_rows(np.asarray(X, dtype=float), 2), _rows(keep, 2), w).reshape(X.shape[:-1])
+
+
+def full_average(V: np.ndarray, X: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
     """``full_average(V_i, X_i)``: sum_j w_ij x_j over V with positive weights normalised to sum to 1 over V.
 
-    ``w`` holds unnormalised positive weights per slot (``(..., M)``) or 1.0 for uniform weights 1/|V|.
+    ``w`` holds unnormalised positive weights per slot (``(..., M)``); None means uniform weights 1/|V|.
     """
-    wv = V * w
-    return (X @ wv[..., None])[..., 0] / wv.sum(axis=-1, keepdims=True)
+    return _average(V[..., None, :], X, None if w is None else np.asarray(w)[..., None, :])
 
 
-def cw_average(Vcw: np.ndarray, X: np.ndarray, w: np.ndarray | float = 1.0) -> np.ndarray:
+def cw_average(Vcw: np.ndarray, X: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
     """``cw_average({V_i^(l)}, X_i)``: per coordinate l, the weighted average over V^(l) (weights ``(..., d, M)``)."""
-    wv = Vcw * w
-    return np.einsum("...m,...m->...", X, wv) / wv.sum(axis=-1)
+    return _average(Vcw, X, w)
+
+
+_64_BIT_GENERATORS = (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64)
+
+
+def random_weights(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Unnormalised random averaging weights u ~ U(0, 1], one per entry of ``shape``.
+
+    32-bit uniforms (k + 1) / 2^32, two from each 64-bit draw of the bit generator: half the cost of ``rng.random``,
+    the same seed gives the same weights. Bit generators with 32-bit output use ``1 - rng.random(shape)``.
+    """
+    if not isinstance(rng.bit_generator, _64_BIT_GENERATORS):
+        return 1.0 - rng.random(shape)
+    n = math.prod(shape)
+    return _unit_interval(rng.bit_generator.random_raw((n + 1) // 2), n).reshape(shape)
+
+
+@njit(cache=True)
+def _unit_interval(raw: np.ndarray, n: int) -> np.ndarray:
+    """The low and high 32 bits k of each word of ``raw`` as (k + 1) / 2^32, n values."""
+    out = np.empty(n)
+    for i in range(n):
+        word = raw[i // 2]
+        half = (word >> np.uint64(32)) if i % 2 else (word & np.uint64(0xFFFFFFFF))
+        out[i] = (half + 1.0) * 2.0**-32
+    return out

@@ -23,9 +23,11 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from redgraf_env.algorithms import Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.filters import random_weights
 from redgraf_env.scenario import Scenario
 
 MESSAGE_LIMIT = 1e15
@@ -110,23 +112,24 @@ class Network:
 
     @cached_property
     def _gather_index(self) -> np.ndarray:
-        """Flat indices into concat(states (B, N, d), messages (B, N, K, d)) giving the (B, N, d, M) multisets:
-        honest slots read the sender's state, Byzantine slots the message sent to that slot."""
+        """(B, N, d, M) flat indices of the received multisets: honest slots index the sender's state in (B, N, d)
+        states, Byzantine slots ~(index) of the message sent to that slot in (B, N, K, d) messages."""
         b, n, d, k = self.batch, self.n, self.d, self.max_in_degree
         coord = np.arange(d)[None, None, :, None]
         state_rows = np.arange(b)[:, None, None] * n + self.in_neighbours  # (B, N, M)
         from_state = state_rows[:, :, None, :] * d + coord
         slot = np.maximum(np.arange(k + 1) - 1, 0)[None, None, :]
         message_rows = (np.arange(b)[:, None, None] * n + np.arange(n)[None, :, None]) * k + slot
-        from_message = b * n * d + message_rows[:, :, None, :] * d + coord
+        from_message = ~(message_rows[:, :, None, :] * d + coord)
         return np.where(self.byzantine_slot[:, :, None, :], from_message, from_state)
 
     def receive(self, values: np.ndarray, messages: np.ndarray | None = None) -> np.ndarray:
         """Step II: (B, N, d) states and (B, N, K, d) Byzantine messages -> (B, N, d, M) received multisets
-        (slot 0 = own value). Without messages, Byzantine slots read 0."""
+        (slot 0 = own value): honest slots read the sender's state, Byzantine slots the message sent to that slot.
+        Without messages, Byzantine slots read 0."""
         if messages is None:
             messages = np.zeros((self.batch, self.n, self.max_in_degree, self.d))
-        return np.concatenate([values.reshape(-1), messages.reshape(-1)]).take(self._gather_index)
+        return _gather(np.asarray(values, dtype=float), np.asarray(messages, dtype=float), self._gather_index)
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """grad f_i(x_i) = Q_i x_i + b_i for every node, x of shape (B, N, d)."""
@@ -155,6 +158,17 @@ class Messages:
 
     x: np.ndarray
     y: np.ndarray | None = None
+
+
+@njit(cache=True)
+def _gather(values: np.ndarray, messages: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """out.flat[q] = values.flat[index[q]] where index[q] >= 0, else messages.flat[~index[q]]."""
+    src_v, src_m = values.ravel(), messages.ravel()
+    out = np.empty(index.shape)
+    flat = out.reshape(-1)
+    for q, at in enumerate(index.ravel()):
+        flat[q] = src_v[at] if at >= 0 else src_m[~at]
+    return out
 
 
 def _any_coordinate(mask: np.ndarray) -> np.ndarray:
@@ -222,15 +236,10 @@ class Simulator:
 
     def _weights(self, rng: np.random.Generator | None):
         if self.weights == "uniform":
-            return lambda shape: 1.0
+            return lambda shape: None
         if rng is None:
             raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
-
-        def draw(shape: tuple[int, ...]) -> np.ndarray:
-            u = rng.random(shape)
-            return np.subtract(1.0, u, out=u)  # u ~ U(0, 1], never 0
-
-        return draw
+        return lambda shape: random_weights(rng, shape)
 
     def _received(
         self, values: np.ndarray, messages: np.ndarray

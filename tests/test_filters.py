@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from redgraf_env.filters import cw_average, cw_mm_filt, dist_filt, full_average, full_mm_filt
+from redgraf_env.filters import cw_average, cw_mm_filt, dist_filt, full_average, full_mm_filt, random_weights
 
 
 def one_d(*values):
@@ -71,3 +73,68 @@ def test_full_average_weights_normalised_over_kept_set():
     X = np.array([[0.0, 2.0, 4.0]])[None]  # d = 1
     V = np.array([[True, True, False]])
     assert full_average(V, X, np.array([[1.0, 3.0, 100.0]]))[0, 0] == pytest.approx(1.5)
+
+
+def trim_oracle(values: np.ndarray, valid: np.ndarray, f: int, lower: bool = True) -> np.ndarray:
+    """The W-MSR rule of the module docstring, one row at a time with a full sort of the valid values."""
+    keep = np.zeros(values.shape, dtype=bool)
+    for idx in np.ndindex(values.shape[:-1]):
+        row, ok = values[idx], valid[idx[:-1]] if values.ndim > valid.ndim else valid[idx]
+        kept = np.sort(row[ok])
+        own = row[0]
+        if kept.size > f:
+            lo, hi = min(kept[f], own), max(kept[-1 - f], own)
+        else:  # at most F values: W-MSR removes every value beyond the own value on both sides
+            lo = hi = own
+        keep[idx] = ok & (row <= hi) & ((row >= lo) | (not lower))
+    return keep
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    m=st.integers(1, 40),
+    d=st.integers(1, 3),
+    f=st.integers(0, 6),
+    seed=st.integers(0, 2**32 - 1),
+    ties=st.booleans(),
+)
+def test_trimming_kernels_match_sort_oracle(m, d, f, seed, ties):
+    """cw_mm_filt, full_mm_filt and dist_filt against a sort per row: ties, masked slots, F >= M, leading axes."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(3, 5, d, m))
+    if ties:
+        X = np.round(X * 2) / 2
+    V = rng.random((3, 5, m)) < 0.8
+    V[..., 0] = True
+    assert np.array_equal(cw_mm_filt(V, X, f), trim_oracle(X, V, f))
+    assert np.array_equal(full_mm_filt(V, X, f), trim_oracle(X, V, f).all(axis=-2))
+    y = rng.normal(size=(3, 5, d))
+    dist = np.linalg.norm(X - y[..., None], axis=-2)
+    assert np.array_equal(dist_filt(V, X, y, f), trim_oracle(dist, V, f, lower=False))
+
+
+@settings(max_examples=100, deadline=None)
+@given(m=st.integers(1, 40), d=st.integers(1, 3), seed=st.integers(0, 2**32 - 1))
+def test_averages_match_direct_formula(m, d, seed):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(4, d, m)) * 1e3
+    keep = rng.random((4, d, m)) < 0.7
+    keep[..., 0] = True
+    w = random_weights(rng, (4, d, m))
+    expect = (X * w * keep).sum(-1) / (w * keep).sum(-1)
+    assert np.allclose(cw_average(keep, X, w), expect, rtol=1e-12, atol=1e-9)
+    assert np.allclose(cw_average(keep, X), (X * keep).sum(-1) / keep.sum(-1), rtol=1e-12, atol=1e-9)
+    V, wv = keep[:, 0], w[:, 0]
+    expect = (X * (wv * V)[:, None]).sum(-1) / (wv * V).sum(-1, keepdims=True)
+    assert np.allclose(full_average(V, X, wv), expect, rtol=1e-12, atol=1e-9)
+
+
+def test_random_weights_in_unit_interval_and_seeded():
+    w = random_weights(np.random.default_rng(7), (1000, 3))
+    assert w.shape == (1000, 3) and (w > 0).all() and (w <= 1).all()
+    assert abs(w.mean() - 0.5) < 0.03 and np.unique(w).size == w.size
+    assert np.array_equal(w, random_weights(np.random.default_rng(7), (1000, 3)))
+    odd = random_weights(np.random.default_rng(7), (7,))  # odd counts use half of the last 64-bit draw
+    assert np.array_equal(odd, w.ravel()[:7])
+    mt = random_weights(np.random.Generator(np.random.MT19937(7)), (5, 2))  # 32-bit bit generator: rng.random
+    assert mt.shape == (5, 2) and (mt > 0).all() and (mt <= 1).all()
