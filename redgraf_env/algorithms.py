@@ -2,7 +2,8 @@
 
 Each algorithm's ``filt`` is Step III of Algorithmic Framework 1: from the received multisets X_i[k] (and Y_i[k]) to
 the filtered point x~_i[k] (and y~_i[k]). ``V`` is the mask of the slots N_i^in ∪ {v_i} that hold a usable value,
-``weights(shape)`` gives positive unnormalised averaging weights (None for uniform weights). Each returns a
+``w`` is the averaging weights: a Generator (random weights, fresh for every averaged value) or None (uniform
+weights). Each returns a
 ``Filtered``: x~_i, y~_i (None without y) and, for RVO, the mask of nodes whose safe point fell back to the own value.
 """
 
@@ -21,7 +22,6 @@ from redgraf_env.safe_point import safe_point, safe_size
 if TYPE_CHECKING:
     from redgraf_env.scenario import Scenario
 
-Weights = Callable[[tuple[int, ...]], "np.ndarray | None"]
 
 
 class Filtered(NamedTuple):
@@ -30,41 +30,41 @@ class Filtered(NamedTuple):
     fallback: np.ndarray | None = None
 
 
-Filt = Callable[[np.ndarray, np.ndarray | None, np.ndarray, int, Weights], Filtered]
+Filt = Callable[[np.ndarray, np.ndarray | None, np.ndarray, int, "np.random.Generator | None"], Filtered]
 
 
-def dgd_filt(X, Y, V, f, weights):
+def dgd_filt(X, Y, V, f, w):
     """DGD, the unfiltered control: x~_i = full_average(N_i^in ∪ {v_i}, X_i)."""
-    return Filtered(full_average(V, X, weights(V.shape)))
+    return Filtered(full_average(V, X, w))
 
 
-def cwtm_filt(X, Y, V, f, weights):
+def cwtm_filt(X, Y, V, f, w):
     """CWTM: x~_i = cw_average(cw_mm_filt(N_i^in ∪ {v_i}, X_i, F), X_i)."""
-    return Filtered(cw_average(cw_mm_filt(V, X, f), X, weights(X.shape)))
+    return Filtered(cw_average(cw_mm_filt(V, X, f), X, w))
 
 
-def rvo_filt(X, Y, V, f, weights):
+def rvo_filt(X, Y, V, f, w):
     """RVO: x~_i = safe_point(N_i^in ∪ {v_i}, X_i, F) (no averaging weights: the safe point is the average)."""
     x_tilde, fallback = safe_point(V, X, f)
     return Filtered(x_tilde, fallback=fallback)
 
 
-def _y_update(Y, V, f, weights):
+def _y_update(Y, V, f, w):
     """Steps (iv)-(v) of SDMMFD/SDFD: y~_i = CWTM of the auxiliary vectors (no gradient step follows)."""
-    return cw_average(cw_mm_filt(V, Y, f), Y, weights(Y.shape))
+    return cw_average(cw_mm_filt(V, Y, f), Y, w)
 
 
-def sdfd_filt(X, Y, V, f, weights):
+def sdfd_filt(X, Y, V, f, w):
     """SDFD: x~_i = full_average(dist_filt(N_i^in ∪ {v_i}, Z_i, F), X_i); y~_i as in SDMMFD."""
     v_dist = dist_filt(V, X, Y[..., 0], f)
-    return Filtered(full_average(v_dist, X, weights(V.shape)), _y_update(Y, V, f, weights))
+    return Filtered(full_average(v_dist, X, w), _y_update(Y, V, f, w))
 
 
-def sdmmfd_filt(X, Y, V, f, weights):
+def sdmmfd_filt(X, Y, V, f, w):
     """SDMMFD: x~_i = full_average(full_mm_filt(dist_filt(N_i^in ∪ {v_i}, Z_i, F), X_i, F), X_i); y~_i = CWTM(Y_i)."""
     v_dist = dist_filt(V, X, Y[..., 0], f)
     v_mm = full_mm_filt(v_dist, X, f)
-    return Filtered(full_average(v_mm, X, weights(V.shape)), _y_update(Y, V, f, weights))
+    return Filtered(full_average(v_mm, X, w), _y_update(Y, V, f, w))
 
 
 @dataclass(frozen=True)

@@ -158,22 +158,37 @@ def full_mm_filt(V: np.ndarray, X: np.ndarray, f: int) -> np.ndarray:
     return keep
 
 
-def _average(keep: np.ndarray, X: np.ndarray, w: np.ndarray | None) -> np.ndarray:
-    """Weighted mean of X (..., d, M) over ``keep`` (..., k, M), weights shaped like ``keep`` or None (uniform)."""
-    w = np.ones((1, 1, 1)) if w is None else _rows(np.broadcast_to(np.asarray(w, dtype=float), keep.shape), 2)
-    return _weighted_mean(_rows(np.asarray(X, dtype=float), 2), _rows(keep, 2), w).reshape(X.shape[:-1])
+Weights = np.ndarray | np.random.Generator | None
+"""Averaging weights: an array of unnormalised positive weights per slot, a Generator (random weights u ~ U(0, 1]
+drawn afresh per slot and call, see ``random_weights``) or None (uniform weights)."""
 
 
-def full_average(V: np.ndarray, X: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+def _average(keep: np.ndarray, X: np.ndarray, w: Weights) -> np.ndarray:
+    """Weighted mean of X (..., d, M) over ``keep`` (..., k, M) (k = 1 or d) with weights ``w``."""
+    keep = _rows(keep, 2)
+    if w is None:
+        w = np.ones((1, 1, 1))
+    elif isinstance(w, np.random.Generator):
+        w = random_weights(w, keep.shape)  # one per slot, used where kept: cheaper than counting the kept ones
+    else:
+        w = _rows(np.broadcast_to(np.asarray(w, dtype=float), keep.shape), 2)
+    return _weighted_mean(_rows(np.asarray(X, dtype=float), 2), keep, w).reshape(X.shape[:-1])
+
+
+def full_average(V: np.ndarray, X: np.ndarray, w: Weights = None) -> np.ndarray:
     """``full_average(V_i, X_i)``: sum_j w_ij x_j over V with positive weights normalised to sum to 1 over V.
 
-    ``w`` holds unnormalised positive weights per slot (``(..., M)``); None means uniform weights 1/|V|.
+    ``w``: weights per slot (``(..., M)``, one per state), a Generator (a random weight per state) or None (uniform
+    weights 1/|V|).
     """
-    return _average(V[..., None, :], X, None if w is None else np.asarray(w)[..., None, :])
+    if isinstance(w, np.ndarray):
+        w = w[..., None, :]
+    return _average(V[..., None, :], X, w)
 
 
-def cw_average(Vcw: np.ndarray, X: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
-    """``cw_average({V_i^(l)}, X_i)``: per coordinate l, the weighted average over V^(l) (weights ``(..., d, M)``)."""
+def cw_average(Vcw: np.ndarray, X: np.ndarray, w: Weights = None) -> np.ndarray:
+    """``cw_average({V_i^(l)}, X_i)``: per coordinate l, the weighted average over V^(l) (weights ``(..., d, M)``, a
+    Generator for a random weight per state and coordinate, or None for uniform weights)."""
     return _average(Vcw, X, w)
 
 

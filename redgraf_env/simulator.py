@@ -27,7 +27,6 @@ from numba import njit
 
 from redgraf_env.algorithms import Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.filters import random_weights
 from redgraf_env.scenario import Scenario
 
 MESSAGE_LIMIT = 1e15
@@ -234,12 +233,13 @@ class Simulator:
         y = np.where(net.regular[..., None], net.local_minimisers, np.nan) if self.has_y else None
         return State(x, y, 0)
 
-    def _weights(self, rng: np.random.Generator | None):
+    def _weights(self, rng: np.random.Generator | None) -> np.random.Generator | None:
+        """The averaging weights for ``filt``: the generator for random weights, None for uniform ones."""
         if self.weights == "uniform":
-            return lambda shape: None
+            return None
         if rng is None:
             raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
-        return lambda shape: random_weights(rng, shape)
+        return rng
 
     def _received(
         self, values: np.ndarray, messages: np.ndarray

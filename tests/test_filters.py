@@ -127,6 +127,11 @@ def test_averages_match_direct_formula(m, d, seed):
     V, wv = keep[:, 0], w[:, 0]
     expect = (X * (wv * V)[:, None]).sum(-1) / (wv * V).sum(-1, keepdims=True)
     assert np.allclose(full_average(V, X, wv), expect, rtol=1e-12, atol=1e-9)
+    # a Generator draws a weight per slot (per coordinate for cw_average): the same as drawing them by hand
+    drawn = random_weights(np.random.default_rng(seed), keep.shape)
+    assert np.array_equal(cw_average(keep, X, np.random.default_rng(seed)), cw_average(keep, X, drawn))
+    drawn = random_weights(np.random.default_rng(seed), V.shape)
+    assert np.array_equal(full_average(V, X, np.random.default_rng(seed)), full_average(V, X, drawn))
 
 
 def test_random_weights_in_unit_interval_and_seeded():
