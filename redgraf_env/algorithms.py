@@ -23,7 +23,6 @@ if TYPE_CHECKING:
     from redgraf_env.scenario import Scenario
 
 
-
 class Filtered(NamedTuple):
     x: np.ndarray
     y: np.ndarray | None = None

@@ -132,7 +132,7 @@ class Network:
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """grad f_i(x_i) = Q_i x_i + b_i for every node, x of shape (B, N, d)."""
-        return (self.Q @ x[..., None])[..., 0] + self.b
+        return np.einsum("...ij,...j->...i", self.Q, x) + self.b  # einsum: batched tiny matmuls are slow
 
     def average_value(self, xbar: np.ndarray) -> np.ndarray:
         """f(xbar_b) for each network, xbar of shape (B, d)."""
@@ -253,7 +253,8 @@ class Simulator:
                 f"got {messages.shape}"
             )
         clean, bad, n_clipped = sanitize(messages, net.byzantine_slot[..., 1:])
-        return net.receive(np.where(net.regular[..., None], values, 0.0), clean), bad, bad.sum(axis=(1, 2)), n_clipped
+        rejected = bad.sum(axis=(1, 2)) if bad.any() else np.zeros(net.batch, dtype=int)
+        return net.receive(np.where(net.regular[..., None], values, 0.0), clean), bad, rejected, n_clipped
 
     def step(
         self, state: State, messages: Messages, rng: np.random.Generator | None = None
@@ -262,16 +263,17 @@ class Simulator:
         and per-network counts ``rejected`` (discarded non-finite messages), ``clipped`` and ``fallback`` (RVO nodes
         whose safe region was empty, so they kept their own value)."""
         net = self.net
-        X, bad_x, rejected, clipped = self._received(state.x, messages.x)
-        V = net.slot_valid.copy()
-        V[..., 1:] &= ~bad_x
+        X, bad, rejected, clipped = self._received(state.x, messages.x)
         Y = None
         if self.has_y:
             if messages.y is None:
                 raise ConfigurationError(f"{self.algorithm.name} has a y channel: Messages.y is required")
             Y, bad_y, rej_y, clip_y = self._received(state.y, messages.y)
-            V[..., 1:] &= ~bad_y
-            rejected, clipped = rejected + rej_y, clipped + clip_y
+            bad, rejected, clipped = bad | bad_y, rejected + rej_y, clipped + clip_y
+        V = net.slot_valid
+        if rejected.any():  # a discarded message empties its slot (in both channels)
+            V = V.copy()
+            V[..., 1:] &= ~bad
         x_tilde, y_tilde, fallback = self.algorithm.filt(X, Y, V, net.F, self._weights(rng))
         reg = net.regular[..., None]
         x_next = np.where(reg, x_tilde - self.alpha * net.gradient(x_tilde), np.nan)
