@@ -23,6 +23,7 @@ def worker(checkout: str, algorithms: list[str], batches: list[int]) -> dict[str
     """Env-steps per second of every (algorithm, batch), importing redgraf_env from ``checkout``."""
     sys.path.insert(0, checkout)
     import numpy as np
+
     import redgraf_env
 
     if not Path(redgraf_env.__file__).resolve().is_relative_to(Path(checkout).resolve()):
