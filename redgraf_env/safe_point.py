@@ -15,15 +15,18 @@ Two exact methods:
   sum_j lambda_S,j x_j = z (HiGHS through ``scipy.optimize.linprog``). C(|X|, F) subsets: exact, but slow.
 - ``"2d"`` (d = 2, the default there): Safe is the intersection of the closed half-planes bounded by a line through
   two of the points with at most F points strictly on the other side; a compiled kernel clips a box by each of them
-  (Sutherland-Hodgman) and reads the extremes off the polygon. Collinear point sets are handled on their line.
+  (Sutherland-Hodgman) and reads the extremes off the polygon. Point sets within 1e-6 (in the frame below) of a line
+  are handled on that line: clipping such slivers is ill-conditioned.
 
 Numerics: each point set is centred on its coordinate-wise median and scaled by r, the (|X| - F)-th smallest distance
-to it (Safe lies in that unit ball; norms are computed without underflow, and points more than 1e100 frame radii
-away are pulled in along their direction, so nothing overflows). Points within 1e-11 of a line (plus its rounding error) count as on it, no line is drawn
-through two points closer than 1e-11 (their direction would be rounding noise), and clipping keeps vertices up to
-1e-10 outside a half-plane: the result is the safe region of a point set moved by about that much, so it stays in the
-regular hull up to about 1e-10 r, and a region that is exactly a point or a segment does not come out empty. When |X| < (d + 1)F + 1, or Safe comes
-out numerically empty, the node keeps its own value (slot 0): the step reports these as ``fallback``, it never raises.
+to it (Safe lies in that unit ball; norms are computed without underflow, and points more than 1e100 frame radii away
+are pulled in along their direction, so nothing overflows). Points within 1e-11 of a line (plus its rounding error)
+count as on it, no line is drawn through two points closer than 1e-11 (their direction would be rounding noise), and
+clipping keeps vertices up to 1e-10 outside a half-plane: the result is the safe region of a point set moved by about
+that much, so it stays in the regular hull up to about 1e-10 r, and a region that is exactly a point or a segment
+does not come out empty. A set within 1e-6 r of a line is projected onto it (the answer is then within about the
+set's width of the regular hull; clipping is accurate again above that width). When |X| < (d + 1)F + 1, or Safe comes out numerically empty, the node keeps its own value
+(slot 0): the step reports these as ``fallback``, it never raises.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ METHODS = ("auto", "2d", "lp")
 _ON_LINE = 1e-11  # in the unit frame: a point this close to a line (plus rounding) is on it
 _SAME = 1e-11  # in the unit frame: two points this close are treated as one point when drawing lines
 _TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a half-plane
+_THIN = 1e-6  # in the unit frame: a set this close to a line is treated as lying on it
 
 
 def safe_size(d: int, f: int) -> int:
@@ -109,9 +113,10 @@ def _to_frame(points: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarra
     q = np.empty_like(points)
     for j in range(points.shape[0]):
         length = _norm(points[j], centre)
-        shrink = _FAR / length if length > _FAR * scale else 1.0 / scale
-        for l in range(points.shape[1]):
-            q[j, l] = (points[j, l] - centre[l]) * shrink
+        far = length > _FAR * scale
+        for l in range(points.shape[1]):  # divide, not multiply by 1 / scale: that overflows for subnormal scales
+            diff = points[j, l] - centre[l]
+            q[j, l] = diff * (_FAR / length) if far else diff / scale
     return q
 
 
@@ -129,6 +134,8 @@ def safe_extremes_lp(points: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray
     if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
         return np.broadcast_to(centre, (2, d, d)).copy()
     q = _to_frame(points, centre, scale)
+    if not np.isfinite(q).all():
+        return None
     # Column scaling mu_j = lambda_j w_j, w_j = max(1, ||q_j||): the same LP, but a point 1e14 frame radii away enters
     # with O(1) coefficients instead of ones HiGHS cannot resolve (its 1e-7 tolerance times 1e14).
     w = np.maximum(1.0, np.sqrt((q**2).sum(axis=1)))
@@ -220,8 +227,11 @@ def _extreme_mean(poly: np.ndarray, nv: int) -> tuple[float, float]:
 def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
     """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
 
-    A collinear set gives a degenerate polygon on its line: the segment between its (F+1)-th values from either end.
+    A thin set (every point within _THIN of one line, see ``_thin_segment``) gives a degenerate polygon on that line:
+    the segment between its (F+1)-th projections from either end.
     """
+    if _thin_segment(q, m, f, poly):
+        return 2
     b = 1.0 + _TOL
     poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
     poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
@@ -247,8 +257,6 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
                     neg += 1
                 if pos > f and neg > f:  # no constraint from this line
                     break
-            if pos == 0 and neg == 0:  # every point on this line (within tolerance): Safe is a segment of it
-                return _collinear_segment(q, m, f, tx / length, ty / length, poly)
             offset = nx * q[base, 0] + ny * q[base, 1]
             # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base
             offset_err = 8e-16 * (abs(q[base, 0]) + abs(q[base, 1]) + 1.0)
@@ -262,14 +270,38 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
 
 
 @njit(cache=True)
-def _collinear_segment(q: np.ndarray, m: int, f: int, ux: float, uy: float, poly: np.ndarray) -> int:
+def _thin_segment(q: np.ndarray, m: int, f: int, poly: np.ndarray) -> bool:
+    """If q[:m] lies within _THIN of the line through the two farthest of its |X| - F points nearest the centre, write
+    Safe's segment on that line to ``poly[:2]`` (the line's points at the (F+1)-th smallest and largest projections)
+    and return True. Offsets are measured from a point of that core, so far points do not swamp them.
+
+    Clipping such a sliver by half-planes through its nearly parallel lines is ill-conditioned (a 1e-10 tolerance
+    moves a vertex by 1e-10 / angle along the line); on the line the answer is within _THIN of the regular hull.
+    """
+    radius = np.empty(m)
+    for j in range(m):
+        radius[j] = abs(q[j, 0]) + abs(q[j, 1])
+    core = np.argsort(radius)[: m - f]  # the |X| - F points nearest the centre: Safe lies in their hull
+    best, a, c = 0.0, 0, 0
+    for i in core:
+        for j in core:
+            gap = (q[j, 0] - q[i, 0]) ** 2 + (q[j, 1] - q[i, 1]) ** 2
+            if gap > best:
+                best, a, c = gap, i, j
+    if best == 0.0:
+        return False
+    length = np.sqrt(best)
+    ux, uy = (q[c, 0] - q[a, 0]) / length, (q[c, 1] - q[a, 1]) / length
     proj = np.empty(m)
     for j in range(m):
-        proj[j] = ux * q[j, 0] + uy * q[j, 1]
-    order = np.argsort(proj)
-    lo, hi = order[f], order[m - 1 - f]
-    poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = q[lo, 0], q[lo, 1], q[hi, 0], q[hi, 1]
-    return 2
+        dx, dy = q[j, 0] - q[a, 0], q[j, 1] - q[a, 1]
+        if j != c and abs(ux * dy - uy * dx) > _THIN:
+            return False
+        proj[j] = ux * dx + uy * dy
+    proj.sort()
+    for k, t in enumerate((proj[f], proj[m - 1 - f])):
+        poly[k, 0], poly[k, 1] = q[a, 0] + t * ux, q[a, 1] + t * uy
+    return True
 
 
 @njit(cache=True)

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from test_safe_point import hull_residual
 
+from redgraf_env.safe_point import safe_extremes_lp, safe_point
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import MESSAGE_LIMIT, Messages, Simulator
 
@@ -71,10 +72,18 @@ def test_cwtm_stays_in_regular_coordinate_range(x, msgs, copy_mask):
 def test_rvo_stays_in_regular_hull(x, msgs, copy_mask):
     """The safe point is a convex combination of regular values only (equation 'eqn: convex comb')."""
     msgs = crafted(x, msgs, copy_mask)
-    _, state, _, info = run_step("rvo", x, x, msgs, None, "random")
+    sim, state, _, info = run_step("rvo", x, x, msgs, None, "random")
     reg = state.x[0, REGULAR]
-    assert info["fallback"][0] == 0
+    X, bad, _, _ = sim._received(state.x, msgs)
+    V = sim.net.slot_valid.copy()
+    V[..., 1:] &= ~bad
+    _, fell_back = safe_point(V, X, SCENARIO.F)
+    assert info["fallback"][0] == (fell_back[0] & REGULAR).sum()
     for i in np.flatnonzero(REGULAR):
+        if fell_back[0, i]:  # only where Safe is numerically a point: narrower than 1e-8 of the spread
+            pts = X[0, i][:, V[0, i]].T
+            ext = safe_extremes_lp(pts, SCENARIO.F)
+            assert ext is None or np.ptp(ext.reshape(-1, D), axis=0).max() <= 1e-8 * np.ptp(pts, axis=0).max()
         assert hull_residual(reg, info["x_tilde"][0, i]) <= 1e-9 * max(np.abs(reg).max(), 1e-300)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import combinations
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -41,6 +43,25 @@ def hull_residual(regular: np.ndarray, p: np.ndarray) -> float:
     w = np.clip(res.x[:n], 0, None)
     w /= w.sum()
     return float(np.abs(w @ r - q).max()) * scale
+
+
+def hull_distance_2d(regular: np.ndarray, p: np.ndarray) -> float:
+    """Exact distance from p to the hull of 2-D points: 0 inside a triangle of them, else the nearest segment (the
+    LP of ``hull_residual`` loses accuracy on hulls thinner than its tolerance)."""
+
+    def cross(u: np.ndarray, v: np.ndarray) -> float:
+        return float(u[0] * v[1] - u[1] * v[0])
+
+    for a, b, c in combinations(regular, 3):
+        signs = np.sign([cross(b - a, p - a), cross(c - b, p - b), cross(a - c, p - c)])
+        if (signs >= 0).all() or (signs <= 0).all():
+            return 0.0
+    best = np.inf
+    for a, b in combinations(regular, 2):
+        ab = b - a
+        t = np.clip((p - a) @ ab / max(float(ab @ ab), np.finfo(float).tiny), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(a + t * ab - p)))
+    return best
 
 
 def adversarial_set(seed: int, f: int, d: int = 2) -> tuple[np.ndarray, np.ndarray]:
@@ -112,6 +133,9 @@ def test_2d_path_agrees_with_lp(f, seed):
     pts = np.concatenate([reg, byz])[:10]
     if len(pts) < safe_size(2, f):
         return
+    sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+    if sv[1] <= 1e-6 * sv[0]:
+        return  # near a line: Safe moves by O(1) when the points move by their width; test_thin_sets covers these
     ext = safe_extremes_lp(pts, f)
     poly = safe_polygon(pts, f)
     assert ext is not None and len(poly) > 0
@@ -192,3 +216,27 @@ def test_extreme_scales_neither_underflow_nor_overflow(seed):
     p, fell_back = one(pts, f)
     assert np.isfinite(p).all() and not fell_back
     assert hull_residual(reg, p) <= 1e-9 * max(float(np.abs(reg).max()), 1e-300)
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_thin_sets_stay_in_regular_hull(seed):
+    """Point sets within 1e-14..1e-4 of a line, near-duplicates, Byzantine points on the line beyond the regular ones:
+    clipping such slivers is ill-conditioned, so the 2-D path projects them onto the line, and the point is within
+    about the set's width of the regular hull (module docstring)."""
+    rng = np.random.default_rng(seed)
+    f = int(rng.integers(1, 3))
+    n_reg = int(rng.integers(2 * f + 1, 10))
+    u = rng.normal(size=2)
+    u /= np.linalg.norm(u)
+    width = 10.0 ** rng.uniform(-14, -4)
+    along = rng.normal(size=n_reg)
+    reg = 100.0 + np.outer(along, u) + np.outer(rng.normal(size=n_reg) * width, [-u[1], u[0]])
+    if rng.random() < 0.5:
+        reg[1] = reg[0] + rng.normal(size=2) * width
+    beyond = np.abs(along).max() * rng.uniform(1, 3, size=f) * rng.choice([-1, 1], size=f)
+    byz = 100.0 + np.outer(beyond, u) + np.outer(rng.normal(size=f) * width, [-u[1], u[0]])
+    pts = np.vstack([reg, byz])[rng.permutation(n_reg + f)]
+    p, fell_back = one(pts, f)
+    assert np.isfinite(p).all() and not fell_back
+    assert hull_distance_2d(reg, p) <= 10 * width + 1e-12 * np.ptp(reg, axis=0).max()  # within the set's width
