@@ -1,7 +1,16 @@
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from redgraf_env.scenario import make_scenario
+
+# The property tests run a fixed set of examples by default, so a checkout passes or fails the same way every time
+# (CI included). HYPOTHESIS_PROFILE=explore draws fresh examples on every run: how the hard cases get found.
+settings.register_profile("fixed", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "fixed"))
 
 
 @pytest.fixture(scope="session")
