@@ -32,8 +32,8 @@ Reward (shared by all agents): ``mean`` (default) mean_i ||x_i[k+1] - x*|| / r*,
 Start: x_i[0] ~ U(-20, 20)^d, y_i[0] = x_i*, then ``warm_start`` steps of the paper's random attack before the agents
   act, so the reward measures the steady state that the R* bound is about.
 Episode end: truncation after ``horizon`` agent steps; there is no termination.
-Instance: the scenario built from ``instance_seed`` (default: the env's seed), or a fresh one per episode with
-  ``fresh_instances``.
+Instance: the scenario built from ``instance_seed`` (default: the env's seed), the instance file ``instance``
+  (``redgraf_env.instance``; it replaces ``scenario``), or a fresh one per episode with ``fresh_instances``.
 Infos: dist, gap, diameter, max_dist, max_dist_xc, ratio_R (max_dist_xc / R* where the theory applies, else NaN),
   rejected (discarded non-finite messages).
 """
@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.instance import load_instance
 from redgraf_env.scenario import SCENARIOS, Scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Messages, Simulator, State, honest_spread, random_messages
@@ -75,6 +76,7 @@ class EnvOptions:
     observation: str = "omniscient"
     instance_seed: int | None = None
     per_receiver: bool = True
+    instance: str | None = None
 
     def __post_init__(self) -> None:
         if self.observation not in OBSERVATIONS:
@@ -87,6 +89,10 @@ class EnvOptions:
             raise ConfigurationError(f"need horizon >= 1 and warm_start >= 0, got {self.horizon}, {self.warm_start}")
         if self.scenario not in SCENARIOS:
             raise ConfigurationError(f"unknown scenario {self.scenario!r}; named scenarios are {sorted(SCENARIOS)}")
+        if self.instance is not None and (self.fresh_instances or self.scenario_options):
+            raise ConfigurationError(
+                "an instance file fixes the instance: it cannot be combined with fresh_instances or scenario_options"
+            )
 
 
 class AttackGame:
@@ -99,7 +105,10 @@ class AttackGame:
         self.n_envs = n_envs
         self.spec = replace(SCENARIOS[options.scenario], **options.scenario_options)
         self.seed(seed)
-        first = self.spec.build(self._base_seed if options.instance_seed is None else options.instance_seed)
+        if options.instance is not None:
+            first = load_instance(options.instance)
+        else:
+            first = self.spec.build(self._base_seed if options.instance_seed is None else options.instance_seed)
         self.n_agents = int(first.byzantine.sum())
         if self.n_agents == 0:
             raise ConfigurationError("the scenario has no Byzantine node, so there is no agent")

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from redgraf_env.errors import ConfigurationError
+
 
 @dataclass(frozen=True, eq=False)
 class Quadratics:
@@ -18,6 +20,30 @@ class Quadratics:
 
     Q: np.ndarray
     b: np.ndarray
+
+    def __post_init__(self) -> None:
+        """Check Assumption 'asm: convex' for quadratics: finite, shapes N x d x d and N x d, each Q_i symmetric
+        positive definite (so f_i is strongly convex with a Lipschitz gradient)."""
+        Q, b = np.asarray(self.Q, dtype=float), np.asarray(self.b, dtype=float)
+        if Q.ndim != 3 or Q.shape[1] != Q.shape[2] or Q.shape[1] < 1 or b.shape != Q.shape[:2]:
+            raise ConfigurationError(
+                f"local quadratics need Q of shape (N, d, d) and b of shape (N, d), got {Q.shape} and {b.shape}"
+            )
+        if not (np.isfinite(Q).all() and np.isfinite(b).all()):
+            node = int(np.flatnonzero(~(np.isfinite(Q).all(axis=(1, 2)) & np.isfinite(b).all(axis=1)))[0])
+            raise ConfigurationError(f"the local function of node {node} has a non-finite Q_i or b_i")
+        asym = np.abs(Q - np.swapaxes(Q, 1, 2)).max(axis=(1, 2)) > 1e-10 * np.maximum(1.0, np.abs(Q).max(axis=(1, 2)))
+        if asym.any():
+            raise ConfigurationError(f"Q_i of node {int(np.flatnonzero(asym)[0])} is not symmetric")
+        mu = np.linalg.eigvalsh(Q)[:, 0]
+        if not (mu > 0).all():
+            i = int(np.flatnonzero(~(mu > 0))[0])
+            raise ConfigurationError(
+                f"Q_i of node {i} is not positive definite (smallest eigenvalue {mu[i]:.3g}): f_i must be strongly "
+                "convex (Assumption 'asm: convex')"
+            )
+        object.__setattr__(self, "Q", Q)
+        object.__setattr__(self, "b", b)
 
     @property
     def n(self) -> int:

@@ -25,10 +25,13 @@ def convergence_figure(
     path: Path,
     reference: dict[str, float] | None = None,
     hlines: dict[str, dict[str, float]] | None = None,
+    overlay: dict[str, dict[str, np.ndarray]] | None = None,
+    overlay_name: str = "other",
 ) -> Path:
     """Three panels (distance, optimality gap, diameter), one curve per label over (T+1, rounds) arrays.
 
-    ``reference`` draws a dotted ``min_local`` line per panel; ``hlines[label][panel]`` adds dashed lines (e.g. R*).
+    ``reference`` draws a dotted ``min_local`` line per panel; ``hlines[label][panel]`` adds dashed lines (e.g. R*);
+    ``overlay[label]`` draws another run's mean of the same label dashed in the same colour, named ``overlay_name``.
     """
     fig, axes = plt.subplots(1, len(PANELS), figsize=(15, 4.2))
     for ax, (key, ylabel) in zip(axes, PANELS, strict=True):
@@ -40,6 +43,9 @@ def convergence_figure(
             colour = f"C{idx}"
             ax.plot(steps, mean, color=colour, label=label)
             ax.fill_between(steps, low, mean + std, color=colour, alpha=0.2)
+            if label in (overlay or {}):
+                other = overlay[label][key].mean(axis=1)
+                ax.plot(np.arange(len(other)), other, color=colour, ls="--", lw=1.2, label=f"{label} ({overlay_name})")
             for name, value in (hlines or {}).get(label, {}).items():
                 if name.startswith(key + ":"):
                     ax.axhline(value, color=colour, ls="--", lw=1, label=f"{label} {name.split(':', 1)[1]}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
@@ -21,8 +22,10 @@ from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import Quadratics, isotropic_quadratics, paper_quadratics
 from redgraf_env.geometry import min_enclosing_ball
 
-GRAPHS = ("paper", "complete", "preferential", "preferential_directed", "circulant", "erdos_renyi")
-FUNCTIONS = ("paper", "isotropic")
+FROM_DATA = "data"
+"""The ``graph`` and ``functions`` of a spec whose instance was given as data (``redgraf_env.instance``), not drawn."""
+GRAPHS = ("paper", "complete", "preferential", "preferential_directed", "circulant", "erdos_renyi", FROM_DATA)
+FUNCTIONS = ("paper", "isotropic", FROM_DATA)
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,12 @@ class ScenarioSpec:
                 return graphs.erdos_renyi_graph(self.n, self.graph_p, rng)
 
     def build(self, seed: int) -> Scenario:
+        if FROM_DATA in (self.graph, self.functions):
+            raise ConfigurationError(
+                f"scenario {self.name!r} was given as data (an instance file or arrays), so there is no recipe to draw "
+                "it again from a seed; load it with redgraf_env.instance.load_instance (fresh_instances needs a "
+                "named scenario)"
+            )
         graph_rng, byz_rng, fn_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
         graph = self._graph(graph_rng)
         if self.byzantine is None:
@@ -85,7 +94,6 @@ class ScenarioSpec:
             if idx.size and (idx.min() < 0 or idx.max() >= self.n):
                 raise ConfigurationError(f"Byzantine nodes {list(self.byzantine)} are not all in 0..{self.n - 1}")
             byz[idx] = True
-        graphs.check_f_local(graph, byz, self.F)
         make = paper_quadratics if self.functions == "paper" else isotropic_quadratics
         return Scenario(spec=self, seed=seed, graph=graph, byzantine=byz, functions=make(self.n, self.d, fn_rng))
 
@@ -105,9 +113,11 @@ def make_scenario(
     algorithm: str | None = None,
     robustness_check: str = "strict",
     robustness_time_limit: float = 60.0,
+    instance: str | Path | None = None,
     **overrides,
 ) -> Scenario:
-    """Build a named scenario, with any ScenarioSpec field overridden; optionally check it against an algorithm.
+    """Build a named scenario, with any ScenarioSpec field overridden, or load ``instance`` (an ``.npz`` file, see
+    ``redgraf_env.instance``; it replaces ``name`` and ``seed``); optionally check it against an algorithm.
 
     With ``algorithm``, every regular node must have the in-degree the filter needs, and the graph the robustness the
     theory assumes (``redgraf_env.robustness.check_robustness``): certified too low is an error ("strict") or a
@@ -121,7 +131,16 @@ def make_scenario(
     unknown = set(overrides) - known
     if unknown:
         raise ConfigurationError(f"unknown scenario options {sorted(unknown)}; valid ones are {sorted(known)}")
-    scenario = replace(SCENARIOS[name], **overrides).build(seed)
+    if instance is not None:
+        from redgraf_env.instance import load_instance
+
+        if overrides:
+            raise ConfigurationError(
+                f"an instance file fixes the scenario; drop the scenario options {sorted(overrides)} or edit the file"
+            )
+        scenario = load_instance(instance)
+    else:
+        scenario = replace(SCENARIOS[name], **overrides).build(seed)
     if algorithm is not None:
         from redgraf_env.algorithms import get_algorithm
         from redgraf_env.robustness import check_robustness
@@ -141,13 +160,67 @@ def make_scenario(
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """One problem instance. ``byzantine`` is a boolean mask over the N nodes; the rest are regular (V_R)."""
+    """One problem instance. ``byzantine`` is a boolean mask over the N nodes; the rest are regular (V_R).
+
+    ``x0`` (rounds, N, d) and ``y0`` (N, d) are optional initial states carried by an instance given as data
+    (``Simulator.start`` runs from them); drawn scenarios have none. The constructor validates everything: shapes
+    agree, the Byzantine set is F-local and is the spec's ``byzantine`` list where the spec names one, initial
+    states of regular nodes are finite.
+    """
 
     spec: ScenarioSpec
     seed: int
     graph: graphs.Graph
     byzantine: np.ndarray
     functions: Quadratics
+    x0: np.ndarray | None = None
+    y0: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        byz = np.asarray(self.byzantine)
+        n, fn = self.graph.n, self.functions
+        if byz.dtype != bool or byz.shape != (n,):
+            raise ConfigurationError(
+                f"byzantine must be a boolean mask over the {n} nodes, got {byz.dtype} {byz.shape}"
+            )
+        if fn.n != n:
+            raise ConfigurationError(f"the graph has {n} nodes but there are {fn.n} local functions")
+        if self.spec.n != n or self.spec.d != fn.d:
+            raise ConfigurationError(
+                f"the spec says N = {self.spec.n}, d = {self.spec.d}, the instance has N = {n}, d = {fn.d}"
+            )
+        if self.spec.byzantine is not None and sorted(self.spec.byzantine) != np.flatnonzero(byz).tolist():
+            raise ConfigurationError(
+                f"the spec names Byzantine nodes {sorted(self.spec.byzantine)} but the mask holds "
+                f"{np.flatnonzero(byz).tolist()}: give the Byzantine set once"
+            )
+        if byz.all():
+            raise ConfigurationError("every node is Byzantine: there is no regular node to run the algorithm")
+        graphs.check_f_local(self.graph, byz, self.spec.F)
+        object.__setattr__(self, "x0", None if self.x0 is None else self._states("x0", self.x0, rounds=True))
+        object.__setattr__(self, "y0", None if self.y0 is None else self._states("y0", self.y0, rounds=False))
+
+    def initial_x(self, rounds: int) -> np.ndarray:
+        """The carried initial states for ``rounds`` rounds, (rounds, N, d), cycling when there are fewer."""
+        if self.x0 is None:
+            raise ConfigurationError(f"instance {self.name!r} carries no initial states")
+        return self.x0[np.arange(rounds) % len(self.x0)]
+
+    def _states(self, name: str, values: np.ndarray, rounds: bool) -> np.ndarray:
+        """Initial states as float arrays, (rounds, N, d) or (N, d); regular rows finite, Byzantine rows NaN."""
+        v = np.asarray(values, dtype=float)
+        want = (self.n, self.d)
+        if rounds and v.shape == want:
+            v = v[None]
+        if v.shape[-2:] != want or v.ndim != (3 if rounds else 2) or (rounds and v.shape[0] == 0):
+            shape = f"(rounds, {self.n}, {self.d}) or ({self.n}, {self.d})" if rounds else f"{want}"
+            raise ConfigurationError(f"{name} must have shape {shape}, got {v.shape}")
+        regular = ~np.asarray(self.byzantine)
+        if not np.isfinite(v[..., regular, :]).all():
+            raise ConfigurationError(f"{name} holds non-finite states of regular nodes")
+        v = np.where(regular[:, None], v, np.nan)
+        v.setflags(write=False)
+        return v
 
     @property
     def name(self) -> str:
@@ -213,5 +286,5 @@ class Scenario:
         }
 
     def with_alpha(self, alpha: float) -> Scenario:
-        """The same instance (graph, functions, Byzantine set) with another step size."""
-        return Scenario(replace(self.spec, alpha=alpha), self.seed, self.graph, self.byzantine, self.functions)
+        """The same instance (graph, functions, Byzantine set, initial states) with another step size."""
+        return replace(self, spec=replace(self.spec, alpha=alpha))

@@ -229,9 +229,29 @@ class Simulator:
         """Step I: x_i[0] ~ U(init_low, init_high)^d and, for SDMMFD/SDFD, y_i[0] = x_i* (so epsilon* = 0)."""
         net, spec = self.net, self.net.scenarios[0].spec
         x = rng.uniform(spec.init_low, spec.init_high, size=(net.batch, net.n, net.d))
-        x = np.where(net.regular[..., None], x, np.nan)
-        y = np.where(net.regular[..., None], net.local_minimisers, np.nan) if self.has_y else None
-        return State(x, y, 0)
+        return self.start(x)
+
+    def start(self, x0: np.ndarray, y0: np.ndarray | None = None) -> State:
+        """Step I from given states: ``x0`` (B, N, d), or (N, d) for every network; ``y0`` likewise, by default
+        x_i* (for SDMMFD/SDFD, so epsilon* = 0). Byzantine rows become NaN; regular rows must be finite."""
+        net = self.net
+        shape = (net.batch, net.n, net.d)
+        reg = net.regular[..., None]
+
+        def place(name: str, values: np.ndarray) -> np.ndarray:
+            v = np.asarray(values, dtype=float)
+            try:
+                v = np.broadcast_to(v, shape)
+            except ValueError:
+                raise ConfigurationError(f"{name} must have shape {shape} or {shape[1:]}, got {v.shape}") from None
+            if not np.isfinite(np.where(reg, v, 0.0)).all():
+                raise ConfigurationError(f"{name} holds non-finite states of regular nodes")
+            return np.where(reg, v, np.nan)
+
+        x = place("x0", x0)
+        if not self.has_y:
+            return State(x, None, 0)
+        return State(x, place("y0", net.local_minimisers if y0 is None else y0), 0)
 
     def _weights(self, rng: np.random.Generator | None) -> np.random.Generator | None:
         """The averaging weights for ``filt``: the generator for random weights, None for uniform ones."""

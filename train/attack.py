@@ -170,11 +170,12 @@ def attack_command(
     json_path: Path | None = None,
     plot: Path | None = None,
     robustness_check: str = "strict",
+    instance: Path | None = None,
     console: Console | None = None,
 ) -> dict:
     console = console or make_console()
     names = attack_names(attacks)
-    sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check)
+    sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check, instance=instance)
     results = run_attacks(sc, algorithm, names, episodes, steps, seed, console)
     console.print(ranked_table(algorithm, results))
     theory = analyse(sc, algorithm).to_dict()
@@ -184,7 +185,8 @@ def attack_command(
         console.print(f"wrote {attack_figure(algorithm, results, plot / f'attacks_{algorithm}.png')}")
     payload = {
         "algorithm": algorithm,
-        "scenario": scenario,
+        "scenario": sc.name,
+        "instance": None if instance is None else str(instance),
         "seed": seed,
         "episodes": episodes,
         "steps": steps,

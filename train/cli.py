@@ -36,6 +36,17 @@ def _allow_weak_graph(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _instance(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--instance",
+        type=Path,
+        default=None,
+        metavar="FILE.npz",
+        help="an instance file (graph, Byzantine set, functions, alpha, F, optional x0/y0; see redgraf_env.instance) "
+        "in place of --scenario and the instance seed",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redgraf", description="REDGRAF Byzantine-resilient optimisation toolkit")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -52,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--json", type=Path, default=None, dest="json_path")
     rep.add_argument(
         "--trace", type=Path, default=None, help="write DIR/<algorithm>.npz for round 0 of the first alpha"
+    )
+    _instance(rep)
+    rep.add_argument(
+        "--fresh-init", action="store_true", help="draw x[0] even when the instance file carries initial states"
     )
     _allow_weak_graph(rep)
 
@@ -73,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     gra.add_argument("--time-limit", type=float, default=120.0, help="seconds for the robustness MILP (default 120)")
     gra.add_argument("--json", type=Path, default=None, dest="json_path")
     gra.add_argument("--plot", type=Path, default=None, help="PNG file for a render of the network")
+    _instance(gra)
 
     att = sub.add_parser("attack", help="evaluate attacks on one filter: steady-state table, curves, JSON")
     att.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS))
@@ -83,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     att.add_argument("--seed", type=int, default=44)
     att.add_argument("--json", type=Path, default=None, dest="json_path")
     att.add_argument("--plot", type=Path, default=None, help="folder for attacks_<algorithm>.png")
+    _instance(att)
     _allow_weak_graph(att)
 
     tra = sub.add_parser("train", help="train an SB3 attacker against one filter (resumable)")
@@ -101,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tra.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/latest")
     tra.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _instance(tra)
 
     st = sub.add_parser("stress", help="stress-test each filter's R* bound with every attack and a learned one")
     st.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
@@ -109,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--seed", type=int, default=44)
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
+    _instance(st)
     _allow_weak_graph(st)
     return parser
 
@@ -135,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
                 json_path=args.json_path,
                 trace=args.trace,
                 robustness_check=args.robustness_check,
+                instance=args.instance,
+                fresh_init=args.fresh_init,
             )
         elif args.command == "bench":
             from redgraf_env.train.bench import bench, bench_env
@@ -146,7 +167,14 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "graph":
             from redgraf_env.train.graph import graph_report
 
-            graph_report(args.scenario, args.seed, args.time_limit, json_path=args.json_path, plot=args.plot)
+            graph_report(
+                args.scenario,
+                args.seed,
+                args.time_limit,
+                json_path=args.json_path,
+                plot=args.plot,
+                instance=args.instance,
+            )
         elif args.command == "attack":
             from redgraf_env.train.attack import attack_command
 
@@ -160,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
                 json_path=args.json_path,
                 plot=args.plot,
                 robustness_check=args.robustness_check,
+                instance=args.instance,
             )
         elif args.command == "train":
             from redgraf_env.train.train import train
@@ -178,12 +207,20 @@ def main(argv: list[str] | None = None) -> int:
                 args.resume,
                 args.instance_seed,
                 progress_bar=not args.no_progress,
+                instance=args.instance,
             )
         elif args.command == "stress":
             from redgraf_env.train.stress import stress
 
             stress(
-                args.algorithms, args.scenario, args.budget, args.seed, args.out, args.json_path, args.robustness_check
+                args.algorithms,
+                args.scenario,
+                args.budget,
+                args.seed,
+                args.out,
+                args.json_path,
+                args.robustness_check,
+                instance=args.instance,
             )
     except ConfigurationError as err:
         raise SystemExit(f"redgraf: configuration error: {err}") from None

@@ -55,7 +55,14 @@ def _violations(ev: Evaluation) -> np.ndarray:
 
 
 def stress_one(
-    sc: Scenario, algorithm: str, budget: Budget, seed: int, out: Path, console: Console, robustness_check: str
+    sc: Scenario,
+    algorithm: str,
+    budget: Budget,
+    seed: int,
+    out: Path,
+    console: Console,
+    robustness_check: str,
+    instance: Path | None = None,
 ) -> dict:
     rob = check_robustness(sc.graph, algorithm, sc.d, sc.F, strict=robustness_check == "strict")
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
@@ -70,6 +77,7 @@ def stress_one(
         instance_seed=sc.seed,
         progress_bar=True,
         console=console,
+        instance=instance,
     )
     learned = load(model_dir)
     results["learned"] = evaluate(sc, algorithm, learned, budget.episodes, budget.steps, seed)
@@ -212,6 +220,7 @@ def stress(
     out: Path = Path("runs/stress"),
     json_path: Path | None = None,
     robustness_check: str = "strict",
+    instance: Path | None = None,
     console: Console | None = None,
 ) -> dict:
     from redgraf_env.scenario import make_scenario
@@ -222,8 +231,8 @@ def stress(
     report = {}
     for alg in algorithms:
         console.rule(f"{alg}: {scenario} scenario, budget {budget}")
-        sc = make_scenario(scenario, seed=seed, algorithm=alg, robustness_check=robustness_check)
-        report[alg] = stress_one(sc, alg, plan, seed, out, console, robustness_check)
+        sc = make_scenario(scenario, seed=seed, algorithm=alg, robustness_check=robustness_check, instance=instance)
+        report[alg] = stress_one(sc, alg, plan, seed, out, console, robustness_check, instance)
     for r in report.values():
         r.pop("_results")
     table = Table(
@@ -260,7 +269,13 @@ def stress(
     console.print(table)
     ratio_figure(report, out / "ratio.png")
     (out / "report.md").write_text(_markdown(report, scenario, budget, seed))
-    payload = {"scenario": scenario, "budget": budget, "seed": seed, "algorithms": report}
+    payload = {
+        "scenario": scenario if instance is None else None,
+        "instance": None if instance is None else str(instance),
+        "budget": budget,
+        "seed": seed,
+        "algorithms": report,
+    }
     (out / "results.json").write_text(json.dumps(payload, indent=2, default=str))
     console.print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'ratio.png'}")
     write_json(json_path, payload, console)

@@ -192,7 +192,7 @@ def load_checkpoint(root: Path, config: dict, tb: Path):
 def _callback(root: Path, config: dict, off_policy: bool):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    scenario = make_scenario(config["scenario"], seed=config["instance_seed"])
+    scenario = make_scenario(config["scenario"], seed=config["instance_seed"], instance=config["env"].get("instance"))
     ev = config["eval"]
 
     class RunCallback(BaseCallback):
@@ -258,8 +258,12 @@ def train(
     instance_seed: int = 44,
     progress_bar: bool = True,
     console: Console | None = None,
+    instance: Path | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``)."""
+    """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
+
+    ``instance``: an instance file (``redgraf_env.instance``) in place of ``scenario`` and ``instance_seed``; it is
+    recorded as the environment option ``env.instance`` (an absolute path)."""
     import torch
 
     torch.set_num_threads(1)
@@ -280,7 +284,10 @@ def train(
             config["n_envs"] = n_envs
         if mode is not None:
             config["mode"] = mode
-        make_scenario(scenario, seed=instance_seed, algorithm=algorithm)  # explained errors before any training
+        if instance is not None:
+            config["env"]["instance"] = str(Path(instance).resolve())
+        # explained errors before any training
+        make_scenario(scenario, seed=instance_seed, algorithm=algorithm, instance=config["env"].get("instance"))
         out.mkdir(parents=True, exist_ok=True)
         _atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     off_policy = config["algo"] in OFF_POLICY

@@ -1,0 +1,207 @@
+"""Bring your own instance: a ``Scenario`` from arrays, saved and loaded as ``.npz`` (no pickle).
+
+An instance is the data the paper's problem needs: a graph (adjacency ``A[i, j] != 0`` when node j sends to node i,
+the paper's edge (v_j, v_i); self-loops ignored; or an edge list of (sender, receiver) pairs), the Byzantine set,
+the local quadratics f_i(x) = 1/2 x'Q_i x + b_i'x, the step size alpha, F, and optionally initial states x0 (one
+(N, d) array per round) and y0. ``from_arrays`` validates it like the named scenarios (shapes, finite numbers,
+strong convexity, F-local Byzantine set) and ``make_scenario(..., instance=path, algorithm=...)`` adds the filter's
+in-degree and robustness checks, so every command and environment takes ``--instance FILE.npz`` / ``instance=``.
+
+File layout (``np.load`` keys; ``save_instance`` writes it, the authors' reference files in ``shared/data`` follow it):
+
+| key | shape | meaning |
+|---|---|---|
+| ``adjacency`` or ``edges`` | (N, N) or (E, 2) | the graph (edges as sender, receiver) |
+| ``byzantine`` | (nB,) ints or (N,) bools | the Byzantine set |
+| ``Q``, ``b`` | (N, d, d), (N, d) | the local functions |
+| ``alpha`` | () | step size |
+| ``F`` | () | optional; default: the most Byzantine in-neighbours of a regular node (the smallest F for which the set is F-local) |
+| ``x0``, ``y0`` | (R, N, d), (N, d) | optional initial states (y0 defaults to x_i*) |
+| ``name``, ``horizon`` | () | optional |
+
+Other keys are ignored by ``load_instance``; ``load_reference`` reads per-step results stored beside the instance
+(``algorithms`` (A,), ``dist``, ``gap``, ``diam`` (A, rounds, T+1)), as in the authors' files.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from redgraf_env import graphs
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.functions import Quadratics
+from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec
+
+FORMAT_VERSION = 1
+
+
+def adjacency_from_edges(edges: np.ndarray, n: int) -> np.ndarray:
+    """(N, N) boolean adjacency (``A[i, j]``: j -> i) from an (E, 2) array of (sender, receiver) pairs."""
+    e = np.asarray(edges)
+    if e.ndim != 2 or e.shape[1] != 2 or not np.issubdtype(e.dtype, np.integer):
+        raise ConfigurationError(f"edges must be an (E, 2) integer array of (sender, receiver) pairs, got {e.shape}")
+    if e.size and (e.min() < 0 or e.max() >= n):
+        raise ConfigurationError(f"edges name nodes outside 0..{n - 1}")
+    a = np.zeros((n, n), dtype=bool)
+    a[e[:, 1], e[:, 0]] = True
+    return a
+
+
+def _byzantine_mask(byzantine: np.ndarray, n: int) -> np.ndarray:
+    v = np.asarray(byzantine)
+    if v.dtype == bool:
+        if v.shape != (n,):
+            raise ConfigurationError(f"a Byzantine mask needs one entry per node ({n}), got shape {v.shape}")
+        return v.copy()
+    if v.ndim != 1 or (v.size and not np.issubdtype(v.dtype, np.integer)):
+        raise ConfigurationError(f"byzantine must list node indices (integers) or be a boolean mask, got {v.dtype}")
+    if v.size and (v.min() < 0 or v.max() >= n):
+        raise ConfigurationError(f"Byzantine nodes {v.tolist()} are not all in 0..{n - 1}")
+    if np.unique(v).size != v.size:
+        raise ConfigurationError(f"Byzantine nodes {v.tolist()} repeat a node")
+    mask = np.zeros(n, dtype=bool)
+    mask[v] = True
+    return mask
+
+
+def smallest_f(graph: graphs.Graph, byzantine: np.ndarray) -> int:
+    """The smallest F (at least 1) for which ``byzantine`` is F-local: the most Byzantine in-neighbours of a regular
+    node."""
+    counts = graphs.byzantine_in_counts(graph, byzantine)[~byzantine]
+    return max(1, int(counts.max(initial=0)))
+
+
+def from_arrays(
+    adjacency: np.ndarray,
+    byzantine: np.ndarray,
+    Q: np.ndarray,
+    b: np.ndarray,
+    alpha: float,
+    F: int | None = None,
+    x0: np.ndarray | None = None,
+    y0: np.ndarray | None = None,
+    name: str = "custom",
+    horizon: int = 300,
+) -> Scenario:
+    """A validated instance from data (see the module docstring); errors name the problem."""
+    a = np.asarray(adjacency)
+    if a.ndim != 2 or a.shape[0] != a.shape[1]:
+        raise ConfigurationError(f"adjacency must be a square N x N matrix, got shape {a.shape}")
+    if not np.isfinite(a.astype(float)).all():
+        raise ConfigurationError("adjacency holds non-finite entries")
+    graph = graphs.Graph(a != 0)
+    functions = Quadratics(np.asarray(Q), np.asarray(b))
+    byz = _byzantine_mask(byzantine, graph.n)
+    F = smallest_f(graph, byz) if F is None else F
+    if isinstance(F, float) and F.is_integer():
+        F = int(F)
+    if not isinstance(F, int | np.integer) or isinstance(F, bool):
+        raise ConfigurationError(f"F must be a positive integer, got {F!r}")
+    alpha = float(alpha)
+    if not (np.isfinite(alpha) and alpha > 0):
+        raise ConfigurationError(f"the step size alpha must be positive and finite, got {alpha}")
+    spec = ScenarioSpec(
+        name=name,
+        n=graph.n,
+        d=functions.d,
+        F=int(F),
+        alpha=alpha,
+        horizon=int(horizon),
+        graph=FROM_DATA,
+        functions=FROM_DATA,
+        byzantine=tuple(int(i) for i in np.flatnonzero(byz)),
+    )
+    return Scenario(spec=spec, seed=0, graph=graph, byzantine=byz, functions=functions, x0=x0, y0=y0)
+
+
+def _scalar(data, key: str, default=None):
+    if key not in data.files:
+        return default
+    value = data[key]
+    if value.shape != ():
+        raise ConfigurationError(f"instance key {key!r} must be a scalar, got shape {value.shape}")
+    return value.item()
+
+
+def load_instance(path: str | Path, F: int | None = None) -> Scenario:
+    """Load an instance file (layout in the module docstring); ``F`` overrides the file's (or the inferred) F."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigurationError(f"no instance file {path}")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as err:
+        raise ConfigurationError(f"{path} is not a readable .npz instance file ({err})") from None
+    with data:
+        missing = [k for k in ("byzantine", "Q", "b", "alpha") if k not in data.files]
+        if not {"adjacency", "edges"} & set(data.files):
+            missing.insert(0, "adjacency (or edges)")
+        if missing:
+            raise ConfigurationError(f"{path} lacks the instance keys {missing}; the layout is in redgraf_env.instance")
+        Q = data["Q"]
+        n = Q.shape[0] if Q.ndim == 3 else 0
+        adjacency = data["adjacency"] if "adjacency" in data.files else adjacency_from_edges(data["edges"], n)
+        F_file = _scalar(data, "F")
+        if F is not None and F_file is not None and int(F_file) != F:
+            raise ConfigurationError(f"{path} fixes F = {F_file}, but F = {F} was asked for")
+        return from_arrays(
+            adjacency,
+            data["byzantine"],
+            Q,
+            data["b"],
+            _scalar(data, "alpha"),
+            F=F if F is not None else F_file,
+            x0=data["x0"] if "x0" in data.files else None,
+            y0=data["y0"] if "y0" in data.files else None,
+            name=str(_scalar(data, "name", path.stem)),
+            horizon=int(_scalar(data, "horizon", 300)),
+        )
+
+
+def save_instance(scenario: Scenario, path: str | Path) -> Path:
+    """Write ``scenario`` as an instance file, atomically (temporary file, fsync, rename)."""
+    path = Path(path)
+    arrays = {
+        "format_version": np.int64(FORMAT_VERSION),
+        "name": np.str_(scenario.name),
+        "adjacency": scenario.graph.adjacency.astype(np.int8),
+        "byzantine": np.flatnonzero(scenario.byzantine),
+        "Q": scenario.functions.Q,
+        "b": scenario.functions.b,
+        "alpha": np.float64(scenario.alpha),
+        "F": np.int64(scenario.F),
+        "horizon": np.int64(scenario.horizon),
+    }
+    arrays.update({k: v for k, v in (("x0", scenario.x0), ("y0", scenario.y0)) if v is not None})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_reference(path: str | Path) -> dict[str, dict[str, np.ndarray]] | None:
+    """Per-step results stored beside an instance: {algorithm: {"dist", "gap", "diameter": (T+1, rounds)}}, or None
+    when the file holds none."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        if not {"algorithms", "dist", "gap", "diam"} <= set(data.files):
+            return None
+        names = [str(a).lower() for a in data["algorithms"]]
+        return {
+            alg: {
+                metric: data[key][i].T.copy()
+                for metric, key in (("dist", "dist"), ("gap", "gap"), ("diameter", "diam"))
+            }
+            for i, alg in enumerate(names)
+        }
