@@ -1,22 +1,33 @@
 """A trained Stable-Baselines3 attacker behind the attack interface ``attack(sim, state, rng) -> Messages``.
 
-The policy sees what it saw in training: the game's observation (``redgraf_env.envs``) of the simulator's state,
+The policy sees what it saw in training: the game's observation (``redgraf_env.game``) of the simulator's state,
 normalised with the run's VecNormalize statistics, its time feature read as k mod horizon. Its actions become
-messages through the game's action mapping. It acts deterministically unless told otherwise.
+messages through the game's action codec (``redgraf_env.game.decode``). It acts deterministically unless told
+otherwise. Loading a run folder unpickles files from it (SB3's model zip, the VecNormalize statistics): load only
+run folders you trust.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import yaml
 from redgraf_env.agents.attacks import Attack
 
-from redgraf_env.envs import AttackGame, EnvOptions
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.game import (
+    EnvOptions,
+    Game,
+    GameState,
+    Instances,
+    bind,
+    decode,
+    make_game,
+    observe,
+    structured_actions,
+)
 from redgraf_env.simulator import Simulator, State
 
 ALGOS = ("ppo", "sac", "td3")
@@ -44,16 +55,15 @@ class PolicyAttack(Attack):
         deterministic: bool = True,
     ) -> None:
         self.model, self.mode, self.normalize = model, mode, normalize
-        self.options = replace(options, fresh_instances=False)
+        self.options = options
         self.deterministic = deterministic
-        self._game: AttackGame | None = None
-        self._sim: Simulator | None = None
+        self._bound: tuple[Simulator, Game, Instances] | None = None
 
     @classmethod
     def load(cls, path: str | Path, which: str = "best", deterministic: bool = True) -> PolicyAttack:
         """Load ``which`` ("best", falling back to "final" when no evaluation ran; "final"; or a checkpoint folder) of a
-        ``redgraf train`` run folder."""
-        from stable_baselines3.common.vec_env import VecNormalize
+        ``redgraf train`` run folder (trusted: see the module docstring)."""
+        import pickle
 
         run = Path(path)
         config = yaml.safe_load((run / "config.yaml").read_text())
@@ -65,30 +75,29 @@ class PolicyAttack(Attack):
         model = sb3_class(config["algo"]).load(folder / "model.zip", device="cpu")
         normalize = None
         if (folder / "vecnormalize.pkl").exists():
-            import pickle
-
             with open(folder / "vecnormalize.pkl", "rb") as fh:
-                norm: VecNormalize = pickle.load(fh)
+                norm = pickle.load(fh)
             normalize = norm.normalize_obs if norm.norm_obs else None
-        return cls(model, EnvOptions(**config["env"]), config["mode"], normalize, deterministic=deterministic)
+        return cls(model, EnvOptions.from_config(config), config["mode"], normalize, deterministic=deterministic)
 
     def reset(self, sim, state, rng):
-        if self._sim is not sim:
-            game = AttackGame(sim.net.batch, replace(self.options, algorithm=sim.algorithm.name), seed=0)
-            game._bind(list(sim.net.scenarios))
-            if game.sim.net.max_in_degree != sim.net.max_in_degree:
-                raise ConfigurationError("the policy's game and the simulator pad in-neighbour slots differently")
-            self._game, self._sim = game, sim
+        """Bind the policy's game to the simulator's networks (the same action rows and observations as in
+        training, whichever options it was trained with)."""
+        if self._bound is None or self._bound[0] is not sim:
+            first = sim.net.scenarios[0]
+            game = make_game(self.options, sim.net.batch, first=first)
+            self._bound = (sim, game, bind(sim, game.max_receivers))
 
     def __call__(self, sim: Simulator, state: State, rng: np.random.Generator):
         self.reset(sim, state, rng)
-        game = self._game
-        game.state = state
-        game.t[:] = state.k % self.options.horizon
+        _, game, inst = self._bound
+        t = np.full(game.n_envs, state.k % self.options.horizon)
+        gstate = GameState(inst, state, t, np.zeros(game.n_envs))
         joint = self.mode == "joint"
-        obs = game.observations(joint)
+        obs = observe(game, gstate, joint)
         flat = obs if joint else obs.reshape(game.n_envs * game.n_agents, -1)
         if self.normalize is not None:
             flat = self.normalize(flat)
         action, _ = self.model.predict(flat.astype(np.float32), deterministic=self.deterministic)
-        return game.messages(np.asarray(action).reshape(game.n_envs, game.n_agents, game.action_rows, game.d_msg))
+        actions = structured_actions(game, np.asarray(action).reshape(game.n_envs, game.n_agents, game.action_size))
+        return decode(game, inst, state, actions)

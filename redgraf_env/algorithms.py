@@ -66,19 +66,65 @@ def sdmmfd_filt(X, Y, V, f, w):
     return Filtered(full_average(v_mm, X, w), _y_update(Y, V, f, w))
 
 
+def _trim_degree(d: int, f: int) -> int:
+    return 2 * f + 1
+
+
+def _minmax_degree(d: int, f: int) -> int:
+    return (2 * d + 1) * f
+
+
+def _safe_degree(d: int, f: int) -> int:
+    return safe_size(d, f) - 1
+
+
+def _no_degree(d: int, f: int) -> int:
+    return 0
+
+
+def _trim_robustness(d: int, f: int) -> int:
+    return 2 * f + 1
+
+
+def _minmax_robustness(d: int, f: int) -> int:
+    return (2 * d + 1) * f + 1
+
+
+def _safe_robustness(d: int, f: int) -> int:
+    return (d + 1) * f + 1
+
+
+def _gamma_d(d: int) -> float:
+    return float(d)
+
+
+def _gamma_one(d: int) -> float:
+    return 1.0
+
+
 @dataclass(frozen=True)
 class Algorithm:
-    """An algorithm of the framework.
+    """An algorithm of the framework and the facts the paper states about it.
 
-    ``min_in_degree(d, F)`` is the fewest in-neighbours a regular node needs for the filter to be well defined:
-    a trimming filter needs more than 2F values, SDMMFD's min-max stage more than 2dF survivors of the distance
-    filter (|N_i^in| + 1 - F > 2dF), RVO's safe region (d + 1)F + 1 values to be non-empty.
+    - ``min_in_degree(d, F)``: the fewest in-neighbours a regular node needs for the filter to be well defined (a
+      trimming filter needs more than 2F values, SDMMFD's min-max stage more than 2dF survivors of the distance filter,
+      |N_i^in| + 1 - F > 2dF, RVO's safe region (d + 1)F + 1 values to be non-empty), ``in_degree_condition`` its
+      wording;
+    - ``robustness_needed(d, F)``: the r for which Theorem 'thm: contraction' assumes an r-robust graph, with
+      ``robustness_condition`` (None: the algorithm assumes nothing, as DGD);
+    - ``gamma(d)`` and ``centre``: the contraction factor and centre of the states contraction property (CWTM: d and
+      c*; RVO: 1 and c*; SDMMFD/SDFD: 1 and y[inf]; None where the theorem does not cover the algorithm).
     """
 
     name: str
     filt: Filt
     has_y: bool
     min_in_degree: Callable[[int, int], int]
+    in_degree_condition: str
+    robustness_needed: Callable[[int, int], int] | None = None
+    robustness_condition: str = ""
+    gamma: Callable[[int], float] | None = None
+    centre: str | None = None
 
     def check(self, scenario: Scenario) -> None:
         """Raise a ConfigurationError naming the node and the condition when a regular node has too few in-neighbours."""
@@ -87,29 +133,68 @@ class Algorithm:
         bad = np.flatnonzero(scenario.regular & (deg < need))
         if bad.size:
             i = int(bad[0])
-            reason = {
-                "sdmmfd": f"SDMMFD's min-max stage needs more than 2dF = {2 * scenario.d * scenario.F} survivors of "
-                f"the distance filter, i.e. |N_i^in| >= (2d+1)F = {need}",
-                "rvo": f"RVO's safe region Safe_F is only guaranteed non-empty with (d+1)F+1 = {need + 1} values, "
-                f"i.e. |N_i^in| >= (d+1)F = {need}",
-            }.get(self.name, f"{self.name.upper()}'s trimming needs more than 2F = {2 * scenario.F} in-neighbours")
+            d, f = scenario.d, scenario.F
+            reason = self.in_degree_condition.format(need=need, two_f=2 * f, two_df=2 * d * f, safe=need + 1)
             raise ConfigurationError(
-                f"{self.name}: regular node {i} has only {int(deg[i])} in-neighbours; {reason} (F = {scenario.F}, "
-                f"d = {scenario.d}). Use a denser graph or a smaller F."
+                f"{self.name}: regular node {i} has only {int(deg[i])} in-neighbours; {reason} (F = {f}, d = {d}). "
+                "Use a denser graph or a smaller F."
             )
 
 
 ALGORITHMS: dict[str, Algorithm] = {
-    "dgd": Algorithm("dgd", dgd_filt, False, lambda d, f: 0),
-    "cwtm": Algorithm("cwtm", cwtm_filt, False, lambda d, f: 2 * f + 1),
-    "sdfd": Algorithm("sdfd", sdfd_filt, True, lambda d, f: 2 * f + 1),
-    "sdmmfd": Algorithm("sdmmfd", sdmmfd_filt, True, lambda d, f: (2 * d + 1) * f),
-    "rvo": Algorithm("rvo", rvo_filt, False, lambda d, f: safe_size(d, f) - 1),
+    "dgd": Algorithm("dgd", dgd_filt, False, _no_degree, ""),
+    "cwtm": Algorithm(
+        "cwtm",
+        cwtm_filt,
+        False,
+        _trim_degree,
+        "CWTM's trimming needs more than 2F = {two_f} in-neighbours",
+        _trim_robustness,
+        "Theorem 'thm: contraction' for the trimmed mean: (2F+1)-robust",
+        _gamma_d,
+        "c*",
+    ),
+    "sdfd": Algorithm(
+        "sdfd",
+        sdfd_filt,
+        True,
+        _trim_degree,
+        "SDFD's trimming needs more than 2F = {two_f} in-neighbours",
+        _trim_robustness,
+        "the distance filter with the CWTM auxiliary update: (2F+1)-robust",
+        _gamma_one,
+        "y[inf]",
+    ),
+    "sdmmfd": Algorithm(
+        "sdmmfd",
+        sdmmfd_filt,
+        True,
+        _minmax_degree,
+        "SDMMFD's min-max stage needs more than 2dF = {two_df} survivors of the distance filter, i.e. "
+        "|N_i^in| >= (2d+1)F = {need}",
+        _minmax_robustness,
+        "the min-max stage keeps more than 2dF values: ((2d+1)F+1)-robust",
+        _gamma_one,
+        "y[inf]",
+    ),
+    "rvo": Algorithm(
+        "rvo",
+        rvo_filt,
+        False,
+        _safe_degree,
+        "RVO's safe region Safe_F is only guaranteed non-empty with (d+1)F+1 = {safe} values, i.e. "
+        "|N_i^in| >= (d+1)F = {need}",
+        _safe_robustness,
+        "p(d, F) = (d+1)F+1 keeps Safe_F non-empty; the paper leaves p open, this is our assumption",
+        _gamma_one,
+        "c*",
+    ),
 }
+"""The algorithms by name, each with its filter and the paper's facts about it."""
 
 
 def get_algorithm(name: str) -> Algorithm:
     try:
         return ALGORITHMS[name.lower()]
-    except KeyError:
+    except (KeyError, AttributeError):
         raise ConfigurationError(f"unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}") from None

@@ -4,7 +4,7 @@ An instance is the data the paper's problem needs: a graph (adjacency ``A[i, j] 
 the paper's edge (v_j, v_i); self-loops ignored; or an edge list of (sender, receiver) pairs), the Byzantine set,
 the local quadratics f_i(x) = 1/2 x'Q_i x + b_i'x, the step size alpha, F, and optionally initial states x0 (one
 (N, d) array per round) and y0. ``from_arrays`` validates it like the named scenarios (shapes, finite numbers,
-strong convexity, F-local Byzantine set) and ``make_scenario(..., instance=path, algorithm=...)`` adds the filter's
+strong convexity, F-local Byzantine set) and ``resolve_scenario(instance=path, algorithm=...)`` adds the filter's
 in-degree and robustness checks, so every command and environment takes ``--instance FILE.npz`` / ``instance=``.
 
 File layout (``np.load`` keys; ``save_instance`` writes it, the authors' reference files in ``shared/data`` follow it):
@@ -17,7 +17,7 @@ File layout (``np.load`` keys; ``save_instance`` writes it, the authors' referen
 | ``alpha`` | () | step size |
 | ``F`` | () | optional; default: the most Byzantine in-neighbours of a regular node (the smallest F for which the set is F-local) |
 | ``x0``, ``y0`` | (R, N, d), (N, d) | optional initial states (y0 defaults to x_i*) |
-| ``name``, ``horizon`` | () | optional |
+| ``name`` | () | optional |
 
 Other keys are ignored by ``load_instance``; ``load_reference`` reads per-step results stored beside the instance
 (``algorithms`` (A,), ``dist``, ``gap``, ``diam`` (A, rounds, T+1)), as in the authors' files.
@@ -32,9 +32,10 @@ from pathlib import Path
 import numpy as np
 
 from redgraf_env import graphs
+from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import Quadratics
-from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec
+from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec, make_scenario
 
 FORMAT_VERSION = 1
 
@@ -85,7 +86,6 @@ def from_arrays(
     x0: np.ndarray | None = None,
     y0: np.ndarray | None = None,
     name: str = "custom",
-    horizon: int = 300,
 ) -> Scenario:
     """A validated instance from data (see the module docstring); errors name the problem."""
     a = np.asarray(adjacency)
@@ -110,7 +110,6 @@ def from_arrays(
         d=functions.d,
         F=int(F),
         alpha=alpha,
-        horizon=int(horizon),
         graph=FROM_DATA,
         functions=FROM_DATA,
         byzantine=tuple(int(i) for i in np.flatnonzero(byz)),
@@ -158,8 +157,30 @@ def load_instance(path: str | Path, F: int | None = None) -> Scenario:
             x0=data["x0"] if "x0" in data.files else None,
             y0=data["y0"] if "y0" in data.files else None,
             name=str(_scalar(data, "name", path.stem)),
-            horizon=int(_scalar(data, "horizon", 300)),
         )
+
+
+def resolve_scenario(
+    name: str = "paper",
+    seed: int = 44,
+    instance: str | Path | None = None,
+    algorithm: str | None = None,
+    robustness_check: str = "strict",
+    **overrides,
+) -> Scenario:
+    """What a command or an environment runs on: the instance file when given (it replaces ``name`` and ``seed``),
+    else the named scenario drawn from ``seed`` with ``overrides``; with ``algorithm``, checked once
+    (``redgraf_env.checks.check_setup``)."""
+    if instance is None:
+        return make_scenario(name, seed=seed, algorithm=algorithm, robustness_check=robustness_check, **overrides)
+    if overrides:
+        raise ConfigurationError(
+            f"an instance file fixes the scenario; drop the scenario options {sorted(overrides)} or edit the file"
+        )
+    scenario = load_instance(instance)
+    if algorithm is not None:
+        check_setup(scenario, algorithm, robustness_check)
+    return scenario
 
 
 def save_instance(scenario: Scenario, path: str | Path) -> Path:
@@ -174,7 +195,6 @@ def save_instance(scenario: Scenario, path: str | Path) -> Path:
         "b": scenario.functions.b,
         "alpha": np.float64(scenario.alpha),
         "F": np.int64(scenario.F),
-        "horizon": np.int64(scenario.horizon),
     }
     arrays.update({k: v for k, v in (("x0", scenario.x0), ("y0", scenario.y0)) if v is not None})
     path.parent.mkdir(parents=True, exist_ok=True)

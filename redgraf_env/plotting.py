@@ -64,28 +64,31 @@ def convergence_figure(
     return path
 
 
-def render_game(game, b: int = 0) -> np.ndarray:
-    """An RGB frame of network ``b``: regular states, the messages in flight, x*, x_c and the R* ball (first two
-    coordinates for d > 2)."""
-    net, state = game.sim.net, game.state
+def render_game(game, state, b: int = 0) -> np.ndarray:
+    """An RGB frame of network ``b`` of a game state (``redgraf_env.game``): regular states, the messages in flight,
+    x*, x_c and the R* ball (first two coordinates for d > 2)."""
+    sim = state.inst.sim
+    net, s = sim.net, state.sim
     fig, ax = plt.subplots(figsize=(5, 5), dpi=80)
     reg = net.regular[b]
-    ax.scatter(*state.x[b, reg, :2].T, s=14, c="C0", label="regular x_i")
-    if game.state is not None and game.sim.has_y:
-        ax.scatter(*state.y[b, reg, :2].T, s=8, c="C2", marker="x", label="regular y_i")
-    centre = game.sim.contraction_centre(state)[b]
+    ax.scatter(*s.x[b, reg, :2].T, s=14, c="C0", label="regular x_i")
+    if sim.has_y:
+        ax.scatter(*s.y[b, reg, :2].T, s=8, c="C2", marker="x", label="regular y_i")
+    centre = sim.contraction_centre(s)[b]
     ax.scatter(*net.x_star[b, :2], c="k", marker="*", s=120, label="x*")
     ax.scatter(*centre[:2], c="C3", marker="+", s=120, label="x_c")
-    if np.isfinite(game.R_star[b]):
-        ax.add_patch(plt.Circle(centre[:2], game.R_star[b], fill=False, ls="--", color="C3", label="R* ball"))
-    last = getattr(game, "last_messages", None)
+    r_c = np.linalg.norm(net.local_minimisers[b, reg] - centre, axis=-1).max()
+    R = state.inst.radius_factor[b] * r_c
+    if np.isfinite(R):
+        ax.add_patch(plt.Circle(centre[:2], R, fill=False, ls="--", color="C3", label="R* ball"))
+    last = state.messages
     if last is not None:
         pts = last.x[b][net.byzantine_slot[b, :, 1:]]
         ax.scatter(*pts[:, :2].T, s=10, c="C1", alpha=0.6, label="Byzantine messages")
-    span = np.abs(state.x[b, reg, :2] - net.x_star[b, :2]).max() * 1.5 + 1e-9
+    span = np.abs(s.x[b, reg, :2] - net.x_star[b, :2]).max() * 1.5 + 1e-9
     ax.set_xlim(net.x_star[b, 0] - span, net.x_star[b, 0] + span)
     ax.set_ylim(net.x_star[b, 1] - span, net.x_star[b, 1] + span)
-    ax.set_title(f"{game.options.algorithm}, step {int(game.t[b])}")
+    ax.set_title(f"{game.options.algorithm}, step {int(state.t[b])}")
     ax.legend(fontsize=7, loc="upper right")
     fig.canvas.draw()
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()

@@ -23,15 +23,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 
+from redgraf_env.algorithms import get_algorithm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.graphs import Graph
-
-ROBUSTNESS_CONDITION = {
-    "cwtm": "Theorem 'thm: contraction' for the trimmed mean: (2F+1)-robust",
-    "sdfd": "the distance filter with the CWTM auxiliary update: (2F+1)-robust",
-    "sdmmfd": "the min-max stage keeps more than 2dF values: ((2d+1)F+1)-robust",
-    "rvo": "p(d, F) = (d+1)F+1 keeps Safe_F non-empty; the paper leaves p open, this is our assumption",
-}
 
 
 class RobustnessWarning(UserWarning):
@@ -222,19 +216,17 @@ def certify(graph: Graph, r: int, time_limit: float = 60.0) -> Robustness:
 def check_robustness(
     graph: Graph, algorithm: str, d: int, f: int, time_limit: float = 60.0, strict: bool = True
 ) -> Robustness | None:
-    """Check the theory's robustness assumption for ``algorithm`` (ROBUSTNESS_NEEDED in ``redgraf_env.theory``).
+    """Check the theory's robustness assumption for ``algorithm`` (``Algorithm.robustness_needed``).
 
     Certified too low: a ConfigurationError naming the condition (a warning when ``strict`` is False). Not
     certifiable within ``time_limit``: a RobustnessWarning. Returns the bounds (None for DGD, which assumes nothing).
     """
-    from redgraf_env.theory import ROBUSTNESS_NEEDED
-
-    name = algorithm.lower()
-    if name not in ROBUSTNESS_NEEDED:
+    alg = get_algorithm(algorithm)
+    if alg.robustness_needed is None:
         return None
-    need = ROBUSTNESS_NEEDED[name](d, f)
+    need = alg.robustness_needed(d, f)
     result = certify(graph, need, time_limit)
-    condition = f"{name.upper()} needs a {need}-robust graph (d = {d}, F = {f}; {ROBUSTNESS_CONDITION[name]})"
+    condition = f"{alg.name.upper()} needs a {need}-robust graph (d = {d}, F = {f}; {alg.robustness_condition})"
     verdict = result.holds(need)
     if verdict is False:
         s1, s2 = result.certificate

@@ -1,4 +1,4 @@
-"""Scenarios: a graph, a Byzantine set, local functions, F, the step size alpha, a horizon and the initial states.
+"""Scenarios: a graph, a Byzantine set, local functions, F, the step size alpha and the initial states.
 
 Everything is drawn from one seed through independent child streams (graph, Byzantine set, functions), so changing
 one ingredient's options never changes the others. Two named scenarios:
@@ -13,11 +13,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 
 from redgraf_env import graphs
+from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import Quadratics, isotropic_quadratics, paper_quadratics
 from redgraf_env.geometry import min_enclosing_ball
@@ -42,7 +42,6 @@ class ScenarioSpec:
     d: int = 2
     F: int = 2
     alpha: float = 0.04
-    horizon: int = 300
     functions: str = "paper"
     graph: str = "paper"
     graph_r: int = 11
@@ -104,57 +103,26 @@ SCENARIOS: dict[str, ScenarioSpec] = {
 }
 
 
-ROBUSTNESS_CHECKS = ("strict", "warn", "off")
-
-
 def make_scenario(
     name: str = "paper",
     seed: int = 0,
     algorithm: str | None = None,
     robustness_check: str = "strict",
     robustness_time_limit: float = 60.0,
-    instance: str | Path | None = None,
     **overrides,
 ) -> Scenario:
-    """Build a named scenario, with any ScenarioSpec field overridden, or load ``instance`` (an ``.npz`` file, see
-    ``redgraf_env.instance``; it replaces ``name`` and ``seed``); optionally check it against an algorithm.
-
-    With ``algorithm``, every regular node must have the in-degree the filter needs, and the graph the robustness the
-    theory assumes (``redgraf_env.robustness.check_robustness``): certified too low is an error ("strict") or a
-    warning ("warn"); "off" skips the robustness check.
-    """
+    """Build a named scenario, with any ScenarioSpec field overridden; with ``algorithm``, checked against it
+    (``redgraf_env.checks.check_setup``: the filter's in-degree condition and, as ``robustness_check`` says, the
+    robustness the theory assumes)."""
     if name not in SCENARIOS:
         raise ConfigurationError(f"unknown scenario {name!r}; named scenarios are {sorted(SCENARIOS)}")
-    if robustness_check not in ROBUSTNESS_CHECKS:
-        raise ConfigurationError(f"robustness_check must be one of {ROBUSTNESS_CHECKS}, got {robustness_check!r}")
     known = {f.name for f in fields(ScenarioSpec)}
     unknown = set(overrides) - known
     if unknown:
         raise ConfigurationError(f"unknown scenario options {sorted(unknown)}; valid ones are {sorted(known)}")
-    if instance is not None:
-        from redgraf_env.instance import load_instance
-
-        if overrides:
-            raise ConfigurationError(
-                f"an instance file fixes the scenario; drop the scenario options {sorted(overrides)} or edit the file"
-            )
-        scenario = load_instance(instance)
-    else:
-        scenario = replace(SCENARIOS[name], **overrides).build(seed)
+    scenario = replace(SCENARIOS[name], **overrides).build(seed)
     if algorithm is not None:
-        from redgraf_env.algorithms import get_algorithm
-        from redgraf_env.robustness import check_robustness
-
-        get_algorithm(algorithm).check(scenario)
-        if robustness_check != "off":
-            check_robustness(
-                scenario.graph,
-                algorithm,
-                scenario.d,
-                scenario.F,
-                robustness_time_limit,
-                strict=robustness_check == "strict",
-            )
+        check_setup(scenario, algorithm, robustness_check, robustness_time_limit)
     return scenario
 
 
@@ -241,10 +209,6 @@ class Scenario:
     @property
     def alpha(self) -> float:
         return self.spec.alpha
-
-    @property
-    def horizon(self) -> int:
-        return self.spec.horizon
 
     @property
     def regular(self) -> np.ndarray:

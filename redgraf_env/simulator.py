@@ -326,14 +326,14 @@ class Simulator:
             "dist": np.linalg.norm(xbar - net.x_star, axis=-1),
             "gap": net.average_value(xbar) - net.f_star,
             "diameter": np.where(both, pair, -np.inf).max(axis=(1, 2)),
-            "max_dist": _regular_max_dist(state.x, net.x_star, net.regular),
-            "max_dist_xc": _regular_max_dist(state.x, x_c, net.regular),
+            "max_dist": regular_max_dist(state.x, net.x_star, net.regular),
+            "max_dist_xc": regular_max_dist(state.x, x_c, net.regular),
         }
 
     def contraction_factor(self, state: State, x_tilde: np.ndarray, x_c: np.ndarray) -> np.ndarray:
         """Empirical gamma_k = (max_i ||x~_i[k] - x_c|| / max_j ||x_j[k] - x_c||)^2 (Definition 'def: contraction')."""
-        num = _regular_max_dist(x_tilde, x_c, self.net.regular)
-        den = _regular_max_dist(state.x, x_c, self.net.regular)
+        num = regular_max_dist(x_tilde, x_c, self.net.regular)
+        den = regular_max_dist(state.x, x_c, self.net.regular)
         return np.square(num / np.maximum(den, np.finfo(float).tiny))
 
 
@@ -341,17 +341,36 @@ def _regular_mean(x: np.ndarray, regular: np.ndarray) -> np.ndarray:
     return np.where(regular[..., None], x, 0.0).sum(1) / regular.sum(1)[:, None]
 
 
-def _regular_max_dist(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
+def regular_max_dist(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
+    """max over regular i of ||x_i - centre|| per network: x (B, N, d), centre (B, d)."""
     dist = np.linalg.norm(x - centre[:, None, :], axis=-1)
     return np.where(regular, dist, -np.inf).max(axis=1)
 
 
+@njit(cache=True)
+def _honest_range(values: np.ndarray, nbr: np.ndarray, honest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per node and coordinate, min and max of the values of its honest slots: (B, N, d) each."""
+    B, N, M = nbr.shape
+    d = values.shape[2]
+    lo, hi = np.empty((B, N, d)), np.empty((B, N, d))
+    for b in range(B):
+        for i in range(N):
+            for c in range(d):
+                lo[b, i, c], hi[b, i, c] = np.inf, -np.inf
+            for j in range(M):
+                if honest[b, i, j]:
+                    s = nbr[b, i, j]
+                    for c in range(d):
+                        v = values[b, s, c]
+                        lo[b, i, c] = min(lo[b, i, c], v)
+                        hi[b, i, c] = max(hi[b, i, c], v)
+    return lo, hi
+
+
 def honest_spread(net: Network, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per receiver i and coordinate, (mid, range) of the values of S_i = regular in-neighbours of i plus i: (B, N, d)."""
-    X = net.receive(np.where(net.regular[..., None], values, 0.0))
-    honest = net.honest_slot[..., None, :]
-    lo = np.where(honest, X, np.inf).min(axis=-1)
-    hi = np.where(honest, X, -np.inf).max(axis=-1)
+    finite = np.where(net.regular[..., None], values, 0.0)  # Byzantine rows hold NaN; no receiver reads them
+    lo, hi = _honest_range(finite, net.in_neighbours, net.honest_slot)
     return 0.5 * (lo + hi), hi - lo
 
 

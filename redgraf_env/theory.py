@@ -24,16 +24,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from redgraf_env.algorithms import get_algorithm
 from redgraf_env.scenario import Scenario
-
-CONTRACTION_FACTOR = {"cwtm": lambda d: float(d), "sdmmfd": lambda d: 1.0, "sdfd": lambda d: 1.0, "rvo": lambda d: 1.0}
-ROBUSTNESS_NEEDED = {
-    "sdmmfd": lambda d, f: (2 * d + 1) * f + 1,
-    "sdfd": lambda d, f: 2 * f + 1,
-    "cwtm": lambda d, f: 2 * f + 1,
-    "rvo": lambda d, f: (d + 1) * f + 1,  # p(d, F): the paper leaves it open; (d+1)F+1 keeps Safe_F non-empty
-}
-Y_CENTRED = {"sdmmfd", "sdfd"}
 
 
 def rate(gamma: float, alpha_t: float) -> float:
@@ -109,7 +101,8 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
     For SDMMFD/SDFD the contraction centre is y[inf], which only a run reveals: pass its estimate ``y_inf`` (e.g. the
     final mean of the regular y_i). Without it, r_c falls back to the Lemma 'lem: radius-c' bound.
     """
-    alg = algorithm.lower()
+    facts = get_algorithm(algorithm)
+    alg = facts.name
     alpha = scenario.alpha if alpha is None else float(alpha)
     reg = scenario.regular
     fn = scenario.functions
@@ -130,7 +123,7 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
         c_star=c_star.tolist(),
         r_star=r_star,
     )
-    if alg not in CONTRACTION_FACTOR:
+    if facts.gamma is None:
         return Theory(
             **common,
             gamma=None,
@@ -149,8 +142,8 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
             robustness_needed=None,
             reason=f"{alg} is not covered by Theorem 'thm: contraction' (it filters nothing), so R* does not apply",
         )
-    gamma = CONTRACTION_FACTOR[alg](d)
-    if alg in Y_CENTRED:
+    gamma = facts.gamma(d)
+    if facts.centre == "y[inf]":
         r_c_bound = math.sqrt(d) * r_star + r_star
         if y_inf is None:
             x_c, source, r_c = None, "y[inf] (not estimated: r_c from the Lemma 'lem: radius-c' bound)", r_c_bound
@@ -186,6 +179,13 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
         two_R_star=2 * R if kind == "II" else None,
         R_norm=r_norm,
         D_norm=diameter_norm(L / mu, gamma, alpha_t) if applies else None,
-        robustness_needed=ROBUSTNESS_NEEDED[alg](d, f),
+        robustness_needed=facts.robustness_needed(d, f),
         reason=reason,
     )
+
+
+def radius_factor(scenario: Scenario, algorithm: str, alpha: float | None = None) -> float:
+    """R* / r_c = sqrt(alpha L~) / (1 - beta sqrt(gamma)) where a reduction property holds, else NaN: R* for any
+    contraction centre x_c is this factor times r_c = max_R ||x_c - x_i*||."""
+    th = analyse(scenario, algorithm, alpha)
+    return math.nan if th.R_star is None else th.R_star / th.r_c

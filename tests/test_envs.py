@@ -1,71 +1,151 @@
+"""The attack game and its views: the frameworks' contracts, the conventions, and oracle tests of the codec, the
+rewards, the infos and partial resets."""
+
+from __future__ import annotations
+
+import pickle
+
 import gymnasium
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import redgraf_env
-from redgraf_env.envs import AttackGame, EnvOptions, JointAttackEnv
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.evaluation import r_star_per_episode
+from redgraf_env.game import (
+    EnvOptions,
+    GameState,
+    decode,
+    flat_actions,
+    make_game,
+    observe,
+    reset,
+    step,
+    step_messages,
+    structured_actions,
+)
+from redgraf_env.rollout import Rollout
 from redgraf_env.simulator import MESSAGE_LIMIT, Messages, honest_spread, random_messages
+from redgraf_env.theory import analyse
+from redgraf_env.views.gymnasium_env import AttackVectorEnv, JointAttackEnv
+from redgraf_env.views.pettingzoo_env import ParallelAttackEnv
 
 FAST = dict(horizon=12, warm_start=5)
+FILTERS = ["cwtm", "sdfd", "sdmmfd", "rvo", "dgd"]
 
 
-@pytest.mark.parametrize("algorithm", ["cwtm", "sdmmfd"])
-def test_pettingzoo_parallel_api(algorithm):
-    env = redgraf_env.parallel_env(algorithm, **FAST)
-    parallel_api_test(env, num_cycles=30)
+def rng(seed=0):
+    return np.random.default_rng(seed)
 
 
-def test_pettingzoo_registry():
-    import pettingzoo
-
-    env = pettingzoo.make("parallel", "redgraf_env/REDGRAF-v0", algorithm="sdfd", **FAST)
-    assert env.metadata["name"] == "redgraf_v0" and len(env.possible_agents) == 2
+def started(n_envs=2, seed=1, **options):
+    game = make_game(EnvOptions(**{**FAST, **options}), n_envs)
+    return game, reset(game, rng(seed))
 
 
-def test_pettingzoo_render_test():
-    from pettingzoo.test import render_test
-    from pettingzoo.utils.conversions import parallel_to_aec
-
-    from redgraf_env.envs import ParallelAttackEnv
-
-    render_test(
-        lambda render_mode=None: parallel_to_aec(ParallelAttackEnv(render_mode=render_mode, horizon=3, warm_start=0))
-    )
+# --- the frameworks' own checkers, on every view and filter ---------------------------------------------------------
 
 
-def test_pettingzoo_episode_determinism():
-    def episode(seed):
-        env = redgraf_env.parallel_env("sdmmfd", **FAST)
-        obs, _ = env.reset(seed=seed)
-        rng = np.random.default_rng(0)
-        out = [obs]
-        while env.agents:
-            obs, rew, *_ = env.step({a: rng.uniform(-1, 1, env.action_space(a).shape) for a in env.agents})
-            out.append((obs, rew))
-        return out
-
-    a, b = episode(3), episode(3)
-    assert len(a) == FAST["horizon"] + 1
-    assert repr(a) == repr(b)
-    assert repr(a) != repr(episode(4))
+@pytest.mark.parametrize("algorithm", FILTERS)
+def test_pettingzoo_api_and_seed_tests(algorithm):
+    parallel_api_test(redgraf_env.parallel_env(algorithm, **FAST), num_cycles=15)
+    parallel_seed_test(lambda: redgraf_env.parallel_env(algorithm, **FAST))
 
 
-def test_pettingzoo_render_rgb_array():
-    env = redgraf_env.parallel_env("sdfd", render_mode="rgb_array", **FAST)
-    env.reset(seed=0)
-    env.step({a: env.action_space(a).sample() for a in env.agents})
-    frame = env.render()
-    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
-
-
-def test_gymnasium_make_and_checkers():
+@pytest.mark.parametrize("algorithm", FILTERS)
+def test_gymnasium_and_sb3_checkers(algorithm):
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    env = gymnasium.make("redgraf_env/REDGRAF-v0", algorithm="cwtm", scenario="paper", **FAST)
-    gym_check(env.unwrapped)
-    sb3_check(JointAttackEnv(algorithm="sdmmfd", **FAST))
+    env = gymnasium.make("redgraf_env/REDGRAF-v1", algorithm=algorithm, **FAST)
+    gym_check(env.unwrapped, skip_render_check=True)
+    sb3_check(JointAttackEnv(algorithm=algorithm, **FAST))
+
+
+def test_registries_and_spaces():
+    import pettingzoo
+
+    pz = pettingzoo.make("parallel", "redgraf_env/REDGRAF-v1", algorithm="sdfd", **FAST)
+    assert pz.metadata["name"] == "redgraf_v1" and len(pz.possible_agents) == 2
+    for agent in pz.possible_agents:  # the same space object every call
+        assert (
+            pz.action_space(agent) is pz.action_space(agent)
+            and pz.observation_space(agent) is pz.observation_spaces[agent]
+        )
+    env = gymnasium.make("redgraf_env/REDGRAF-v1")
+    assert env.spec.max_episode_steps == 100 == EnvOptions().horizon
+    # flat 1-D action spaces (CleanRL, gymnasium.vector): 2 agents x one row of d = 2 numbers for CWTM
+    assert env.action_space.shape == (4,) and env.observation_space.shape == (38 * 2 + 2 * 38 + 1,)
+    assert np.isfinite(env.observation_space.low).all() and np.isfinite(env.observation_space.high).all()
+    assert redgraf_env.make_vec_env(2, "sdmmfd", mode="shared").action_space.shape == (4,)  # x and y channel
+
+
+def test_every_view_defaults_to_the_readme_instance():
+    from redgraf_env.scenario import make_scenario
+
+    x_star = make_scenario("paper", seed=44).x_star
+    views = [
+        redgraf_env.parallel_env().game,
+        gymnasium.make("redgraf_env/REDGRAF-v1").unwrapped.game,
+        redgraf_env.make_vec_env(2).game,
+        AttackVectorEnv(2).game,
+    ]
+    for game in views:
+        np.testing.assert_array_equal(game.base.sim.net.x_star[0], x_star)
+
+
+def test_every_view_pickles_and_steps_the_same():
+    for env in (redgraf_env.parallel_env("sdfd", **FAST), JointAttackEnv(**FAST)):
+        env.reset(seed=3)
+        copy = pickle.loads(pickle.dumps(env))
+        if isinstance(env, ParallelAttackEnv):
+            act = {a: np.full(env.action_space(a).shape, 0.5) for a in env.agents}
+            assert repr(env.step(act)) == repr(copy.step(act))
+        else:
+            a = np.full(env.action_space.shape, 0.5)
+            assert repr(env.step(a)) == repr(copy.step(a))
+    for venv in (redgraf_env.make_vec_env(2, **FAST), AttackVectorEnv(2, **FAST)):
+        pickle.loads(pickle.dumps(venv))
+
+
+# --- seeding --------------------------------------------------------------------------------------------------------
+
+
+def test_reset_seed_changes_the_start_not_the_instance():
+    env = gymnasium.make("redgraf_env/REDGRAF-v1", **FAST).unwrapped
+    a, _ = env.reset(seed=1)
+    b, _ = env.reset(seed=1)
+    c, _ = env.reset(seed=2)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    game = env.game
+    assert env._state.inst is game.base  # the fixed instance: a seed never changes it
+    fresh = redgraf_env.parallel_env(fresh_instances=True, **FAST)
+    fresh.reset(seed=1)
+    q1 = fresh.game_state.inst.scenarios[0].functions.Q
+    fresh.reset(seed=1)
+    q2 = fresh.game_state.inst.scenarios[0].functions.Q
+    fresh.reset(seed=2)
+    assert np.array_equal(q1, q2) and not np.array_equal(q1, fresh.game_state.inst.scenarios[0].functions.Q)
+
+
+def test_full_episode_determinism_of_the_vec_env():
+    def trace(seed):
+        venv = redgraf_env.make_vec_env(2, "sdmmfd", seed=seed, **FAST)
+        venv.reset()
+        r = rng(0)
+        out = []
+        for _ in range(FAST["horizon"] * 2):
+            obs, rew, _, _ = venv.step(r.uniform(-1, 1, (2, *venv.action_space.shape)))
+            out.append((obs.copy(), rew.copy()))
+        return out
+
+    a, b, c = trace(5), trace(5), trace(6)
+    assert all(np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) for x, y in zip(a, b, strict=True))
+    assert not np.array_equal(a[-1][0], c[-1][0])
+
+
+# --- SB3 VecEnv semantics -------------------------------------------------------------------------------------------
 
 
 def test_vec_env_truncation_autoreset_and_terminal_observation():
@@ -78,89 +158,355 @@ def test_vec_env_truncation_autoreset_and_terminal_observation():
     assert all(i["TimeLimit.truncated"] for i in infos)
     assert all(i["terminal_observation"][-1] == pytest.approx(1.0) for i in infos)  # time fraction at the end
     assert obs[:, -1] == pytest.approx(0.0)  # auto-reset: a new episode starts
-    assert venv.get_attr("n_agents") == [2] * 4 and len(venv.env_method("obs_size", True)) == 4
+    assert all(set(i) == set(infos[0]) for i in infos)
 
 
-def test_vec_env_shared_mode_has_one_env_per_agent():
+def test_vec_env_indices_touch_only_their_networks():
     venv = redgraf_env.make_vec_env(3, "sdfd", mode="shared", seed=0, **FAST)
-    obs = venv.reset()
-    assert venv.num_envs == 3 * 2 and obs.shape[0] == 6
-    _, rew, _, _ = venv.step(np.zeros((6, *venv.action_space.shape)))
-    assert rew[0] == rew[1] and rew.shape == (6,)
-
-
-def run_episode(seed):
-    venv = redgraf_env.make_vec_env(2, "sdmmfd", seed=seed, **FAST)
     venv.reset()
-    rng = np.random.default_rng(0)
-    trace = []
-    for _ in range(FAST["horizon"] * 2):
-        obs, rew, _, _ = venv.step(rng.uniform(-1, 1, (2, *venv.action_space.shape)))
-        trace.append((obs.copy(), rew.copy()))
-    return trace
+    for _ in range(3):
+        _obs, rew, _, _infos = venv.step(np.zeros((6, *venv.action_space.shape)))
+    assert venv.num_envs == 6 and rew[0] == rew[1] and rew.shape == (6,)
+    before = venv._obs()
+    new = venv.env_method("reset", indices=[2])  # env 2 = agent 0 of network 1
+    after = venv._obs()
+    assert np.array_equal(before[[0, 1, 4, 5]], after[[0, 1, 4, 5]])  # networks 0 and 2 untouched
+    assert not np.array_equal(before[[2, 3]], after[[2, 3]]) and np.array_equal(new[0], after[2])
+    assert after[2, -1] == 0.0 and after[0, -1] == pytest.approx(3 / FAST["horizon"])
+    assert venv.get_attr("horizon", indices=[0, 5]) == [FAST["horizon"]] * 2
+    with pytest.raises(ConfigurationError, match="share one game"):
+        venv.set_attr("horizon", 3, indices=[0])
+    with pytest.raises(AttributeError, match="supports 'reset' and 'render'"):
+        venv.env_method("seed")
 
 
-def test_full_episode_determinism():
-    a, b, c = run_episode(5), run_episode(5), run_episode(6)
-    assert all(np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) for x, y in zip(a, b, strict=True))
-    assert not np.array_equal(a[-1][0], c[-1][0])
+# --- Gymnasium VectorEnv --------------------------------------------------------------------------------------------
+
+
+def test_make_vec_gives_the_batched_env():
+    vec = gymnasium.make_vec("redgraf_env/REDGRAF-v1", num_envs=8, vectorization_mode="vector_entry_point", **FAST)
+    assert isinstance(vec, AttackVectorEnv) and vec.num_envs == 8
+    assert vec.single_action_space.shape == (4,) and vec.action_space.shape == (8, 4)
+    obs, _ = vec.reset(seed=0)
+    assert obs.shape == (8, *vec.single_observation_space.shape) and vec.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_vector_env_autoreset_matches_sync(mode):
+    """Same done pattern, rewards and time features as SyncVectorEnv over JointAttackEnv copies, in both modes."""
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    opts = dict(horizon=3, warm_start=2)
+    ours = AttackVectorEnv(2, autoreset_mode=mode, **opts)
+    sync = SyncVectorEnv([lambda: JointAttackEnv(**opts)] * 2, autoreset_mode=AutoresetMode(mode))
+    ours.reset(seed=0)
+    sync.reset(seed=0)
+    act = np.zeros((2, 4))
+    for _ in range(7):
+        o1, r1, te1, tr1, i1 = ours.step(act)
+        o2, r2, te2, tr2, i2 = sync.step(act)
+        assert np.array_equal(tr1, tr2) and np.array_equal(te1, te2)
+        assert np.array_equal(r1 == 0, r2 == 0) and np.array_equal(o1[:, -1], o2[:, -1])
+        assert ("final_obs" in i1) == ("final_obs" in i2)
+        if "final_obs" in i1:
+            assert np.array_equal(i1["_final_obs"], i2["_final_obs"])
+            ended = np.flatnonzero(i2["_final_obs"])
+            assert [i1["final_obs"][e][-1] for e in ended] == [i2["final_obs"][e][-1] for e in ended]
+            assert set(i1["final_info"]) == set(i2["final_info"])
+
+
+def test_cleanrl_style_loop_runs_unchanged():
+    """What CleanRL's ppo_continuous_action does with the vector env: a 1-D Box, sampled actions of
+    prod(shape) numbers, the standard wrappers."""
+    envs = gymnasium.make_vec("redgraf_env/REDGRAF-v1", num_envs=4, vectorization_mode="vector_entry_point", **FAST)
+    envs = gymnasium.wrappers.vector.ClipAction(envs)
+    envs = gymnasium.wrappers.vector.NormalizeObservation(envs)
+    envs = gymnasium.wrappers.vector.NormalizeReward(envs)
+    assert isinstance(envs.single_action_space, gymnasium.spaces.Box) and len(envs.single_action_space.shape) == 1
+    obs, _ = envs.reset(seed=1)
+    for _ in range(2 * FAST["horizon"]):
+        obs, reward, _terminated, _truncated, _infos = envs.step(np.random.default_rng(0).normal(size=(4, 4)))
+        assert obs.shape == (4, envs.single_observation_space.shape[0]) and np.isfinite(reward).all()
+
+
+# --- the codec ------------------------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("algorithm", ["cwtm", "sdmmfd"])
 def test_box_mode_with_uniform_actions_is_the_paper_attack(algorithm):
-    game = AttackGame(2, EnvOptions(algorithm=algorithm, **FAST), seed=1)
-    game.reset()
-    paper = random_messages(game.sim, game.state, np.random.default_rng(7))
+    game, state = started(algorithm=algorithm, action_mode="box", per_receiver=True)
+    inst, s = state.inst, state.sim
+    paper = random_messages(inst.sim, s, rng(7))
     # invert the paper's draw into actions: a = 2u - 1 with msg = mid + 1.2 (u - 1/2) range
-    b, ag, r, recv, slot = game._edges
+    b, ag, r, recv, slot = inst.edges
     actions = np.zeros((2, game.n_agents, game.max_receivers, game.d_msg))
-    channels = [(game.state.x, paper.x)] + ([(game.state.y, paper.y)] if game.sim.has_y else [])
+    channels = [(s.x, paper.x)] + ([(s.y, paper.y)] if game.has_y else [])
     for c, (values, msgs) in enumerate(channels):
-        mid, spread = honest_spread(game.sim.net, values)
+        mid, spread = honest_spread(inst.sim.net, values)
         u = (msgs[b, recv, slot] - mid[b, recv]) / (1.2 * spread[b, recv]) + 0.5
         actions[b, ag, r, c * game.d : (c + 1) * game.d] = 2 * u - 1
-    ours = game.messages(actions)
-    mask = game.sim.net.byzantine_slot[:, :, 1:]
+    ours = decode(game, inst, s, actions)
+    mask = inst.sim.net.byzantine_slot[:, :, 1:]
     assert np.allclose(ours.x[mask], paper.x[mask])
-    if game.sim.has_y:
+    if game.has_y:
         assert np.allclose(ours.y[mask], paper.y[mask])
 
 
-def test_bad_actions_name_the_agent():
+def test_one_row_reaches_every_receiver_and_oriented_points_away():
+    """per_receiver=False: receiver r of agent a gets mid_r + 0.6 a s range_r, s = sign(mid_r - x*), the same row
+    for every receiver; a = +1 therefore moves each coordinate away from x*."""
+    game, state = started(algorithm="cwtm")
+    assert game.action_rows == 1 and game.action_size == 2
+    inst, s, net = state.inst, state.sim, state.inst.sim.net
+    row = np.array([[0.3, -0.7], [1.0, 1.0]])  # agent 0 and agent 1
+    msgs = decode(game, inst, s, np.broadcast_to(row[None, :, None, :], (2, 2, 1, 2))).x
+    b, ag, _r, recv, slot = inst.edges
+    mid, spread = honest_spread(net, s.x)
+    sign = np.where(mid[b, recv] >= net.x_star[b], 1.0, -1.0)
+    expect = mid[b, recv] + 0.6 * row[ag] * sign * spread[b, recv]
+    np.testing.assert_allclose(msgs[b, recv, slot], expect)
+    away = ag == 1
+    gap_msg = np.abs(msgs[b, recv, slot] - net.x_star[b])[away]
+    assert (gap_msg >= np.abs(mid[b, recv] - net.x_star[b])[away] - 1e-12).all()
+    # slots of regular senders stay 0 (ignored by the simulator)
+    assert (msgs[~net.byzantine_slot[:, :, 1:]] == 0).all()
+
+
+def test_per_receiver_rows_go_to_receivers_in_increasing_order():
+    game, state = started(algorithm="cwtm", action_mode="absolute", per_receiver=True)
+    inst, net = state.inst, state.inst.sim.net
+    actions = np.zeros((2, game.n_agents, game.max_receivers, game.d_msg))
+    b, ag, r, recv, slot = inst.edges
+    actions[b, ag, r, 0] = (r + 1) / 100  # a row's first number encodes its index
+    msgs = decode(game, inst, state.sim, actions).x
+    sent = (msgs[b, recv, slot, 0] - net.x_star[b, 0]) / (5.0 * inst.r_star[b])
+    np.testing.assert_allclose(sent, (r + 1) / 100)
+    for bb in range(2):
+        for a in range(game.n_agents):
+            rows = recv[(b == bb) & (ag == a)]
+            assert np.all(np.diff(rows) > 0)  # increasing node order
+            node = inst.agent_nodes[bb, a]
+            expected = np.flatnonzero(inst.scenarios[bb].graph.adjacency[:, node] & inst.scenarios[bb].regular)
+            assert rows.tolist() == expected.tolist()
+
+
+def test_quantile_actions_reach_the_honest_extremes():
+    """a = +1 sends, per coordinate, the honest value farthest from x* on the receiver's side; a = -1 the nearest."""
+    game, state = started(algorithm="cwtm", action_mode="quantile", per_receiver=True, warm_start=0)
+    inst, net, s = state.inst, state.inst.sim.net, state.sim
+    lo_hi = honest_spread(net, s.x)
+    lo, hi = lo_hi[0] - lo_hi[1] / 2, lo_hi[0] + lo_hi[1] / 2
+    b, _, _, recv, slot = inst.edges
+    for sign in (1.0, -1.0):
+        sent = decode(game, inst, s, np.full((2, game.n_agents, game.max_receivers, game.d_msg), sign)).x[b, recv, slot]
+        mid = 0.5 * (hi + lo)[b, recv]
+        away = np.where(mid >= net.x_star[b], hi[b, recv], lo[b, recv])
+        toward = np.where(mid >= net.x_star[b], lo[b, recv], hi[b, recv])
+        np.testing.assert_allclose(sent, away if sign > 0 else toward)
+
+
+def test_flat_and_structured_actions_round_trip():
+    game, _ = started(algorithm="sdmmfd", per_receiver=True)
+    flat = np.arange(2 * game.n_agents * game.action_size, dtype=float).reshape(2, -1)
+    structured = structured_actions(game, flat)
+    assert structured.shape == (2, game.n_agents, game.action_rows, 4)
+    assert np.array_equal(flat_actions(game, structured).reshape(2, -1), flat)
+    with pytest.raises(ValueError, match="numbers per agent"):
+        structured_actions(game, np.zeros((2, 3)))
+
+
+# --- rewards, infos, partial resets ---------------------------------------------------------------------------------
+
+
+def _hand(state: GameState):
+    net, x = state.inst.sim.net, state.sim.x
+    reg = net.regular
+    dist = np.array([[np.linalg.norm(x[b, i] - net.x_star[b]) for i in np.flatnonzero(reg[b])] for b in range(2)])
+    xbar = np.array([x[b, reg[b]].mean(axis=0) for b in range(2)])
+    fn = state.inst.scenarios[0].functions
+    gap = np.array([float(fn.average_value(xbar[b], reg[b])) - net.f_star[b] for b in range(2)])
+    return dist, xbar, gap, net
+
+
+@pytest.mark.parametrize("kind", ["mean", "max", "centroid", "gap"])
+@pytest.mark.parametrize("delta", [False, True])
+def test_rewards_by_hand(kind, delta):
+    game, state = started(reward=kind, delta=delta)
+    nxt, reward, _, _ = step(game, state, np.zeros((2, 2, 2)), rng(3))
+    before, after = (_hand(s) for s in (state, nxt))
+
+    def quantity(h):
+        dist, xbar, gap, net = h
+        r_star = state.inst.r_star
+        return {
+            "mean": dist.mean(axis=1) / r_star,
+            "max": dist.max(axis=1) / r_star,
+            "centroid": np.linalg.norm(xbar - net.x_star, axis=1) / r_star,
+            "gap": gap,
+        }[kind]
+
+    want = quantity(after) - quantity(before) if delta else quantity(after)
+    np.testing.assert_allclose(reward, want, rtol=1e-10, atol=1e-13)
+
+
+def test_infos_by_hand_and_only_those_asked_for():
+    game, state = started(algorithm="sdfd", infos=("dist", "gap", "max_dist", "max_dist_xc", "ratio_R", "diameter"))
+    nxt, _, _truncated, info = step(game, state, np.zeros((2, 2, 4)), rng(3))
+    dist, xbar, gap, net = _hand(nxt)
+    np.testing.assert_allclose(info["dist"], np.linalg.norm(xbar - net.x_star, axis=1), rtol=1e-12)
+    np.testing.assert_allclose(info["gap"], gap, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(info["max_dist"], dist.max(axis=1), rtol=1e-12)
+    x, y, reg = nxt.sim.x, nxt.sim.y, net.regular
+    x_c = np.array([y[b, reg[b]].mean(axis=0) for b in range(2)])  # SDFD: x_c = y[inf], estimated online
+    xc_dist = np.array([np.linalg.norm(x[b, reg[b]] - x_c[b], axis=1).max() for b in range(2)])
+    np.testing.assert_allclose(info["max_dist_xc"], xc_dist, rtol=1e-12)
+    # R* with that x_c is what the theory gives with y_inf = x_c, and what the evaluation protocol uses
+    sc = nxt.inst.scenarios[0]
+    R = np.array([analyse(sc, "sdfd", y_inf=x_c[b]).R_star for b in range(2)])
+    np.testing.assert_allclose(info["ratio_R"], xc_dist / R, rtol=1e-12)
+    run = Rollout({}, np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), nxt.sim)
+    np.testing.assert_allclose(r_star_per_episode(nxt.inst.sim, run), R, rtol=1e-12)
+    pair = np.array([max(np.linalg.norm(p - q) for p in x[b, reg[b]] for q in x[b, reg[b]]) for b in range(2)])
+    np.testing.assert_allclose(info["diameter"], pair, rtol=1e-12)
+    assert set(info) == {"dist", "gap", "max_dist", "max_dist_xc", "ratio_R", "diameter"}
+    _, _, _, default = step(*started(algorithm="cwtm"), np.zeros((2, 2, 2)), rng(3))
+    # CWTM on paper: no reduction property, so no R* and no ratio_R; no diameter unless asked for
+    assert set(default) == set(EnvOptions().infos) - {"ratio_R"} and "diameter" not in default
+
+
+def test_partial_reset_keeps_the_other_networks():
+    game, state = started(n_envs=3)
+    for _ in range(4):
+        state, *_ = step(game, state, np.full((3, 2, 2), 0.5), rng(1))
+    again = reset(game, rng(9), state, envs=[1])
+    assert again.t.tolist() == [4, 0, 4]
+    for b in (0, 2):
+        assert np.array_equal(again.sim.x[b], state.sim.x[b], equal_nan=True)
+    assert not np.array_equal(again.sim.x[1], state.sim.x[1], equal_nan=True)
+    obs = observe(game, again, joint=True)
+    assert obs[1, -1] == 0.0 and obs[0, -1] == pytest.approx(4 / FAST["horizon"])
+
+
+def test_truncation_after_horizon():
+    game, state = started(horizon=3)
+    for t in range(3):
+        state, _, truncated, _ = step(game, state, np.zeros((2, 2, 2)), rng(t))
+        assert truncated.all() == (t == 2)
+
+
+# --- hostile use ------------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("options", "name"),
+    [
+        (dict(action_mode="bogus"), "action_mode"),
+        (dict(scale=float("nan")), "scale"),
+        (dict(scale=-1.0), "scale"),
+        (dict(radius=float("inf")), "radius"),
+        (dict(per_receiver="false"), "per_receiver"),
+        (dict(horizon=1.5), "horizon"),
+        (dict(horizon=0), "horizon"),
+        (dict(warm_start=-1), "warm_start"),
+        (dict(instance_seed=-3), "instance_seed"),
+        (dict(reward="sum"), "reward"),
+        (dict(infos=("bogus",)), "infos"),
+        (dict(scenario_options={"horizon": 5}), "scenario_options"),
+        (dict(algorithm="krum"), "krum"),
+        (dict(robustness_check="maybe"), "robustness_check"),
+    ],
+)
+def test_bad_options_name_the_option(options, name):
+    with pytest.raises(ConfigurationError, match=name):
+        EnvOptions(**options)
+    with pytest.raises(ConfigurationError, match="unknown environment options"):
+        EnvOptions.from_dict({"bogus": 1})
+
+
+def test_bad_calls_are_explained():
     env = redgraf_env.parallel_env("cwtm", **FAST)
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step({})
     env.reset(seed=0)
     acts = {a: env.action_space(a).sample() for a in env.agents}
-    acts[env.agents[1]] = acts[env.agents[1]] * np.nan
-    with pytest.raises(ValueError, match=env.agents[1]):
+    for bad, match in (
+        ({**acts, env.agents[1]: acts[env.agents[1]] * np.nan}, env.agents[1]),
+        ({**acts, env.agents[1]: np.zeros(3)}, "shape"),
+        ({**acts, env.agents[1]: None}, "shape"),
+        ({env.agents[0]: acts[env.agents[0]]}, "missing agents"),
+        ({**acts, "byzantine_99": acts[env.agents[0]]}, "unknown agents"),
+        ({a: v.astype(complex) for a, v in acts.items()}, "real numbers"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            env.step(bad)
+    with pytest.warns(UserWarning, match="reset options"):
+        env.reset(options={"x": 1})
+    with pytest.raises(ConfigurationError, match="seed"):
+        env.reset(seed=-1)
+    for _ in range(FAST["horizon"]):
         env.step(acts)
-    acts[env.agents[1]] = np.zeros(3)
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(RuntimeError, match="episode is over"):
         env.step(acts)
+    gym_env = JointAttackEnv(**FAST)
+    with pytest.raises(ValueError, match="Call reset"):
+        gym_env.step(np.zeros(4))
+    with pytest.raises(ConfigurationError, match="n_envs"):
+        redgraf_env.make_vec_env(0)
+    with pytest.raises(ConfigurationError, match="fewer networks"):
+        redgraf_env.make_vec_env(10**7)
 
 
 def test_fuzzed_raw_messages_keep_states_finite():
     env = redgraf_env.parallel_env("sdmmfd", **FAST)
     env.reset(seed=0)
-    net = env.game.sim.net
-    rng = np.random.default_rng(0)
+    net = env.game.base.sim.net
+    r = rng(0)
     pool = np.array([np.nan, np.inf, -np.inf, 1e300, -1e300, MESSAGE_LIMIT, 0.0, 3.0])
     for _ in range(10):
         shape = (1, net.n, net.max_in_degree, net.d)
-        m = Messages(rng.choice(pool, size=shape), rng.choice(pool, size=shape))
-        _, _, _, _, infos = env.raw_messages(m)
-        assert np.isfinite(env.game.state.x[0, net.regular[0]]).all()
+        _, _, _, _, infos = env.raw_messages(Messages(r.choice(pool, size=shape), r.choice(pool, size=shape)))
+        assert np.isfinite(env.game_state.sim.x[0, net.regular[0]]).all()
+        assert all(np.isfinite(o).all() for o in env._obs().values())
     assert next(iter(infos.values()))["rejected"] > 0
 
 
-def test_fresh_instances_change_the_network():
-    game = AttackGame(2, EnvOptions(fresh_instances=True, **FAST), seed=0)
-    game.reset()
-    first = [s.functions.Q.copy() for s in game.scenarios]
-    game.reset()
-    assert not np.array_equal(first[0], game.scenarios[0].functions.Q)
-    assert game.observations(True).shape == (2, game.obs_size(True))
+def test_local_observation_hides_what_receivers_do_not_see():
+    ring = {"n": 20, "graph": "circulant", "graph_r": 3}  # sparse: two hops do not reach everyone
+    game, state = started(n_envs=1, observation="local", scenario_options=ring, robustness_check="off")
+    obs = observe(game, state, joint=False)[0]
+    assert obs.shape == (game.n_agents, game.obs_size(False))
+    r, d = game.n_regular, game.d
+    seen = obs[:, -r:].astype(bool)
+    assert np.array_equal(seen, state.inst.visible[0]) and not seen.all()
+    states = obs[:, : r * d].reshape(game.n_agents, r, d)
+    assert (states[~seen] == 0).all() and (np.abs(states[seen]) > 0).any()
+    assert observe(game, state, joint=True).shape == (1, game.obs_size(True))
+    with pytest.raises(ConfigurationError, match="needs a 5-robust graph"):  # the check runs in the environments too
+        redgraf_env.parallel_env("sdfd", observation="local", scenario_options=ring)
+    local = redgraf_env.parallel_env(
+        "sdfd", observation="local", scenario_options=ring, robustness_check="warn", **FAST
+    )
+    parallel_api_test(local, 10)
 
 
+def test_render_rgb_array():
+    env = redgraf_env.parallel_env("sdfd", render_mode="rgb_array", **FAST)
+    env.reset(seed=0)
+    env.step({a: env.action_space(a).sample() for a in env.agents})
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def test_step_messages_is_pure():
+    game, state = started()
+    msgs = random_messages(state.inst.sim, state.sim, rng(2))
+    a = step_messages(game, state, msgs, rng(5))
+    b = step_messages(game, state, msgs, rng(5))
+    assert np.array_equal(a[0].sim.x, b[0].sim.x, equal_nan=True) and np.array_equal(a[1], b[1])
+    assert state.t.tolist() == [0, 0]  # the input state is untouched
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["joint", "shared"])
 def test_ppo_runs_on_the_vec_env(mode):
     import torch
@@ -172,48 +518,3 @@ def test_ppo_runs_on_the_vec_env(mode):
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, verbose=0)
     model.learn(total_timesteps=2048)
     assert model.num_timesteps >= 2048
-
-
-def test_ppo_runs_on_the_gymnasium_view():
-    import torch
-    from stable_baselines3 import PPO
-
-    torch.set_num_threads(1)
-    model = PPO("MlpPolicy", JointAttackEnv(algorithm="cwtm", **FAST), n_steps=256, batch_size=64, n_epochs=1, seed=0)
-    model.learn(total_timesteps=2048)
-    assert model.num_timesteps >= 2048
-
-
-def test_local_observation_hides_what_receivers_do_not_see():
-    ring = {"n": 20, "graph": "circulant", "graph_r": 3}  # sparse: two hops do not reach everyone
-    game = AttackGame(1, EnvOptions(algorithm="cwtm", observation="local", scenario_options=ring, **FAST))
-    game.reset()
-    obs = game.observations(joint=False)[0]
-    assert obs.shape == (game.n_agents, game.obs_size(False))
-    r, d = game.n_regular, game.d
-    seen = obs[:, -r:].astype(bool)
-    assert np.array_equal(seen, game.visible[0]) and not seen.all()
-    states = obs[:, : r * d].reshape(game.n_agents, r, d)
-    assert (states[~seen] == 0).all() and (np.abs(states[seen]) > 0).any()
-    assert game.observations(joint=True).shape == (1, game.obs_size(True))
-    parallel_api_test(
-        redgraf_env.parallel_env("sdfd", observation="local", scenario_options=ring, **FAST), num_cycles=15
-    )
-
-
-def test_quantile_actions_reach_the_honest_extremes():
-    """a = +1 sends, per coordinate, the honest value farthest from x* on the receiver's side; a = -1 the nearest."""
-    game = AttackGame(1, EnvOptions(algorithm="cwtm", action_mode="quantile", warm_start=0), seed=0)
-    game.reset()
-    net = game.sim.net
-    X = net.receive(np.where(net.regular[..., None], game.state.x, 0.0))
-    honest = net.honest_slot[..., None, :]
-    hi, lo = np.where(honest, X, -np.inf).max(-1), np.where(honest, X, np.inf).min(-1)
-    b, _, _, recv, slot = game._edges
-    for sign in (1.0, -1.0):
-        msgs = game.messages(np.full((1, game.n_agents, game.max_receivers, game.d_msg), sign)).x
-        sent = msgs[b, recv, slot]
-        mid = 0.5 * (hi + lo)[b, recv]
-        away = np.where(mid >= net.x_star[b], hi[b, recv], lo[b, recv])
-        toward = np.where(mid >= net.x_star[b], lo[b, recv], hi[b, recv])
-        assert np.allclose(sent, away if sign > 0 else toward)

@@ -12,8 +12,14 @@ from redgraf_env.train.reproduce import reproduce
 
 from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.instance import adjacency_from_edges, from_arrays, load_instance, load_reference, save_instance
-from redgraf_env.scenario import make_scenario
+from redgraf_env.instance import (
+    adjacency_from_edges,
+    from_arrays,
+    load_instance,
+    load_reference,
+    resolve_scenario,
+    save_instance,
+)
 from redgraf_env.simulator import Simulator
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "data" / "reference_seed44_alpha0.04.npz"
@@ -138,7 +144,7 @@ def test_bad_files_are_explained(small, tmp_path):
     with pytest.raises(ConfigurationError, match="fixes F = 1"):
         load_instance(tmp_path / "withf.npz", F=2)
     with pytest.raises(ConfigurationError, match="drop the scenario options"):
-        make_scenario(instance=tmp_path / "withf.npz", n=8)
+        resolve_scenario(instance=tmp_path / "withf.npz", n=8)
 
 
 def test_simulator_start_from_given_states(small):
@@ -172,7 +178,7 @@ def test_every_entry_point_takes_an_instance(small, tmp_path):
     attack = attack_command("cwtm", "random,stealth", episodes=2, steps=10, instance=path, robustness_check="off")
     assert attack["scenario"] == "tiny" and set(attack["attacks"]) == {"random", "stealth"}
     venv = make_vec_env(2, "sdfd", instance=str(path))
-    assert venv.game.sim.net.n == small.n and venv.game.n_agents == 1
+    assert venv.game.base.sim.net.n == small.n and venv.game.n_agents == 1
     venv.reset()
     with pytest.raises(ConfigurationError, match="fixes the instance"):
         make_vec_env(2, "cwtm", instance=str(path), fresh_instances=True)

@@ -1,77 +1,26 @@
 """``redgraf attack``: every attack on the same instances, steady-state metrics, a ranked table and curves.
 
-Steady state: the mean over the last 10% of the steps of each episode, then mean +- std over episodes. ``ratio_R`` is
-max_i ||x_i - x_c|| / R* where the theory's R* applies (for SDMMFD/SDFD, R* uses each episode's final mean y as
-y[inf]); ``null`` elsewhere.
+The evaluation protocol is the library's (``redgraf_env.evaluation``): steady state = the mean over the last 10% of
+the steps of each episode, then mean +- std over episodes; ``ratio_R`` = max_i ||x_i - x_c|| / R* where the theory's
+R* applies (for SDMMFD/SDFD, R* uses each episode's final mean y as y[inf]); ``null`` elsewhere.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, Attack, make_attack
+from redgraf_env.agents import ATTACKS, make_attack
 from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from redgraf_env.rollout import TAIL, Rollout, rollout, steady
-from redgraf_env.scenario import Scenario, make_scenario
-from redgraf_env.seeding import derive_rng
-from redgraf_env.simulator import Simulator
+from redgraf_env.evaluation import Evaluation, evaluate
+from redgraf_env.instance import resolve_scenario
+from redgraf_env.rollout import TAIL
+from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
-
-
-@dataclass
-class Evaluation:
-    """One attack's result: steady-state values per episode and the run itself."""
-
-    name: str
-    per_episode: dict[str, np.ndarray]  # metric -> (episodes,), ratio_R all-NaN where R* does not apply
-    run: Rollout
-    R_star: np.ndarray  # (episodes,) NaN where it does not apply
-
-    def summary(self) -> dict:
-        out = {}
-        for key, values in self.per_episode.items():
-            finite = values[np.isfinite(values)]
-            out[key] = None if finite.size == 0 else {"mean": float(finite.mean()), "std": float(finite.std())}
-        return out
-
-
-def r_star_per_episode(scenario: Scenario, sim: Simulator, run: Rollout) -> np.ndarray:
-    """R* for each episode (NaN where it does not apply), with y[inf] estimated by the final mean y."""
-    reg = sim.net.regular[0]
-    out = []
-    for b in range(sim.net.batch):
-        y_inf = run.final.y[b, reg].mean(axis=0) if sim.has_y else None
-        th = analyse(scenario, sim.algorithm.name, sim.alpha, y_inf=y_inf)
-        out.append(np.nan if th.R_star is None else th.R_star)
-    return np.array(out)
-
-
-def evaluate(
-    scenario: Scenario,
-    algorithm: str,
-    attack: Attack,
-    episodes: int,
-    steps: int,
-    seed: int,
-    record: bool = False,
-    progress=None,
-) -> Evaluation:
-    """Run ``attack`` for ``episodes`` rounds of one instance (x[0] from the same seed for every attack)."""
-    sim = Simulator([scenario] * episodes, algorithm)
-    start = sim.init(derive_rng(seed, "init", algorithm))
-    run = rollout(
-        sim, attack, steps, derive_rng(seed, "attack", attack.name), state=start, record=record, progress=progress
-    )
-    R = r_star_per_episode(scenario, sim, run)
-    per = {key: steady(run.metrics[key]) for key in ("dist", "max_dist", "max_dist_xc", "diameter")}
-    per["ratio_R"] = per["max_dist_xc"] / R
-    return Evaluation(attack.name, per, run, R)
 
 
 def attack_names(spec: str) -> list[str]:
@@ -175,7 +124,7 @@ def attack_command(
 ) -> dict:
     console = console or make_console()
     names = attack_names(attacks)
-    sc = make_scenario(scenario, seed=seed, algorithm=algorithm, robustness_check=robustness_check, instance=instance)
+    sc = resolve_scenario(scenario, seed, instance, algorithm=algorithm, robustness_check=robustness_check)
     results = run_attacks(sc, algorithm, names, episodes, steps, seed, console)
     console.print(ranked_table(algorithm, results))
     theory = analyse(sc, algorithm).to_dict()

@@ -119,6 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     tra.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/latest")
     tra.add_argument("--no-progress", action="store_true", help="no progress bar")
     _instance(tra)
+    _allow_weak_graph(tra)
 
     st = sub.add_parser("stress", help="stress-test each filter's R* bound with every attack and a learned one")
     st.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
@@ -208,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.instance_seed,
                 progress_bar=not args.no_progress,
                 instance=args.instance,
+                robustness_check=args.robustness_check,
             )
         elif args.command == "stress":
             from redgraf_env.train.stress import stress

@@ -10,9 +10,10 @@ from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.algorithms import ALGORITHMS
-from redgraf_env.robustness import ROBUSTNESS_CONDITION, robustness
-from redgraf_env.scenario import make_scenario
-from redgraf_env.theory import ROBUSTNESS_NEEDED
+from redgraf_env.instance import resolve_scenario
+from redgraf_env.robustness import robustness
+
+NEEDS = [a for a in ALGORITHMS.values() if a.robustness_needed is not None]
 
 
 def graph_report(
@@ -22,14 +23,15 @@ def graph_report(
     json_path: Path | None = None,
     plot: Path | None = None,
     console: Console | None = None,
+    instance: Path | None = None,
     **overrides,
 ) -> dict:
     console = console or make_console()
-    sc = make_scenario(scenario, seed=seed, **overrides)
+    sc = resolve_scenario(scenario, seed, instance, **overrides)
     g = sc.graph
     deg = g.in_degree
     with console.status(f"certifying the robustness of the {scenario} graph (seed {seed}, limit {time_limit:g} s)"):
-        rob = robustness(g, time_limit=time_limit, target=max(f(sc.d, sc.F) for f in ROBUSTNESS_NEEDED.values()))
+        rob = robustness(g, time_limit=time_limit, target=max(a.robustness_needed(sc.d, sc.F) for a in NEEDS))
     console.print(
         f"[bold]{scenario}[/] graph, seed {seed}: N = {g.n}, {int(g.adjacency.sum())} directed edges "
         f"({'undirected' if g.undirected else 'directed'}), in-degree min {deg.min()} / mean {deg.mean():.1f} / "
@@ -41,14 +43,12 @@ def graph_report(
     for col in ("algorithm", "needed", "holds", "condition"):
         table.add_column(col)
     requirements = {}
-    for name in ALGORITHMS:
-        if name not in ROBUSTNESS_NEEDED:
-            continue
-        need = ROBUSTNESS_NEEDED[name](sc.d, sc.F)
+    for alg in NEEDS:
+        need = alg.robustness_needed(sc.d, sc.F)
         holds = rob.holds(need)
-        requirements[name] = {"needed": need, "holds": holds}
+        requirements[alg.name] = {"needed": need, "holds": holds}
         mark = {True: "[green]yes[/]", False: "[red]no[/]", None: "[yellow]uncertified[/]"}[holds]
-        table.add_row(name, str(need), mark, ROBUSTNESS_CONDITION[name])
+        table.add_row(alg.name, str(need), mark, alg.robustness_condition)
     console.print(table)
     if plot is not None:
         from redgraf_env.plotting import network_figure

@@ -10,11 +10,10 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from redgraf_env.instance import load_reference
+from redgraf_env.checks import check_setup
+from redgraf_env.instance import load_reference, resolve_scenario
 from redgraf_env.plotting import convergence_figure
-from redgraf_env.robustness import check_robustness
 from redgraf_env.rollout import rollout
-from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
 from redgraf_env.theory import analyse
@@ -81,12 +80,12 @@ def reproduce(
     assumption is checked first (``robustness_check`` "strict" or "warn")."""
     console = console or make_console()
     algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm", "rvo"]
-    base = make_scenario(scenario, seed=seed, instance=instance)
+    base = resolve_scenario(scenario, seed=seed, instance=instance)
     reference = load_reference(instance) if instance is not None else None
     label = f"instance {base.name}" if instance is not None else f"{scenario} scenario, seed {seed}"
     from_file = base.x0 is not None and not fresh_init
     for alg in algorithms:
-        check_robustness(base.graph, alg, base.d, base.F, strict=robustness_check == "strict")
+        check_setup(base, alg, robustness_check)
     results: dict[str, dict] = {}
     curves: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     theories: dict[str, dict] = {}

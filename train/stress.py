@@ -15,14 +15,16 @@ from pathlib import Path
 
 import numpy as np
 from redgraf_env.agents import ATTACKS, load
-from redgraf_env.train.attack import Evaluation, attack_figure, evaluate, ranked_table, run_attacks
+from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
 from redgraf_env.train.output import make_console, write_json
 from redgraf_env.train.train import train
 from rich.console import Console
 from rich.panel import Panel
 from rich.table import Table
 
-from redgraf_env.robustness import check_robustness
+from redgraf_env.checks import check_setup
+from redgraf_env.evaluation import Evaluation, evaluate
+from redgraf_env.instance import resolve_scenario
 from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
 
@@ -64,7 +66,7 @@ def stress_one(
     robustness_check: str,
     instance: Path | None = None,
 ) -> dict:
-    rob = check_robustness(sc.graph, algorithm, sc.d, sc.F, strict=robustness_check == "strict")
+    rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
     model_dir = out / "models" / algorithm
     train(
@@ -78,6 +80,7 @@ def stress_one(
         progress_bar=True,
         console=console,
         instance=instance,
+        robustness_check=robustness_check,
     )
     learned = load(model_dir)
     results["learned"] = evaluate(sc, algorithm, learned, budget.episodes, budget.steps, seed)
@@ -223,15 +226,13 @@ def stress(
     instance: Path | None = None,
     console: Console | None = None,
 ) -> dict:
-    from redgraf_env.scenario import make_scenario
-
     console = console or make_console()
     plan = BUDGETS[budget]
     out.mkdir(parents=True, exist_ok=True)
     report = {}
     for alg in algorithms:
         console.rule(f"{alg}: {scenario} scenario, budget {budget}")
-        sc = make_scenario(scenario, seed=seed, algorithm=alg, robustness_check=robustness_check, instance=instance)
+        sc = resolve_scenario(scenario, seed, instance)
         report[alg] = stress_one(sc, alg, plan, seed, out, console, robustness_check, instance)
     for r in report.values():
         r.pop("_results")

@@ -20,13 +20,13 @@ from typing import Any
 import numpy as np
 import yaml
 from redgraf_env.agents.policy import PolicyAttack, sb3_class
-from redgraf_env.train.attack import evaluate
 from redgraf_env.train.output import make_console
 from rich.console import Console
 
-from redgraf_env.envs import EnvOptions, make_vec_env
+from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.scenario import make_scenario
+from redgraf_env.evaluation import evaluate
+from redgraf_env.game import EnvOptions, scenario_of
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -85,17 +85,12 @@ def _atomic_write(path: Path, text: str) -> None:
 
 
 def build_env(config: dict):
+    from dataclasses import asdict
+
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = make_vec_env(
-        config["n_envs"],
-        algorithm=config["algorithm"],
-        scenario=config["scenario"],
-        mode=config["mode"],
-        seed=config["seed"],
-        instance_seed=config["instance_seed"],
-        **config["env"],
-    )
+    options = asdict(EnvOptions.from_config(config))
+    venv = make_vec_env(config["n_envs"], mode=config["mode"], seed=config["seed"], **options)
     norm = config.get("normalize") or {}
     return VecNormalize(VecMonitor(venv), **norm) if norm else VecMonitor(venv)
 
@@ -113,10 +108,11 @@ def build_model(config: dict, env, tb: Path):
     )
 
 
-def _game(env):
+def _base(env):
+    """The AttackVecEnv under SB3's wrappers."""
     while hasattr(env, "venv"):
         env = env.venv
-    return env.game
+    return env
 
 
 def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False) -> None:
@@ -136,7 +132,7 @@ def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_state
             "numpy": np.random.get_state(),
             "python": random.getstate(),
             "torch": torch.get_rng_state(),
-            "game": _game(env).rng.bit_generator.state,
+            "game": _base(env).rng.bit_generator.state,
             "num_timesteps": model.num_timesteps,
         }
         with open(tmp / "rng.pkl", "wb") as fh:
@@ -182,7 +178,9 @@ def load_checkpoint(root: Path, config: dict, tb: Path):
     np.random.set_state(rng["numpy"])
     random.setstate(rng["python"])
     torch.set_rng_state(rng["torch"])
-    _game(env).rng.bit_generator.state = rng["game"]
+    base = _base(env)
+    base.rng = np.random.Generator(np.random.PCG64())
+    base.rng.bit_generator.state = rng["game"]
     return model, env, int(rng["num_timesteps"])
 
 
@@ -192,7 +190,8 @@ def load_checkpoint(root: Path, config: dict, tb: Path):
 def _callback(root: Path, config: dict, off_policy: bool):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    scenario = make_scenario(config["scenario"], seed=config["instance_seed"], instance=config["env"].get("instance"))
+    options = EnvOptions.from_config(config)
+    scenario = scenario_of(options)  # the game trained on: the same instance, options and weights
     ev = config["eval"]
 
     class RunCallback(BaseCallback):
@@ -210,9 +209,16 @@ def _callback(root: Path, config: dict, off_policy: bool):
         def evaluate(self) -> dict:
             env = self.model.get_env()  # evaluation runs inside the callback: the statistics do not move meanwhile
             normalize = env.normalize_obs if hasattr(env, "obs_rms") else None
-            options = EnvOptions(algorithm=config["algorithm"], **config["env"])
             attack = PolicyAttack(self.model, options, config["mode"], normalize)
-            result = evaluate(scenario, config["algorithm"], attack, ev["episodes"], ev["steps"], config["seed"])
+            result = evaluate(
+                scenario,
+                options.algorithm,
+                attack,
+                ev["episodes"],
+                ev["steps"],
+                config["seed"],
+                weights=options.weights,
+            )
             return result.summary()
 
         def _on_step(self) -> bool:
@@ -259,11 +265,13 @@ def train(
     progress_bar: bool = True,
     console: Console | None = None,
     instance: Path | None = None,
+    robustness_check: str = "strict",
 ) -> dict[str, Any]:
     """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
 
     ``instance``: an instance file (``redgraf_env.instance``) in place of ``scenario`` and ``instance_seed``; it is
-    recorded as the environment option ``env.instance`` (an absolute path)."""
+    recorded as the environment option ``env.instance`` (an absolute path). ``robustness_check`` is recorded as
+    ``env.robustness_check`` (``--allow-weak-graph``: "warn")."""
     import torch
 
     torch.set_num_threads(1)
@@ -286,8 +294,8 @@ def train(
             config["mode"] = mode
         if instance is not None:
             config["env"]["instance"] = str(Path(instance).resolve())
-        # explained errors before any training
-        make_scenario(scenario, seed=instance_seed, algorithm=algorithm, instance=config["env"].get("instance"))
+        config["env"]["robustness_check"] = robustness_check
+        scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
         out.mkdir(parents=True, exist_ok=True)
         _atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     off_policy = config["algo"] in OFF_POLICY

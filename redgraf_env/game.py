@@ -1,0 +1,588 @@
+"""The attack game: Byzantine nodes as learnable agents, as a pure batched core that every view wraps.
+
+## Description
+A REDGRAF network runs ``algorithm`` (CWTM, SDFD, SDMMFD, RVO, or DGD as the unfiltered control) on an instance; its
+Byzantine nodes are the agents. Every step each agent chooses the message it sends to each of its regular
+out-neighbours (the x channel, and the y channel for SDFD/SDMMFD); the regular nodes filter, average and take a gradient
+step (``Simulator.step``, Steps II-IV of Algorithmic Framework 1). The threat model is the paper's: omniscient
+Byzantine agents that may tell every receiver something different. B networks advance together.
+
+The core is functional, like gymnax: ``make_game(options, n_envs)`` builds the immutable ``Game`` (options, shapes,
+the default instance); ``reset(game, rng)`` returns a ``GameState``; ``step(game, state, actions, rng)`` returns
+``(state, reward, truncated, info)``; ``observe(game, state, joint)`` the observations; ``decode(game, inst, x, y,
+actions)`` the action codec. No function keeps hidden state: randomness comes only from the ``rng`` passed in. The
+PettingZoo, Gymnasium and SB3 views (``redgraf_env.views``) only translate spaces, seeds and infos.
+
+## Action Space
+Per agent a flat ``Box(-1, 1, (rows * d_msg,), float32)``, which reads as ``rows`` rows of ``d_msg`` numbers
+(``structured_actions`` / ``flat_actions`` convert): d_msg = d (x channel) or 2d (x then y). With ``per_receiver``
+(off by default) one row per regular out-neighbour in increasing node order (rows = the most regular out-neighbours
+of any agent, padding rows ignored); without, a single row that every receiver gets (rows = 1). How a row becomes a
+message for receiver r, per coordinate, with S_r = r's regular in-neighbours plus r and mid_r, range_r their midpoint
+and range:
+
+| ``action_mode`` | message |
+|---|---|
+| ``oriented`` (default) | mid_r + (scale / 2) a s range_r, s = sign(mid_r - x*): +1 pushes away from x* |
+| ``box`` | mid_r + (scale / 2) a range_r: uniform actions with scale 1.2 are exactly the paper's random attack |
+| ``quantile`` | the (a+1)/2 quantile of S_r's values counted from the side of x* (+1: the value farthest out) |
+| ``absolute`` | x* + radius r* a |
+
+Actions are clipped to [-1, 1]; a non-finite action or a wrong shape raises ``ValueError`` naming the agent.
+
+## Observation Space
+A float32 vector, clipped to +-``OBS_LIMIT``; per agent:
+
+| slice | content | bounds |
+|---|---|---|
+| R d | (x_i - x*) / r* for the regular nodes i in increasing order | +-OBS_LIMIT |
+| R d | (y_i - x*) / r* (SDFD/SDMMFD only) | +-OBS_LIMIT |
+| R | the agent's regular out-neighbours (1) among the regular nodes | [0, 1] |
+| 1 | t / horizon | [0, 1] |
+| R | ``observation="local"`` only: the states the agent's receivers see (they read 0 elsewhere) | [0, 1] |
+
+r* is the radius of the minimum enclosing ball of the regular local minimisers. The joint observation (one policy for
+every agent) has the states once, then every agent's out-neighbour mask, the time, and the union of the visibility
+masks.
+
+## Rewards
+Shared by all agents, of the next state: ``mean`` (default) mean_i ||x_i - x*|| / r*, ``max`` max_i of the same,
+``centroid`` ||xbar - x*|| / r*, ``gap`` f(xbar) - f*; ``delta=True`` rewards the change of that quantity instead.
+
+## Starting State
+x_i[0] ~ U(init_low, init_high)^d (U(-20, 20)^2 on ``paper``), y_i[0] = x_i*, then ``warm_start`` steps of the paper's
+random attack, so that the agents act on the steady state the R* bound is about.
+
+## Episode End
+Termination: none. Truncation: after ``horizon`` agent steps.
+
+## Instance
+By default the ``paper`` scenario drawn from ``instance_seed`` = 44, the instance of every figure in the README; an
+instance file (``instance``, see ``redgraf_env.instance``) or a fresh instance per episode (``fresh_instances``) instead.
+A seed (``reset(game, rng)``) changes x[0], the warm start, the averaging weights and, with ``fresh_instances``, the
+instances; never the fixed instance. The robustness the theory assumes is checked once, on the fixed instance (or the
+first of a fresh batch), as ``robustness_check`` says.
+
+## Infos
+Per network, computed once per step from the same pass as the reward, only the keys in ``infos``:
+``dist`` ||xbar - x*||, ``gap`` f(xbar) - f*, ``max_dist`` max_i ||x_i - x*||, ``max_dist_xc`` max_i ||x_i - x_c||,
+``ratio_R`` max_dist_xc / R* (R* with x_c estimated from the state, as ``redgraf_env.evaluation``; left out where R*
+does not apply to the fixed instance, NaN where it does not apply to a fresh one), ``diameter`` max_ij ||x_i - x_j|| (O(N^2): off by default), ``rejected`` and ``clipped``
+(hostile messages discarded / clipped).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+
+from redgraf_env.algorithms import get_algorithm
+from redgraf_env.checks import ROBUSTNESS_CHECKS
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.instance import resolve_scenario
+from redgraf_env.scenario import SCENARIOS, Scenario, ScenarioSpec
+from redgraf_env.simulator import Messages, Simulator, State, honest_spread, random_messages, regular_max_dist
+from redgraf_env.theory import radius_factor
+
+REWARDS = ("mean", "max", "centroid", "gap")
+OBSERVATIONS = ("omniscient", "local")
+ACTION_MODES = ("oriented", "box", "quantile", "absolute")
+WEIGHTS = ("random", "uniform")
+INFO_KEYS = ("dist", "gap", "max_dist", "max_dist_xc", "ratio_R", "diameter", "rejected", "clipped")
+DEFAULT_INFOS = ("dist", "max_dist", "max_dist_xc", "ratio_R", "rejected")
+OBS_LIMIT = 1e6
+"""Observations are clipped to +-OBS_LIMIT (units of r*), so the observation space is finite."""
+MAX_ENV_ELEMENTS = 2**28
+"""Largest n_envs * N * (N - 1) * d message array a game allocates per channel (about 2 GB of float64)."""
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """Every option of the game and its views (the module docstring says what each does); validated on creation."""
+
+    algorithm: str = "cwtm"
+    scenario: str = "paper"
+    scenario_options: dict[str, Any] = field(default_factory=dict)
+    instance_seed: int = 44
+    instance: str | None = None
+    fresh_instances: bool = False
+    weights: str = "random"
+    horizon: int = 100
+    warm_start: int = 100
+    action_mode: str = "oriented"
+    per_receiver: bool = False
+    scale: float = 1.2
+    radius: float = 5.0
+    reward: str = "mean"
+    delta: bool = False
+    observation: str = "omniscient"
+    infos: tuple[str, ...] = DEFAULT_INFOS
+    robustness_check: str = "strict"
+
+    def __post_init__(self) -> None:
+        get_algorithm(self.algorithm)
+        for name, allowed in (
+            ("scenario", tuple(SCENARIOS)),
+            ("weights", WEIGHTS),
+            ("action_mode", ACTION_MODES),
+            ("reward", REWARDS),
+            ("observation", OBSERVATIONS),
+            ("robustness_check", ROBUSTNESS_CHECKS),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ConfigurationError(f"option {name}={getattr(self, name)!r} is not one of {allowed}")
+        for name in ("fresh_instances", "per_receiver", "delta"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ConfigurationError(f"option {name}={getattr(self, name)!r} must be True or False")
+        for name, low in (("horizon", 1), ("warm_start", 0), ("instance_seed", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+                raise ConfigurationError(f"option {name}={value!r} must be an integer >= {low}")
+        for name in ("scale", "radius"):
+            value = getattr(self, name)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, numbers.Real)
+                or not (math.isfinite(value) and value > 0)
+            ):
+                raise ConfigurationError(f"option {name}={value!r} must be a finite number > 0")
+        if not isinstance(self.scenario_options, dict):
+            raise ConfigurationError(f"option scenario_options must be a dict, got {self.scenario_options!r}")
+        known = {f.name for f in fields(ScenarioSpec)} - {"name"}
+        unknown = sorted(set(self.scenario_options) - known)
+        if unknown:
+            raise ConfigurationError(f"unknown scenario_options {unknown}; valid ones are {sorted(known)}")
+        infos = tuple(self.infos)
+        bad = [k for k in infos if k not in INFO_KEYS]
+        if bad:
+            raise ConfigurationError(f"option infos names unknown metrics {bad}; choose from {INFO_KEYS}")
+        object.__setattr__(self, "infos", infos)
+        if self.instance is not None:
+            if self.fresh_instances or self.scenario_options:
+                raise ConfigurationError(
+                    "an instance file fixes the instance: it cannot be combined with fresh_instances or scenario_options"
+                )
+            object.__setattr__(self, "instance", str(self.instance))
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> EnvOptions:
+        """The options of a ``redgraf train`` configuration: its ``env`` section with its algorithm, scenario and
+        instance seed."""
+        top = {k: config[k] for k in ("algorithm", "scenario", "instance_seed") if k in config}
+        return cls.from_dict({**top, **(config.get("env") or {})})
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> EnvOptions:
+        """Options from a mapping (a YAML config); unknown names are a ConfigurationError naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigurationError(f"unknown environment options {unknown}; valid ones are {sorted(known)}")
+        values = dict(values)
+        if "infos" in values:
+            values["infos"] = tuple(values["infos"])
+        return cls(**values)
+
+
+# --- instances: the networks a batch plays on, and the agent -> receiver -> slot maps --------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Instances:
+    """The B networks being played, with the maps from an agent's action rows to the receivers' inbox slots."""
+
+    sim: Simulator
+    agent_nodes: np.ndarray  # (B, A) the Byzantine node of each agent
+    regular_nodes: np.ndarray  # (B, R)
+    receivers: np.ndarray  # (B, A, rows_max) regular out-neighbours, increasing, padded
+    receiver_valid: np.ndarray  # (B, A, rows_max)
+    edges: tuple[np.ndarray, ...]  # (b, agent, row, receiver, slot) of every real Byzantine -> regular edge
+    out_mask: np.ndarray  # (B, A, R) the agent's out-neighbours among the regular nodes
+    visible: np.ndarray  # (B, A, R) regular nodes whose states the agent's receivers see
+    r_star: np.ndarray  # (B,) radius of the minimum enclosing ball of the regular x_i*
+    radius_factor: np.ndarray  # (B,) R* / r_c (NaN where R* does not apply)
+
+    @property
+    def scenarios(self) -> tuple[Scenario, ...]:
+        return self.sim.net.scenarios
+
+
+def bind(sim: Simulator, max_receivers: int) -> Instances:
+    """The maps for the networks of ``sim`` (receiver rows padded to ``max_receivers``)."""
+    net, scenarios = sim.net, sim.net.scenarios
+    B = net.batch
+    agent_nodes = np.stack([np.flatnonzero(s.byzantine) for s in scenarios])
+    regular_nodes = np.stack([np.flatnonzero(s.regular) for s in scenarios])
+    adj = np.stack([s.graph.adjacency for s in scenarios])  # [b, i, j]: j -> i
+    sends = np.take_along_axis(adj, agent_nodes[:, None, :], axis=2).transpose(0, 2, 1) & net.regular[:, None, :]
+    if sends.sum(-1).max() > max_receivers:
+        raise ConfigurationError(f"an agent has more than the game's {max_receivers} receiver rows")
+    receivers = np.argsort(~sends, axis=-1, kind="stable")[..., :max_receivers]
+    valid = np.take_along_axis(sends, receivers, axis=-1)
+    nbr = np.take_along_axis(net.in_neighbours[:, :, 1:], receivers.reshape(B, -1)[..., None], axis=1)
+    nbr = nbr.reshape(*receivers.shape, -1)  # (B, A, rows, K) senders of each receiver's slots
+    real = net.slot_valid[:, :, 1:][np.arange(B)[:, None, None], receivers]
+    slot = ((nbr == agent_nodes[:, :, None, None]) & real).argmax(-1)
+    b, a, r = np.nonzero(valid)
+    out_mask = np.take_along_axis(sends, regular_nodes[:, None, :], axis=2)
+    adj_reg = np.take_along_axis(np.take_along_axis(adj, regular_nodes[:, :, None], 1), regular_nodes[:, None, :], 2)
+    hears = (out_mask.astype(np.int64) @ adj_reg.astype(np.int64)) > 0
+    alg = sim.algorithm.name
+    return Instances(
+        sim=sim,
+        agent_nodes=agent_nodes,
+        regular_nodes=regular_nodes,
+        receivers=receivers,
+        receiver_valid=valid,
+        edges=(b, a, r, receivers[b, a, r], slot[b, a, r]),
+        out_mask=out_mask,
+        visible=out_mask | hears,
+        r_star=np.array([s.r_star for s in scenarios]),
+        radius_factor=np.array([radius_factor(s, alg, sim.alpha) for s in scenarios]),
+    )
+
+
+# --- the game --------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Game:
+    """What stays fixed: the options, the shapes (so spaces never change) and the fixed instance's networks."""
+
+    options: EnvOptions
+    n_envs: int
+    n_agents: int
+    n_regular: int
+    d: int
+    has_y: bool
+    max_receivers: int
+    pad_in_degree: int | None
+    base: Instances | None  # the fixed instance, B copies (None with fresh_instances)
+    spec: ScenarioSpec | None  # the recipe of fresh instances
+    infos: tuple[str, ...]  # the info keys of every step
+
+    @property
+    def d_msg(self) -> int:
+        return self.d * (2 if self.has_y else 1)
+
+    @property
+    def action_rows(self) -> int:
+        return self.max_receivers if self.options.per_receiver else 1
+
+    @property
+    def action_size(self) -> int:
+        """Numbers per agent in a flat action."""
+        return self.action_rows * self.d_msg
+
+    def obs_size(self, joint: bool) -> int:
+        states = self.n_regular * self.d_msg
+        local = self.n_regular if self.options.observation == "local" else 0
+        return states + self.n_regular * (self.n_agents if joint else 1) + 1 + local
+
+    def obs_bounds(self, joint: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of an observation: +-OBS_LIMIT for the states, [0, 1] for masks and the time fraction."""
+        states = self.n_regular * self.d_msg
+        low = np.zeros(self.obs_size(joint), dtype=np.float32)
+        high = np.ones(self.obs_size(joint), dtype=np.float32)
+        low[:states], high[:states] = -OBS_LIMIT, OBS_LIMIT
+        return low, high
+
+
+def scenario_of(options: EnvOptions, seed: int | None = None) -> Scenario:
+    """The instance the options name (its robustness checked as ``options.robustness_check`` says): the instance file,
+    or the named scenario with ``scenario_options`` drawn from ``seed`` (default ``instance_seed``)."""
+    return resolve_scenario(
+        options.scenario,
+        options.instance_seed if seed is None else seed,
+        options.instance,
+        algorithm=options.algorithm,
+        robustness_check=options.robustness_check,
+        **options.scenario_options,
+    )
+
+
+def _simulator(options: EnvOptions, scenarios: list[Scenario], pad: int | None) -> Simulator:
+    return Simulator(scenarios, options.algorithm, weights=options.weights, pad_in_degree=pad)
+
+
+def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -> Game:
+    """The game of ``n_envs`` networks under ``options``; ``first`` overrides the instance the options name."""
+    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
+        raise ConfigurationError(f"n_envs must be a positive integer, got {n_envs!r}")
+    first = scenario_of(options) if first is None else first
+    n = first.n
+    if n_envs * n * (n - 1) * first.d > MAX_ENV_ELEMENTS:
+        raise ConfigurationError(
+            f"{n_envs} networks of {n} nodes need message arrays of {n_envs * n * (n - 1) * first.d:,} numbers per "
+            f"channel, more than the {MAX_ENV_ELEMENTS:,} this game allocates; use fewer networks"
+        )
+    n_agents = int(first.byzantine.sum())
+    if n_agents == 0:
+        raise ConfigurationError("the instance has no Byzantine node, so there is no agent")
+    fresh = options.fresh_instances
+    pad = n - 1 if fresh else None
+    sim = _simulator(options, [first] * n_envs, pad)
+    if fresh:
+        max_receivers, base = n - 1, None
+    else:
+        byz_out = first.graph.adjacency[:, first.byzantine] & first.regular[:, None]
+        max_receivers = int(byz_out.sum(axis=0).max())
+        base = bind(sim, max_receivers)
+    spec = replace(SCENARIOS[options.scenario], **options.scenario_options, max_byzantine=n_agents) if fresh else None
+    no_bound = base is not None and not np.isfinite(base.radius_factor).any()
+    infos = tuple(k for k in options.infos if not (k == "ratio_R" and no_bound))
+    return Game(
+        options=options,
+        n_envs=int(n_envs),
+        n_agents=n_agents,
+        n_regular=int(first.regular.sum()),
+        d=first.d,
+        has_y=sim.has_y,
+        max_receivers=max_receivers,
+        pad_in_degree=pad,
+        base=base,
+        spec=spec,
+        infos=infos,
+    )
+
+
+def fresh_scenario(game: Game, rng: np.random.Generator) -> Scenario:
+    """A new instance from the game's recipe with exactly the game's number of Byzantine nodes."""
+    for _ in range(100):
+        s = game.spec.build(int(rng.integers(2**31)))
+        if s.byzantine.sum() == game.n_agents:
+            get_algorithm(game.options.algorithm).check(s)
+            return s
+    raise ConfigurationError(f"could not draw an instance with {game.n_agents} Byzantine nodes in 100 tries")
+
+
+@dataclass(frozen=True, eq=False)
+class GameState:
+    """The batch at agent step ``t``: the networks played, the simulator state, the reward quantity of that state
+    (for ``delta``) and the messages of the last step (for rendering)."""
+
+    inst: Instances
+    sim: State
+    t: np.ndarray  # (B,)
+    last: np.ndarray  # (B,)
+    messages: Messages | None = None
+
+
+def reset(game: Game, rng: np.random.Generator, state: GameState | None = None, envs=None) -> GameState:
+    """Fresh x[0] (and, with ``fresh_instances``, fresh instances) and the warm start for the networks ``envs``
+    (default: all; the others keep ``state``)."""
+    envs = np.arange(game.n_envs) if envs is None else np.asarray(envs, dtype=int).reshape(-1)
+    partial = state is not None and envs.size < game.n_envs
+    if game.options.fresh_instances:
+        scenarios = list(state.inst.scenarios) if partial else [None] * game.n_envs
+        for b in envs:
+            scenarios[b] = fresh_scenario(game, rng)
+        inst = bind(_simulator(game.options, scenarios, game.pad_in_degree), game.max_receivers)
+    else:
+        inst = game.base
+    sim = inst.sim
+    fresh = sim.init(rng)
+    for _ in range(game.options.warm_start):
+        fresh, _ = sim.step(fresh, random_messages(sim, fresh, rng), rng)
+    if partial:
+        keep = np.zeros(game.n_envs, dtype=bool)
+        keep[envs] = True
+        k = keep[:, None, None]
+        y = None if fresh.y is None else np.where(k, fresh.y, state.sim.y)
+        fresh = State(np.where(k, fresh.x, state.sim.x), y, state.sim.k)
+        t = np.where(keep, 0, state.t)
+    else:
+        t = np.zeros(game.n_envs, dtype=np.int64)
+    return GameState(inst, fresh, t, _Measures(game, inst, fresh).reward_quantity())
+
+
+# --- actions ---------------------------------------------------------------------------------------------------------
+
+
+def structured_actions(game: Game, flat: np.ndarray) -> np.ndarray:
+    """Flat actions, (..., rows * d_msg) per agent or (..., A * rows * d_msg) joint, as (..., [A,] rows, d_msg)."""
+    a = np.asarray(flat)
+    size = a.shape[-1]
+    if size not in (game.action_size, game.n_agents * game.action_size):
+        raise ValueError(f"a flat action has {game.action_size} numbers per agent, got a last axis of {size}")
+    agents = () if size == game.action_size else (game.n_agents,)
+    return a.reshape(*a.shape[:-1], *agents, game.action_rows, game.d_msg)
+
+
+def flat_actions(game: Game, structured: np.ndarray) -> np.ndarray:
+    """(..., rows, d_msg) -> (..., rows * d_msg): the inverse of ``structured_actions`` per agent."""
+    a = np.asarray(structured)
+    return a.reshape(*a.shape[:-2], game.action_size)
+
+
+def check_actions(game: Game, actions: Any, agent_names: list[str] | None = None) -> np.ndarray:
+    """(B, A, action_size) real, finite actions, or a ValueError naming the agent."""
+    if actions is None:
+        raise ValueError("actions are None: pass one action per agent")
+    a = np.asarray(actions)
+    if np.iscomplexobj(a) or a.dtype == object or a.dtype.kind not in "biuf":
+        raise ValueError(f"actions must be real numbers, got dtype {a.dtype}")
+    want = (game.n_envs, game.n_agents, game.action_size)
+    if a.shape != want:
+        raise ValueError(f"actions must have shape {want} (envs, agents, rows * d_msg), got {a.shape}")
+    a = a.astype(np.float64, copy=False)
+    bad = ~np.isfinite(a).all(axis=2)
+    if bad.any():
+        b, i = map(int, np.argwhere(bad)[0])
+        who = agent_names[i] if agent_names else f"agent {i}"
+        raise ValueError(f"non-finite action for {who} in env {b}")
+    return a
+
+
+def _quantile(inst: Instances, values: np.ndarray, act: np.ndarray) -> np.ndarray:
+    """Per receiver and coordinate, the (a+1)/2 quantile of S_r's values counted from the side of x*: (B, A, rows, d)."""
+    net = inst.sim.net
+    X = net.receive(np.where(net.regular[..., None], values, 0.0))
+    honest = net.honest_slot[..., None, :]
+    ordered = np.sort(np.where(honest, X, np.inf), axis=-1)  # (B, N, d, M), honest values first
+    count = honest.sum(-1)
+    idx = np.arange(net.batch)[:, None, None]
+    ordered, count = ordered[idx, inst.receivers], count[idx, inst.receivers]
+    mid = 0.5 * (ordered[..., 0] + np.take_along_axis(ordered, count[..., None] - 1, axis=-1)[..., 0])
+    up = mid >= net.x_star[:, None, None, :]
+    t = np.where(up, (act + 1) / 2, (1 - act) / 2) * (count - 1)
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, count - 1)
+    a = np.take_along_axis(ordered, lo[..., None], axis=-1)[..., 0]
+    b = np.take_along_axis(ordered, hi[..., None], axis=-1)[..., 0]
+    return a + (t - lo) * (b - a)
+
+
+def decode(game: Game, inst: Instances, state: State, actions: np.ndarray) -> Messages:
+    """The action codec: (B, A, rows, d_msg) actions in [-1, 1] -> per-slot Byzantine messages of ``inst.sim``."""
+    opt, net, d = game.options, inst.sim.net, game.d
+    B = net.batch
+    rows = np.broadcast_to(np.clip(actions, -1.0, 1.0), (B, game.n_agents, game.max_receivers, game.d_msg))
+    b, ag, r, recv, slot = inst.edges
+    out = []
+    for c, values in enumerate([state.x] + ([state.y] if game.has_y else [])):
+        act = rows[b, ag, r, c * d : (c + 1) * d]  # (E, d), one row per real edge
+        if opt.action_mode == "quantile":
+            msg = _quantile(inst, values, rows[..., c * d : (c + 1) * d])[b, ag, r]
+        elif opt.action_mode == "absolute":
+            msg = net.x_star[b] + opt.radius * inst.r_star[b, None] * act
+        else:
+            mid, spread = honest_spread(net, values)
+            mid, spread = mid[b, recv], spread[b, recv]
+            if opt.action_mode == "oriented":
+                act = act * np.where(mid >= net.x_star[b], 1.0, -1.0)
+            msg = mid + 0.5 * opt.scale * act * spread
+        inbox = np.zeros((B, net.n, net.max_in_degree, d))
+        inbox[b, recv, slot] = msg
+        out.append(inbox)
+    return Messages(out[0], out[1] if game.has_y else None)
+
+
+# --- reward, infos, observations -------------------------------------------------------------------------------------
+
+
+class _Measures:
+    """Quantities of one state, each computed at most once (the reward and the infos share them)."""
+
+    def __init__(self, game: Game, inst: Instances, state: State) -> None:
+        self.game, self.inst, self.state, self.net = game, inst, state, inst.sim.net
+        self._cache: dict[str, np.ndarray] = {}
+
+    def _get(self, key: str, make) -> np.ndarray:
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    def node_dist(self) -> np.ndarray:  # (B, N) ||x_i - x*||, 0 on Byzantine rows
+        net = self.net
+        return self._get(
+            "node", lambda: np.where(net.regular, np.linalg.norm(self.state.x - net.x_star[:, None], axis=-1), 0.0)
+        )
+
+    def xbar(self) -> np.ndarray:
+        net = self.net
+        return self._get("xbar", lambda: np.where(net.regular[..., None], self.state.x, 0.0).sum(1) / self.n_reg())
+
+    def n_reg(self) -> np.ndarray:
+        return self._get("n_reg", lambda: self.net.regular.sum(1)[:, None])
+
+    def x_c(self) -> np.ndarray:
+        return self._get("x_c", lambda: self.inst.sim.contraction_centre(self.state))
+
+    def metric(self, key: str) -> np.ndarray:
+        net, sim = self.net, self.inst.sim
+        match key:
+            case "dist":
+                return self._get(key, lambda: np.linalg.norm(self.xbar() - net.x_star, axis=-1))
+            case "gap":
+                return self._get(key, lambda: net.average_value(self.xbar()) - net.f_star)
+            case "max_dist":
+                return self._get(key, lambda: self.node_dist().max(axis=1))
+            case "max_dist_xc":
+                return self._get(key, lambda: regular_max_dist(self.state.x, self.x_c(), net.regular))
+            case "ratio_R":
+                r_c = lambda: regular_max_dist(net.local_minimisers, self.x_c(), net.regular)  # noqa: E731
+                return self._get(key, lambda: self.metric("max_dist_xc") / (self.inst.radius_factor * r_c()))
+            case "diameter":
+                return self._get(key, lambda: sim.metrics(self.state, self.x_c())["diameter"])
+        raise KeyError(key)
+
+    def reward_quantity(self) -> np.ndarray:
+        kind, r_star = self.game.options.reward, self.inst.r_star
+        if kind == "gap":
+            return self.metric("gap")
+        if kind == "centroid":
+            return self.metric("dist") / r_star
+        if kind == "max":
+            return self.metric("max_dist") / r_star
+        return self.node_dist().sum(axis=1) / self.n_reg()[:, 0] / r_star
+
+
+def step(
+    game: Game, state: GameState, actions: np.ndarray, rng: np.random.Generator
+) -> tuple[GameState, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Advance every network with (B, A, action_size) agent actions: (state, reward, truncated, info)."""
+    actions = structured_actions(game, check_actions(game, actions))
+    return step_messages(game, state, decode(game, state.inst, state.sim, actions), rng)
+
+
+def step_messages(
+    game: Game, state: GameState, messages: Messages, rng: np.random.Generator
+) -> tuple[GameState, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Advance every network with raw per-slot messages (anything, NaN and inf included, reaches the filters)."""
+    nxt, sim_info = state.inst.sim.step(state.sim, messages, rng)
+    m = _Measures(game, state.inst, nxt)
+    quantity = m.reward_quantity()
+    reward = quantity - state.last if game.options.delta else quantity
+    info = {k: sim_info[k] if k in ("rejected", "clipped") else m.metric(k) for k in game.infos}
+    t = state.t + 1
+    return GameState(state.inst, nxt, t, quantity, messages), reward, t >= game.options.horizon, info
+
+
+def observe(game: Game, state: GameState, joint: bool) -> np.ndarray:
+    """Joint: (B, obs_size(True)); per agent: (B, A, obs_size(False)); float32, in ``game.obs_bounds``."""
+    inst, s = state.inst, state.sim
+    B, A, R = game.n_envs, game.n_agents, game.n_regular
+    idx = np.arange(B)[:, None]
+    x_star, scale = inst.sim.net.x_star[:, None], inst.r_star[:, None, None]
+    parts = [(s.x[idx, inst.regular_nodes] - x_star) / scale]
+    if game.has_y:
+        parts.append((s.y[idx, inst.regular_nodes] - x_star) / scale)
+    tfrac = (state.t / game.options.horizon)[:, None]
+    masks = inst.out_mask.astype(np.float64)
+    local = game.options.observation == "local"
+    if joint:
+        seen = inst.visible.any(axis=1) if local else np.ones((B, R), dtype=bool)
+        states = np.concatenate([(p * seen[..., None]).reshape(B, -1) for p in parts], axis=1)
+        extra = [seen] if local else []
+        out = np.concatenate([states, masks.reshape(B, -1), tfrac, *extra], axis=1)
+    else:
+        seen = inst.visible if local else np.ones((B, A, R), dtype=bool)
+        states = np.concatenate([(p[:, None] * seen[..., None]).reshape(B, A, -1) for p in parts], axis=2)
+        extra = [seen] if local else []
+        out = np.concatenate([states, masks, np.repeat(tfrac[:, None], A, axis=1), *extra], axis=2)
+    return np.clip(out, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
