@@ -79,13 +79,22 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from redgraf_env.algorithms import get_algorithm
 from redgraf_env.checks import ROBUSTNESS_CHECKS
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.scenario import SCENARIOS, Scenario, ScenarioSpec
-from redgraf_env.simulator import Messages, Simulator, State, honest_spread, random_messages, regular_max_dist
+from redgraf_env.simulator import (
+    Messages,
+    Simulator,
+    State,
+    honest_spread,
+    random_messages,
+    regular_dists,
+    regular_max_dist,
+)
 from redgraf_env.theory import radius_factor
 
 REWARDS = ("mean", "max", "centroid", "gap")
@@ -457,27 +466,54 @@ def _quantile(inst: Instances, values: np.ndarray, act: np.ndarray) -> np.ndarra
     return a + (t - lo) * (b - a)
 
 
+@njit(cache=True)
+def _spread_codec(
+    out: np.ndarray,
+    edges: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    actions: np.ndarray,
+    col: int,
+    mid: np.ndarray,
+    spread: np.ndarray,
+    x_star: np.ndarray,
+    half_scale: float,
+    oriented: bool,
+) -> None:
+    """``box`` / ``oriented`` in one pass over the edges: out[b, receiver, slot] = mid_r + half_scale a s range_r,
+    a the edge's action row (columns col..col+d, clipped to [-1, 1]), s = sign(mid_r - x*) when oriented, else 1."""
+    eb, eag, erow, erecv, eslot = edges
+    d = out.shape[3]
+    one_row = actions.shape[2] == 1
+    for e in range(eb.size):
+        b, r = eb[e], erecv[e]
+        row = 0 if one_row else erow[e]
+        for c in range(d):
+            a = min(1.0, max(-1.0, actions[b, eag[e], row, col + c]))
+            m = mid[b, r, c]
+            if oriented and m < x_star[b, c]:
+                a = -a
+            out[b, r, eslot[e], c] = m + half_scale * a * spread[b, r, c]
+
+
 def decode(game: Game, inst: Instances, state: State, actions: np.ndarray) -> Messages:
     """The action codec: (B, A, rows, d_msg) actions in [-1, 1] -> per-slot Byzantine messages of ``inst.sim``."""
     opt, net, d = game.options, inst.sim.net, game.d
     B = net.batch
-    rows = np.broadcast_to(np.clip(actions, -1.0, 1.0), (B, game.n_agents, game.max_receivers, game.d_msg))
+    actions = np.ascontiguousarray(actions, dtype=np.float64)
     b, ag, r, recv, slot = inst.edges
     out = []
     for c, values in enumerate([state.x] + ([state.y] if game.has_y else [])):
-        act = rows[b, ag, r, c * d : (c + 1) * d]  # (E, d), one row per real edge
-        if opt.action_mode == "quantile":
-            msg = _quantile(inst, values, rows[..., c * d : (c + 1) * d])[b, ag, r]
-        elif opt.action_mode == "absolute":
-            msg = net.x_star[b] + opt.radius * inst.r_star[b, None] * act
-        else:
-            mid, spread = honest_spread(net, values)
-            mid, spread = mid[b, recv], spread[b, recv]
-            if opt.action_mode == "oriented":
-                act = act * np.where(mid >= net.x_star[b], 1.0, -1.0)
-            msg = mid + 0.5 * opt.scale * act * spread
         inbox = np.zeros((B, net.n, net.max_in_degree, d))
-        inbox[b, recv, slot] = msg
+        if opt.action_mode in ("box", "oriented"):
+            mid, spread = honest_spread(net, values)
+            oriented = opt.action_mode == "oriented"
+            _spread_codec(inbox, inst.edges, actions, c * d, mid, spread, net.x_star, 0.5 * opt.scale, oriented)
+        else:
+            rows = np.broadcast_to(np.clip(actions, -1.0, 1.0), (B, game.n_agents, game.max_receivers, game.d_msg))
+            if opt.action_mode == "quantile":
+                msg = _quantile(inst, values, rows[..., c * d : (c + 1) * d])[b, ag, r]
+            else:
+                msg = net.x_star[b] + opt.radius * inst.r_star[b, None] * rows[b, ag, r, c * d : (c + 1) * d]
+            inbox[b, recv, slot] = msg
         out.append(inbox)
     return Messages(out[0], out[1] if game.has_y else None)
 
@@ -499,9 +535,7 @@ class _Measures:
 
     def node_dist(self) -> np.ndarray:  # (B, N) ||x_i - x*||, 0 on Byzantine rows
         net = self.net
-        return self._get(
-            "node", lambda: np.where(net.regular, np.linalg.norm(self.state.x - net.x_star[:, None], axis=-1), 0.0)
-        )
+        return self._get("node", lambda: regular_dists(self.state.x, net.x_star, net.regular))
 
     def xbar(self) -> np.ndarray:
         net = self.net
@@ -512,6 +546,12 @@ class _Measures:
 
     def x_c(self) -> np.ndarray:
         return self._get("x_c", lambda: self.inst.sim.contraction_centre(self.state))
+
+    def r_c(self) -> np.ndarray:
+        """max_R ||x_c - x_i*||: r* when x_c = c*, else measured."""
+        if not self.game.has_y:
+            return self.inst.r_star
+        return self._get("r_c", lambda: regular_max_dist(self.net.local_minimisers, self.x_c(), self.net.regular))
 
     def metric(self, key: str) -> np.ndarray:
         net, sim = self.net, self.inst.sim
@@ -525,8 +565,7 @@ class _Measures:
             case "max_dist_xc":
                 return self._get(key, lambda: regular_max_dist(self.state.x, self.x_c(), net.regular))
             case "ratio_R":
-                r_c = lambda: regular_max_dist(net.local_minimisers, self.x_c(), net.regular)  # noqa: E731
-                return self._get(key, lambda: self.metric("max_dist_xc") / (self.inst.radius_factor * r_c()))
+                return self._get(key, lambda: self.metric("max_dist_xc") / (self.inst.radius_factor * self.r_c()))
             case "diameter":
                 return self._get(key, lambda: sim.metrics(self.state, self.x_c())["diameter"])
         raise KeyError(key)
@@ -566,23 +605,36 @@ def step_messages(
 def observe(game: Game, state: GameState, joint: bool) -> np.ndarray:
     """Joint: (B, obs_size(True)); per agent: (B, A, obs_size(False)); float32, in ``game.obs_bounds``."""
     inst, s = state.inst, state.sim
-    B, A, R = game.n_envs, game.n_agents, game.n_regular
+    B, A, R, d = game.n_envs, game.n_agents, game.n_regular, game.d
     idx = np.arange(B)[:, None]
     x_star, scale = inst.sim.net.x_star[:, None], inst.r_star[:, None, None]
-    parts = [(s.x[idx, inst.regular_nodes] - x_star) / scale]
-    if game.has_y:
-        parts.append((s.y[idx, inst.regular_nodes] - x_star) / scale)
-    tfrac = (state.t / game.options.horizon)[:, None]
-    masks = inst.out_mask.astype(np.float64)
+    channels = [s.x] + ([s.y] if game.has_y else [])
+    states = np.concatenate([(v[idx, inst.regular_nodes] - x_star) / scale for v in channels], axis=-1)  # (B, R, d_msg)
+    states = np.clip(states, -OBS_LIMIT, OBS_LIMIT)
     local = game.options.observation == "local"
+    n_masks = R * (A if joint else 1)
+    out = np.empty((B, game.obs_size(joint)) if joint else (B, A, game.obs_size(False)), dtype=np.float32)
     if joint:
-        seen = inst.visible.any(axis=1) if local else np.ones((B, R), dtype=bool)
-        states = np.concatenate([(p * seen[..., None]).reshape(B, -1) for p in parts], axis=1)
-        extra = [seen] if local else []
-        out = np.concatenate([states, masks.reshape(B, -1), tfrac, *extra], axis=1)
-    else:
-        seen = inst.visible if local else np.ones((B, A, R), dtype=bool)
-        states = np.concatenate([(p[:, None] * seen[..., None]).reshape(B, A, -1) for p in parts], axis=2)
-        extra = [seen] if local else []
-        out = np.concatenate([states, masks, np.repeat(tfrac[:, None], A, axis=1), *extra], axis=2)
-    return np.clip(out, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
+        seen = inst.visible.any(axis=1) if local else None  # (B, R)
+        shown = states if seen is None else states * seen[..., None]
+        parts = [c * d for c in range(len(channels))]
+        for c0 in parts:  # channel blocks: all x, then all y
+            out[:, c0 * R : (c0 + d) * R] = shown[..., c0 : c0 + d].reshape(B, -1)
+        head = R * game.d_msg
+        out[:, head : head + n_masks] = inst.out_mask.reshape(B, -1)
+        out[:, head + n_masks] = state.t / game.options.horizon
+        if local:
+            out[:, head + n_masks + 1 :] = seen
+        return out
+    seen = inst.visible if local else None  # (B, A, R)
+    shown = (
+        np.broadcast_to(states[:, None], (B, A, R, game.d_msg)) if seen is None else states[:, None] * seen[..., None]
+    )
+    for c0 in range(0, game.d_msg, d):
+        out[..., c0 * R : (c0 + d) * R] = shown[..., c0 : c0 + d].reshape(B, A, -1)
+    head = R * game.d_msg
+    out[..., head : head + R] = inst.out_mask
+    out[..., head + R] = (state.t / game.options.horizon)[:, None]
+    if local:
+        out[..., head + R + 1 :] = seen
+    return out

@@ -110,6 +110,18 @@ class Network:
         return self.slot_valid & ~self.byzantine_slot
 
     @cached_property
+    def honest_senders(self) -> tuple[np.ndarray, np.ndarray]:
+        """The members of S_i (the node first, then its regular in-neighbours), padded: (B, N, M) senders and
+        (B, N) counts."""
+        order = np.argsort(~self.honest_slot, axis=-1, kind="stable")  # honest slots first, the own slot 0 leading
+        return np.take_along_axis(self.in_neighbours, order, axis=-1), self.honest_slot.sum(-1)
+
+    @cached_property
+    def byzantine_slot_index(self) -> np.ndarray:
+        """Flat indices over (B, N, K) of the message slots the filters read (Byzantine sender, regular receiver)."""
+        return np.flatnonzero(self.byzantine_slot[..., 1:])
+
+    @cached_property
     def _gather_index(self) -> np.ndarray:
         """(B, N, d, M) flat indices of the received multisets: honest slots index the sender's state in (B, N, d)
         states, Byzantine slots ~(index) of the message sent to that slot in (B, N, K, d) messages."""
@@ -178,15 +190,42 @@ def _any_coordinate(mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def sanitize(messages: np.ndarray, byzantine_slot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Apply the hostile-message rule to (B, N, K, d) messages.
+@njit(cache=True)
+def _within_limit(rows: np.ndarray, index: np.ndarray) -> bool:
+    """Whether every coordinate of the rows ``index`` of (S, d) ``rows`` lies in [-MESSAGE_LIMIT, MESSAGE_LIMIT]
+    (False for NaN)."""
+    for s in index:
+        for c in range(rows.shape[1]):
+            v = rows[s, c]
+            if not (-MESSAGE_LIMIT <= v <= MESSAGE_LIMIT):
+                return False
+    return True
+
+
+def real_messages(messages: np.ndarray) -> np.ndarray:
+    """Messages as float64 before any rule is applied (so float16's overflow to inf cannot hide a value), or a
+    ValueError for arrays that are not real numbers (complex, object, strings)."""
+    m = np.asarray(messages)
+    if m.dtype.kind not in "biuf":
+        raise ValueError(f"messages must be real numbers, got dtype {m.dtype}")
+    return m.astype(np.float64, copy=False)
+
+
+def sanitize(
+    messages: np.ndarray, byzantine_slot: np.ndarray, index: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Apply the hostile-message rule to (B, N, K, d) messages (converted to float64 first).
 
     Returns (messages with non-finite coordinates set to 0 and the rest clipped to +-MESSAGE_LIMIT, mask (B, N, K) of
-    the discarded Byzantine slots, number of clipped Byzantine messages per network (B,)).
+    the discarded Byzantine slots, number of clipped Byzantine messages per network (B,)). Only Byzantine slots are
+    read by the filters; ``index`` (their flat indices over (B, N, K)) lets the common case, every Byzantine message
+    finite and within the limit, return after reading those slots alone.
     """
+    messages = real_messages(messages)
     no_clip = np.zeros(messages.shape[0], dtype=int)
-    lo, hi = messages.min(initial=0.0), messages.max(initial=0.0)
-    if lo >= -MESSAGE_LIMIT and hi <= MESSAGE_LIMIT:  # fast path: nothing to discard or clip (False for NaN)
+    if index is None:
+        index = np.flatnonzero(byzantine_slot)
+    if _within_limit(messages.reshape(-1, messages.shape[-1]), index):  # fast path: nothing to discard or clip
         return messages, np.zeros(byzantine_slot.shape, dtype=bool), no_clip
     finite = np.isfinite(messages)
     bad = _any_coordinate(~finite) & byzantine_slot
@@ -267,12 +306,12 @@ class Simulator:
         """Step II: received multisets (B, N, d, M), honest slots from ``values``, Byzantine slots from the sanitised
         ``messages``; also the mask of discarded slots (B, N, K) and the rejected / clipped counts per network."""
         net = self.net
-        if messages.shape != (net.batch, net.n, net.max_in_degree, net.d):
+        if np.shape(messages) != (net.batch, net.n, net.max_in_degree, net.d):
             raise ConfigurationError(
                 f"messages must have shape (B, N, K, d) = {(net.batch, net.n, net.max_in_degree, net.d)}, "
-                f"got {messages.shape}"
+                f"got {np.shape(messages)}"
             )
-        clean, bad, n_clipped = sanitize(messages, net.byzantine_slot[..., 1:])
+        clean, bad, n_clipped = sanitize(messages, net.byzantine_slot[..., 1:], net.byzantine_slot_index)
         rejected = bad.sum(axis=(1, 2)) if bad.any() else np.zeros(net.batch, dtype=int)
         return net.receive(np.where(net.regular[..., None], values, 0.0), clean), bad, rejected, n_clipped
 
@@ -341,36 +380,50 @@ def _regular_mean(x: np.ndarray, regular: np.ndarray) -> np.ndarray:
     return np.where(regular[..., None], x, 0.0).sum(1) / regular.sum(1)[:, None]
 
 
+@njit(cache=True)
+def regular_dists(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
+    """||x_i - centre_b|| for every regular node, 0 on Byzantine rows: x (B, N, d), centre (B, d) -> (B, N)."""
+    B, N, d = x.shape
+    out = np.zeros((B, N))
+    for b in range(B):
+        for i in range(N):
+            if regular[b, i]:
+                s = 0.0
+                for c in range(d):
+                    t = x[b, i, c] - centre[b, c]
+                    s += t * t
+                out[b, i] = np.sqrt(s)
+    return out
+
+
 def regular_max_dist(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
     """max over regular i of ||x_i - centre|| per network: x (B, N, d), centre (B, d)."""
-    dist = np.linalg.norm(x - centre[:, None, :], axis=-1)
-    return np.where(regular, dist, -np.inf).max(axis=1)
+    return regular_dists(np.asarray(x, dtype=float), np.asarray(centre, dtype=float), regular).max(axis=1)
 
 
 @njit(cache=True)
-def _honest_range(values: np.ndarray, nbr: np.ndarray, honest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per node and coordinate, min and max of the values of its honest slots: (B, N, d) each."""
-    B, N, M = nbr.shape
+def _honest_range(values: np.ndarray, senders: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per node and coordinate, min and max of ``values`` over the first ``count`` of the node's ``senders``
+    (B, N, M): (B, N, d) each."""
+    B, N, _ = senders.shape
     d = values.shape[2]
     lo, hi = np.empty((B, N, d)), np.empty((B, N, d))
     for b in range(B):
         for i in range(N):
             for c in range(d):
-                lo[b, i, c], hi[b, i, c] = np.inf, -np.inf
-            for j in range(M):
-                if honest[b, i, j]:
-                    s = nbr[b, i, j]
-                    for c in range(d):
-                        v = values[b, s, c]
-                        lo[b, i, c] = min(lo[b, i, c], v)
-                        hi[b, i, c] = max(hi[b, i, c], v)
+                low = high = values[b, senders[b, i, 0], c]
+                for j in range(1, count[b, i]):
+                    v = values[b, senders[b, i, j], c]
+                    low = min(low, v)
+                    high = max(high, v)
+                lo[b, i, c], hi[b, i, c] = low, high
     return lo, hi
 
 
 def honest_spread(net: Network, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per receiver i and coordinate, (mid, range) of the values of S_i = regular in-neighbours of i plus i: (B, N, d)."""
     finite = np.where(net.regular[..., None], values, 0.0)  # Byzantine rows hold NaN; no receiver reads them
-    lo, hi = _honest_range(finite, net.in_neighbours, net.honest_slot)
+    lo, hi = _honest_range(finite, *net.honest_senders)
     return 0.5 * (lo + hi), hi - lo
 
 

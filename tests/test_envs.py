@@ -518,3 +518,18 @@ def test_ppo_runs_on_the_vec_env(mode):
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, verbose=0)
     model.learn(total_timesteps=2048)
     assert model.num_timesteps >= 2048
+
+
+@pytest.mark.slow
+def test_a_cleanrl_style_ppo_learns_on_the_defaults():
+    """scripts/cleanrl_ppo.py, a hand-written PPO with per-step Gaussian noise, on gymnasium.make_vec unchanged."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "cleanrl_ppo.py"
+    spec = importlib.util.spec_from_file_location("cleanrl_ppo", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    result = module.train(total_timesteps=120_000, verbose=False)
+    last = np.mean([r for _, r in result["returns"][-5:]])
+    assert last > 1.2 * result["random_return"], (last, result["random_return"])

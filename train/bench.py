@@ -98,7 +98,9 @@ def bench_env(
     json_path: Path | None = None,
     console: Console | None = None,
 ) -> dict:
-    """Env-only steps/s of the PettingZoo env and the native VecEnv, and SB3 PPO training steps/s (64 networks,
+    """Env-only steps/s of the PettingZoo env and the native VecEnv beside the bare simulator's in the same run
+    (``vec_over_simulator``: the VecEnv's env-steps/s over ``Simulator.step``'s at the same batch, the environment's
+    cost in one number; warm start off, so the figure is the step's), and SB3 PPO training steps/s (64 networks,
     MlpPolicy, one torch thread) for the native VecEnv against SuperSuit's conversion of the PettingZoo env."""
     import torch
     from stable_baselines3 import PPO
@@ -119,14 +121,19 @@ def bench_env(
         env.step(acts)
 
     rows.append({"view": "pettingzoo", "n_envs": 1, "steps_per_s": _rate(pz_step, 1, 200, repeats)})
+    ratio = {}
     for n in n_envs:
         venv = redgraf_env.make_vec_env(n, algorithm, warm_start=0)
         venv.reset()
         action = np.stack([venv.action_space.sample() for _ in range(n)])
         steps = max(20, 2000 // n)
-        rows.append(
-            {"view": "vec", "n_envs": n, "steps_per_s": _rate(lambda v=venv, a=action: v.step(a), n, steps, repeats)}
-        )
+        vecs, sims = [], []
+        for _ in range(max(repeats, 5)):  # alternated, so both see the same machine state
+            vecs.append(_rate(lambda v=venv, a=action: v.step(a), n, steps, 1))
+            sims.append(n / time_step(venv.game.base.sim, derive_rng(0, "bench-env", n), 1, 0.2))
+        vec, sim = float(np.median(vecs)), float(np.median(sims))
+        ratio[str(n)] = float(np.median(np.array(vecs) / np.array(sims)))
+        rows.append({"view": "vec", "n_envs": n, "steps_per_s": vec, "simulator_steps_per_s": sim})
 
     def ppo_rate(venv) -> float:
         model = PPO("MlpPolicy", venv, n_steps=64, batch_size=512, n_epochs=4, verbose=0)
@@ -147,14 +154,21 @@ def bench_env(
         ssv.close()
     except ImportError:
         supersuit = None
-    payload = {"algorithm": algorithm, "env": rows, "ppo": {"native": native, "supersuit": supersuit}}
+    payload = {
+        "algorithm": algorithm,
+        "env": rows,
+        "vec_over_simulator": ratio,
+        "ppo": {"native": native, "supersuit": supersuit},
+    }
     table = Table(title=f"Environment throughput, {algorithm} on paper (env-steps/s; PPO: agent-steps/s, 64 networks)")
-    for col in ("view", "n_envs", "steps/s"):
+    for col in ("view", "n_envs", "steps/s", "simulator steps/s", "vec / simulator"):
         table.add_column(col, justify="right")
     for r in rows:
-        table.add_row(r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}")
-    table.add_row("PPO native (shared)", "64", f"{native:,.0f}")
-    table.add_row("PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}")
+        sim = r.get("simulator_steps_per_s")
+        cells = ("-", "-") if sim is None else (f"{sim:,.0f}", f"{r['steps_per_s'] / sim:.2f}")
+        table.add_row(r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}", *cells)
+    table.add_row("PPO native (shared)", "64", f"{native:,.0f}", "", "")
+    table.add_row("PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}", "", "")
     console.print(table)
     if supersuit:
         console.print(f"native / SuperSuit = {native / supersuit:.2f}x")

@@ -79,10 +79,10 @@ class AttackVecEnv(VecEnv):
         rewards = np.repeat(reward, self._per).astype(np.float32)
         dones = np.repeat(truncated, self._per)
         per_network = info_dicts(info, g.n_envs)
-        infos = [dict(per_network[e // self._per]) for e in range(self.num_envs)]
+        infos = per_network if self._per == 1 else [per_network[e // self._per] for e in range(self.num_envs)]
         if truncated.any():
             for e in np.flatnonzero(dones):
-                infos[e]["terminal_observation"] = obs[e]
+                infos[e] = {**infos[e], "terminal_observation": obs[e]}  # a copy: the agents of a network share one
                 infos[e]["TimeLimit.truncated"] = True
             self._state = reset(g, self.rng, self._state, np.flatnonzero(truncated))
             obs = self._obs()

@@ -1,0 +1,30 @@
+"""Every Python snippet of the README runs as written (from the repository root, as a user would)."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SNIPPETS = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+
+
+def test_the_readme_has_snippets():
+    assert len(SNIPPETS) >= 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", range(len(SNIPPETS)))
+def test_snippet_runs(index, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    os.makedirs("runs", exist_ok=True)
+    exec(compile(SNIPPETS[index], f"README.md snippet {index}", "exec"), {"__name__": "__readme__"})
+    out = capsys.readouterr().out
+    if "learned" in SNIPPETS[index]:  # the environments' example: the learned attacker beats the random one
+        learned, random = (
+            float(re.search(rf"^{n} .*'mean': ([0-9.e-]+)", out, re.M).group(1)) for n in ("learned", "random")
+        )
+        assert learned > 1.2 * random, out
