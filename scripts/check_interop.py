@@ -18,11 +18,11 @@ def rllib() -> str:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     env = ParallelPettingZooEnv(redgraf_env.parallel_env("sdmmfd", horizon=5, warm_start=2))
-    obs, infos = env.reset(seed=0)
+    obs, _ = env.reset(seed=0)
     assert set(obs) == set(env.get_agent_ids()) and len(obs) == 2
     for t in range(5):
         actions = {a: env.action_space[a].sample() for a in obs}
-        obs, rewards, terminateds, truncateds, infos = env.step(actions)
+        obs, _rewards, terminateds, truncateds, _infos = env.step(actions)
         assert truncateds["__all__"] == (t == 4) and not terminateds["__all__"]
     return f"ray {ray.__version__}: ParallelPettingZooEnv reset and stepped 5 steps, truncated at the horizon"
 

@@ -119,7 +119,7 @@ def train(
         valid = np.flatnonzero(done_buf.reshape(-1).numpy() == 0)  # not the autoreset steps
         for _ in range(epochs):
             for mb in np.array_split(np.random.default_rng(step).permutation(valid), minibatches):
-                _, logp, entropy, value = agent.act(b_obs[mb], b_act[mb])
+                _, logp, _entropy, value = agent.act(b_obs[mb], b_act[mb])
                 ratio = (logp - b_logp[mb]).exp()
                 a = (b_adv[mb] - b_adv[mb].mean()) / (b_adv[mb].std() + 1e-8)
                 policy_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - clip, 1 + clip)).mean()

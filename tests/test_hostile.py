@@ -126,6 +126,7 @@ def _clipped_corner() -> np.ndarray:
 @settings(max_examples=20, deadline=None)
 @given(msgs=arrays(np.float64, (1, 10, 9, 3), elements=st.one_of(special, finite, any_float)))
 @example(msgs=_clipped_corner())
+@pytest.mark.slow
 def test_rvo_lp_path_in_three_dimensions_under_hostile_messages(msgs):
     """d = 3 takes the LP path: still finite, no exception, inside the regular hull."""
     sim = Simulator(SCENARIO_3D, "rvo")

@@ -51,6 +51,7 @@ def test_reference_instance_matches_the_authors_optimum():
 
 
 @needs_reference
+@pytest.mark.slow
 def test_our_means_lie_within_the_authors_spread_on_their_instance():
     """32 rounds from their own initial states: for every filter and metric our mean at k = 300 lies inside the
     10th-90th percentile range of their 24 rounds."""
@@ -167,6 +168,7 @@ def test_initial_states_cycle_over_rounds(small):
         small.initial_x(2)
 
 
+@pytest.mark.slow
 def test_every_entry_point_takes_an_instance(small, tmp_path):
     x0 = np.random.default_rng(2).uniform(-3, 3, (2, small.n, small.d))
     path = save_instance(from_arrays(**arrays(small), F=1, x0=x0, name="tiny"), tmp_path / "tiny.npz")

@@ -83,6 +83,7 @@ def test_generators_known_values():
     assert big.method == "milp" and big.exact and big.upper <= 6  # an arc's end has only k neighbours beyond it
 
 
+@pytest.mark.slow
 def test_milp_agrees_with_dp_at_20_nodes():
     rng = np.random.default_rng(2)
     for g in [graphs.circulant_graph(20, k) for k in (3, 5)] + [graphs.erdos_renyi_graph(20, 0.5, rng)]:
@@ -91,6 +92,7 @@ def test_milp_agrees_with_dp_at_20_nodes():
         check_certificate(g, mip)
 
 
+@pytest.mark.slow
 def test_paper_graph_is_certified_11_robust_and_exact():
     g = make_scenario("paper", seed=44).graph
     res = robustness(g, time_limit=120, target=11)
@@ -117,6 +119,7 @@ def test_uncertified_is_a_warning():
         check_robustness(g, "sdmmfd", 2, 2, time_limit=1e-3)
 
 
+@pytest.mark.slow
 def test_graph_cli_json(tmp_path):
     import json
 

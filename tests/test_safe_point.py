@@ -177,6 +177,7 @@ def test_too_few_points_fall_back_to_own_value():
     assert fb[0]
 
 
+@pytest.mark.slow
 def test_100k_random_calls_never_raise():
     rng = np.random.default_rng(3)
     n, m, f = 100_000, 10, 2

@@ -87,3 +87,35 @@ def test_min_enclosing_ball_exact_cases():
     c, r = min_enclosing_ball(pts)
     for shift in np.random.default_rng(1).normal(size=(200, 3)) * 1e-3:
         assert np.linalg.norm(pts - (c + shift), axis=1).max() >= r - 1e-9
+
+
+def hand_instance():
+    """K4, node 0 Byzantine (F = 1); regular Q_i diagonal with x_i* = (0, 0), (2, 0), (1, 1): mu~ = 1, L~ = 4,
+    c* = (1, 0), r* = 1, x* = (sum Q)^-1 sum Q_i x_i* = (5/4, 1/2)."""
+    from redgraf_env.instance import from_arrays
+
+    Q = np.array([np.eye(2), np.diag([1.0, 2.0]), np.diag([2.0, 2.0]), np.diag([1.0, 4.0])])
+    xs = np.array([[0.0, 0.0], [0.0, 0.0], [2.0, 0.0], [1.0, 1.0]])
+    b = -np.einsum("nij,nj->ni", Q, xs)
+    return from_arrays(np.ones((4, 4)), [0], Q, b, alpha=0.2, F=1)
+
+
+def test_theory_on_a_hand_instance():
+    """Every figure computed by hand: beta = sqrt(1 - 0.2) = 2/sqrt(5), so for gamma = 1
+    R* / r_c = sqrt(alpha L~) / (1 - beta) = (2/sqrt(5)) / (1 - 2/sqrt(5)) = 4 + 2 sqrt(5)."""
+    sc = hand_instance()
+    assert sc.x_star == pytest.approx([1.25, 0.5]) and sc.c_star == pytest.approx([1.0, 0.0], abs=1e-7)
+    assert sc.r_star == pytest.approx(1.0, abs=1e-7)
+    factor = 4 + 2 * math.sqrt(5)
+    rvo = theory.analyse(sc, "rvo")
+    assert (rvo.mu, rvo.L, rvo.kappa, rvo.gamma) == (1.0, 4.0, 4.0, 1.0)
+    assert rvo.beta == pytest.approx(2 / math.sqrt(5)) and rvo.reduction == "II"
+    assert rvo.R_star == pytest.approx(factor, rel=1e-7) and rvo.two_R_star == pytest.approx(2 * factor, rel=1e-7)
+    assert theory.radius_factor(sc, "rvo") == pytest.approx(factor)
+    assert rvo.robustness_needed == 4  # (d + 1) F + 1
+    cwtm = theory.analyse(sc, "cwtm")  # gamma = d = 2 >= 1 / (1 - 1/4) = 4/3: no reduction property
+    assert cwtm.gamma == 2.0 and cwtm.R_star is None and math.isnan(theory.radius_factor(sc, "cwtm"))
+    sdfd = theory.analyse(sc, "sdfd", y_inf=sc.x_star)  # r_c = ||(0, 0) - (5/4, 1/2)|| = sqrt(29)/4
+    assert sdfd.r_c == pytest.approx(math.sqrt(29) / 4) and sdfd.R_star == pytest.approx(math.sqrt(29) / 4 * factor)
+    assert sdfd.R_star_bound == pytest.approx((math.sqrt(2) + 1) * factor, rel=1e-7)  # Lemma: (sqrt(d) + 1) r*
+    assert theory.analyse(sc, "rvo", alpha=0.3).R_star is None  # alpha > 1/L~ = 0.25

@@ -22,6 +22,8 @@ from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
 
+pytestmark = pytest.mark.slow  # every test here trains
+
 SMALL = ["--set", "n_envs=4", "--set", "eval.episodes=2", "--set", "eval.steps=20", "--no-progress"]
 
 
