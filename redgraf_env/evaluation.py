@@ -71,3 +71,15 @@ def evaluate(
     per = {key: steady(run.metrics[key]) for key in METRICS}
     per["ratio_R"] = per["max_dist_xc"] / R
     return Evaluation(attack.name, per, run, R)
+
+
+def violations(ev: Evaluation) -> np.ndarray:
+    """Episodes whose steady state breaks the bound where R* applies: max_i ||x_i - x_c|| > R* or
+    max_i ||x_i - x*|| > 2R* (per episode, boolean)."""
+    R = ev.R_star
+    return np.isfinite(R) & ((ev.per_episode["max_dist_xc"] > R) | (ev.per_episode["max_dist"] > 2 * R))
+
+
+def strongest_attack(results: dict[str, Evaluation]) -> Evaluation:
+    """The attack with the largest mean steady-state max_i ||x_i - x_c||."""
+    return max(results.values(), key=lambda ev: np.nanmean(ev.per_episode["max_dist_xc"]))

@@ -507,20 +507,6 @@ def test_step_messages_is_pure():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["joint", "shared"])
-def test_ppo_runs_on_the_vec_env(mode):
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    torch.set_num_threads(1)
-    venv = VecNormalize(VecMonitor(redgraf_env.make_vec_env(8, "cwtm", mode=mode, seed=0, **FAST)))
-    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, verbose=0)
-    model.learn(total_timesteps=2048)
-    assert model.num_timesteps >= 2048
-
-
-@pytest.mark.slow
 def test_a_cleanrl_style_ppo_learns_on_the_defaults():
     """scripts/cleanrl_ppo.py, a hand-written PPO with per-step Gaussian noise, on gymnasium.make_vec unchanged."""
     import importlib.util

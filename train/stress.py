@@ -23,7 +23,7 @@ from rich.panel import Panel
 from rich.table import Table
 
 from redgraf_env.checks import check_setup
-from redgraf_env.evaluation import Evaluation, evaluate
+from redgraf_env.evaluation import Evaluation, evaluate, strongest_attack, violations
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
@@ -48,12 +48,6 @@ def _means(ev: Evaluation) -> dict:
     out = {k: (None if v is None else v["mean"]) for k, v in s.items()}
     out["std"] = {k: (None if v is None else v["std"]) for k, v in s.items()}
     return out
-
-
-def _violations(ev: Evaluation) -> np.ndarray:
-    """Episodes whose steady state breaks R* (max_i ||x_i - x_c||) or 2R* (max_i ||x_i - x*||)."""
-    R = ev.R_star
-    return np.isfinite(R) & ((ev.per_episode["max_dist_xc"] > R) | (ev.per_episode["max_dist"] > 2 * R))
 
 
 def stress_one(
@@ -87,11 +81,11 @@ def stress_one(
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
-    strongest = max(results.values(), key=lambda ev: np.nanmean(ev.per_episode["max_dist_xc"]))
+    strongest = strongest_attack(results)
     tight = strongest.summary()["ratio_R"]
     violation = False
     for ev in results.values():
-        bad = _violations(ev)
+        bad = violations(ev)
         if assumptions and bad.any():
             violation = True
             b = int(np.flatnonzero(bad)[0])
