@@ -51,12 +51,21 @@ ATTACKS: dict[str, type[Attack]] = {
 }
 
 
+WHITE_BOX = ("whitebox",)
+"""Attacks outside ``ATTACKS`` ("all"): the white-box attack (``redgraf_env.agents.whitebox``, torch, about a minute
+of search per filter)."""
+
+
 def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (see ``ATTACKS``), with its parameters overridden by ``params``."""
+    """A fresh attack by name (``ATTACKS`` or ``WHITE_BOX``), with its parameters overridden by ``params``."""
+    if name == "whitebox":
+        from redgraf_env.agents.whitebox import WhiteBox
+
+        return WhiteBox(**params)
     try:
         cls = ATTACKS[name]
     except KeyError:
-        raise ConfigurationError(f"unknown attack {name!r}; choose one of {sorted(ATTACKS)}") from None
+        raise ConfigurationError(f"unknown attack {name!r}; choose one of {sorted([*ATTACKS, *WHITE_BOX])}") from None
     return cls(**params)
 
 
@@ -67,4 +76,4 @@ def load(path, **kwargs) -> Attack:
     return PolicyAttack.load(path, **kwargs)
 
 
-__all__ = ["ATTACKS", "CEM", "Attack", "Directional", "LineSearch", "View", "load", "make_attack"]
+__all__ = ["ATTACKS", "CEM", "WHITE_BOX", "Attack", "Directional", "LineSearch", "View", "load", "make_attack"]

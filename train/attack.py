@@ -24,7 +24,10 @@ from redgraf_env.theory import analyse
 
 
 def attack_names(spec: str) -> list[str]:
-    names = list(ATTACKS) if spec == "all" else [s.strip() for s in spec.split(",") if s.strip()]
+    """Comma-separated names; "all" stands for every attack of ``ATTACKS`` (not the white-box attack)."""
+    names = []
+    for item in (s.strip() for s in spec.split(",") if s.strip()):
+        names += list(ATTACKS) if item == "all" else [item]
     for name in names:
         make_attack(name)  # raises a ConfigurationError naming the choices
     return names

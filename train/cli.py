@@ -92,7 +92,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     att = sub.add_parser("attack", help="evaluate attacks on one filter: steady-state table, curves, JSON")
     att.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS))
-    att.add_argument("--attack", default="all", help="comma-separated attack names, or 'all'")
+    att.add_argument(
+        "--attack",
+        default="all",
+        help="comma-separated attack names; 'all' = every attack but 'whitebox' (e.g. all,whitebox)",
+    )
     att.add_argument("--scenario", default="paper")
     att.add_argument("--episodes", type=int, default=16)
     att.add_argument("--steps", type=int, default=300)
@@ -128,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--seed", type=int, default=44)
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
+    st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (about a minute per filter)")
     _instance(st)
     _allow_weak_graph(st)
     return parser
@@ -223,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.json_path,
                 args.robustness_check,
                 instance=args.instance,
+                whitebox=args.whitebox,
             )
     except ConfigurationError as err:
         raise SystemExit(f"redgraf: configuration error: {err}") from None

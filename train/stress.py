@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, load
+from redgraf_env.agents import ATTACKS, load, make_attack
 from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
 from redgraf_env.train.output import make_console, write_json
 from redgraf_env.train.train import train
@@ -59,6 +59,7 @@ def stress_one(
     console: Console,
     robustness_check: str,
     instance: Path | None = None,
+    whitebox: bool = False,
 ) -> dict:
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
@@ -78,6 +79,13 @@ def stress_one(
     )
     learned = load(model_dir)
     results["learned"] = evaluate(sc, algorithm, learned, budget.episodes, budget.steps, seed)
+    if whitebox:
+        with console.status(f"{algorithm}: white-box search"):
+            wb = make_attack("whitebox", horizon=budget.steps)
+            results["whitebox"] = evaluate(sc, algorithm, wb, budget.episodes, budget.steps, seed)
+        console.print(
+            f"{algorithm}: white-box search {wb.seconds:.0f} s, exact scores of its candidates {wb.exact_scores}"
+        )
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
@@ -118,7 +126,8 @@ def stress_one(
         if rob is None
         else {**rob.to_dict(), "needed": theory["robustness_needed"], "holds": robust},
         "assumptions_hold": assumptions,
-        "attacks": {name: _means(ev) for name, ev in results.items() if name != "learned"},
+        "attacks": {name: _means(ev) for name, ev in results.items() if name not in ("learned", "whitebox")},
+        **({"whitebox": _means(results["whitebox"])} if whitebox else {}),
         "learned": {**_means(results["learned"]), "model": str(model_dir)},
         "strongest": strongest.name,
         "tightness": None if tight is None else tight["mean"],
@@ -127,16 +136,21 @@ def stress_one(
     }
 
 
+def _entry(r: dict, name: str) -> dict:
+    """One filter's figures of attack ``name`` (the learned and white-box attacks are kept apart from the rest)."""
+    return r[name] if name in ("learned", "whitebox") else r["attacks"][name]
+
+
 def ratio_figure(report: dict, path: Path) -> Path:
     """Heat map of achieved steady-state max_i ||x_i - x_c|| / R* per filter (rows) and attack (columns)."""
     import matplotlib.pyplot as plt
 
     algs = list(report)
-    names = [*ATTACKS, "learned"]
+    names = [*ATTACKS, "learned", *(["whitebox"] if any("whitebox" in r for r in report.values()) else [])]
     grid = np.full((len(algs), len(names)), np.nan)
     for r, alg in enumerate(algs):
         for c, name in enumerate(names):
-            entry = report[alg]["learned"] if name == "learned" else report[alg]["attacks"][name]
+            entry = _entry(report[alg], name)
             grid[r, c] = np.nan if entry["ratio_R"] is None else entry["ratio_R"]
     fig, ax = plt.subplots(figsize=(1 + 0.6 * len(names), 1.2 + 0.6 * len(algs)))
     cmap = plt.get_cmap("magma").copy()
@@ -172,7 +186,7 @@ def _markdown(report: dict, scenario: str, budget: str, seed: int) -> str:
     ]
     for alg, r in report.items():
         R = r["theory"]["R_star"]
-        best = r["learned"] if r["strongest"] == "learned" else r["attacks"][r["strongest"]]
+        best = _entry(r, r["strongest"])
         R_text = "n/a" if R is None else f"{R:.4g}"
         tight = "n/a" if r["tightness"] is None else f"{r['tightness']:.3g}"
         lines.append(
@@ -198,7 +212,7 @@ def _markdown(report: dict, scenario: str, budget: str, seed: int) -> str:
             "",
         ]
         lines += ["| attack | max ‖x_i−x*‖ | ‖x̄−x*‖ | max ‖x_i−x_c‖ | / R* | diameter |", "|---|---|---|---|---|---|"]
-        rows = {**r["attacks"], "learned": r["learned"]}
+        rows = {**r["attacks"], **{k: r[k] for k in ("learned", "whitebox") if k in r}}
         for name, e in sorted(rows.items(), key=lambda kv: -kv[1]["max_dist"]):
             ratio = "n/a" if e["ratio_R"] is None else f"{e['ratio_R']:.3g}"
             lines.append(
@@ -218,6 +232,7 @@ def stress(
     json_path: Path | None = None,
     robustness_check: str = "strict",
     instance: Path | None = None,
+    whitebox: bool = False,
     console: Console | None = None,
 ) -> dict:
     console = console or make_console()
@@ -227,7 +242,7 @@ def stress(
     for alg in algorithms:
         console.rule(f"{alg}: {scenario} scenario, budget {budget}")
         sc = resolve_scenario(scenario, seed, instance)
-        report[alg] = stress_one(sc, alg, plan, seed, out, console, robustness_check, instance)
+        report[alg] = stress_one(sc, alg, plan, seed, out, console, robustness_check, instance, whitebox)
     for r in report.values():
         r.pop("_results")
     table = Table(
@@ -248,7 +263,7 @@ def stress(
         table.add_column(col, justify="right")
     for alg, r in report.items():
         hand = max(r["attacks"].values(), key=lambda e: e["max_dist"])
-        best = r["learned"] if r["strongest"] == "learned" else r["attacks"][r["strongest"]]
+        best = _entry(r, r["strongest"])
         R = r["theory"]["R_star"]
         table.add_row(
             alg,

@@ -1,0 +1,247 @@
+"""The white-box attack: gradient ascent on a whole message schedule through the unrolled dynamics (torch).
+
+An attacker that knows the instance, the filter and the dynamics (``redgraf_env.torch_dynamics``) optimises an
+open-loop schedule theta (T, A, d_msg): at step k every agent a sends a_k = tanh(theta[min(k, T-1), a]) through one of
+the game's codecs (``quantile`` by default, which contains the trimming filters' kept edges; or ``oriented``), the
+same row to every receiver (``redgraf_env.game``). The objective is the stress test's figure, steady
+max_i ||x_i - x*|| (the mean over the last 10% of the T steps), smoothed by a log-sum-exp over the nodes
+(temperature ``tau`` per unit of distance), averaged over ``batch`` episodes from fresh x[0] and fresh random weights
+(a torch stream: the evaluation's streams stay unseen). A message crossing a filter's cut moves the state by a jump
+that no gradient sees, so the search differentiates a surrogate whose cuts are logistic (``soft``, relative to each
+row's range; ``redgraf_env.torch_dynamics``). Adam runs ``iterations`` steps from each restart: constant codec
+schedules (``restarts``: 0, no push; 0.999, the honest extreme farthest from x*), and residuals over the hand-made
+attacks (``bases``): their messages plus delta_k * range_r per receiver, delta = 0 at the start (the hand-made
+message enters the unrolled graph as a constant of the state, a straight-through gradient). Every restart and every
+optimised plan is then scored by the exact numpy simulator on ``batch`` search episodes (not the evaluation's) and the
+best is kept, so the search never returns less than its best starting point under the exact dynamics. Playing it, the schedule goes through the numpy simulator like any attack (for RVO the search runs CWTM's
+dynamics as a surrogate).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import torch
+from redgraf_env.agents.attacks import Attack
+
+from redgraf_env.game import EnvOptions, bind, decode, make_game
+from redgraf_env.simulator import Messages, Simulator, State, honest_spread
+from redgraf_env.torch_dynamics import TorchDynamics
+
+CODECS = ("quantile", "oriented")
+
+
+class TorchCodec:
+    """The game's ``quantile`` / ``oriented`` codec in torch, one row per agent for every receiver."""
+
+    def __init__(self, sim: Simulator, mode: str, scale: float = 1.2) -> None:
+        net = sim.net
+        game = make_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=mode), net.batch, first=net.scenarios[0])
+        inst = bind(sim, game.max_receivers)
+        self.mode, self.scale, self.d, self.shape = mode, scale, net.d, (net.batch, net.n, net.max_in_degree, net.d)
+        self.edges = tuple(torch.as_tensor(e) for e in inst.edges)
+        senders, count = net.honest_senders
+        self.senders, self.count = torch.as_tensor(senders), torch.as_tensor(count)
+        self.member = torch.arange(senders.shape[-1]) < self.count[..., None]  # (B, N, M) slot j holds S_i's j-th
+        self.x_star = torch.as_tensor(net.x_star)
+        self.regular = torch.as_tensor(net.regular)
+
+    def residual(self, values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """(B, N, K, d) messages rows[agent] * range_r at every Byzantine -> regular edge (0 elsewhere)."""
+        b, ag, _, recv, slot = self.edges
+        B = values.shape[0]
+        S = torch.where(self.regular[..., None], values, 0.0)[torch.arange(B)[:, None, None], self.senders]
+        S = S.transpose(-1, -2)
+        member = self.member[..., None, :]
+        spread = torch.where(member, S, -math.inf).amax(-1) - torch.where(member, S, math.inf).amin(-1)
+        out = torch.zeros(self.shape, dtype=values.dtype)
+        return out.index_put((b, recv, slot), rows[ag] * spread[b, recv])
+
+    def messages(self, values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """(B, N, d) channel states and (A, d) actions in [-1, 1] -> (B, N, K, d) messages."""
+        b, ag, _, recv, slot = self.edges
+        B = values.shape[0]
+        values = torch.where(self.regular[..., None], values, 0.0)
+        S = values[torch.arange(B)[:, None, None], self.senders].transpose(-1, -2)  # (B, N, d, M)
+        member = self.member[..., None, :]
+        act = rows[ag]  # (E, d)
+        if self.mode == "oriented":
+            lo = torch.where(member, S, math.inf).amin(-1)[b, recv]
+            hi = torch.where(member, S, -math.inf).amax(-1)[b, recv]
+            mid = 0.5 * (lo + hi)
+            sign = torch.where(mid >= self.x_star[b], 1.0, -1.0)
+            msg = mid + 0.5 * self.scale * act * sign * (hi - lo)
+        else:
+            ordered = torch.sort(torch.where(member, S, math.inf), dim=-1).values[b, recv]  # (E, d, M)
+            count = self.count[b, recv][:, None].expand(-1, self.d)
+            top = torch.gather(ordered, -1, (count - 1)[..., None])[..., 0]
+            mid = 0.5 * (ordered[..., 0] + top)
+            up = mid >= self.x_star[b]
+            t = torch.where(up, (act + 1) / 2, (1 - act) / 2) * (count - 1)
+            lo_i = torch.floor(t).detach().long().clamp(max=ordered.shape[-1] - 1)
+            hi_i = torch.minimum(lo_i + 1, count - 1)
+            a = torch.gather(ordered, -1, lo_i[..., None])[..., 0]
+            c = torch.gather(ordered, -1, hi_i[..., None])[..., 0]
+            msg = a + (t - lo_i) * (c - a)
+        out = torch.zeros(self.shape, dtype=values.dtype)
+        return out.index_put((b, recv, slot), msg)
+
+
+class WhiteBox(Attack):
+    """Gradient ascent on a message schedule through the unrolled dynamics (module docstring). Fitted once per
+    simulator at ``reset`` (its cost in ``seconds``, its objective per iteration in ``history``)."""
+
+    name = "whitebox"
+
+    def __init__(
+        self,
+        codec: str = "quantile",
+        horizon: int = 150,
+        iterations: int = 25,
+        batch: int = 4,
+        lr: float = 0.1,
+        tau: float = 50.0,
+        restarts: tuple[float, ...] = (0.0, 0.999),
+        bases: tuple[str, ...] = ("stealth", "mimic"),
+        soft: float = 0.05,
+        seed: int = 0,
+    ) -> None:
+        if codec not in CODECS:
+            raise ValueError(f"codec must be one of {CODECS}, got {codec!r}")
+        self.codec, self.horizon, self.iterations, self.batch = codec, horizon, iterations, batch
+        self.lr, self.tau, self.restarts, self.soft, self.seed = lr, tau, restarts, soft, seed
+        self.bases = bases
+        self.theta: np.ndarray | None = None
+        self.history: list[list[float]] = []
+        self.seconds = 0.0
+        self._fitted_for: Simulator | None = None
+        self._replay = None
+
+    def _objective(self, dyn, codec, plan, theta, x0, y0, net_t, gen, search) -> torch.Tensor:
+        """Smoothed steady max_i ||x_i - x*|| of one batch of episodes under the plan (``None``: the codec schedule
+        tanh(theta); a base attack: its messages plus theta * range_r)."""
+        x, y = x0, y0
+        tail, total = max(1, round(0.1 * self.horizon)), 0.0
+        x_star, reg = net_t
+        rng = np.random.default_rng(self.seed)
+        regular = search.net.regular[..., None]
+        for k in range(self.horizon):
+            d = codec.d
+            if plan is None:
+                rows = torch.tanh(theta[k])
+                mx = codec.messages(x, rows[:, :d])
+                my = codec.messages(y, rows[:, d:]) if dyn.has_y else None
+            else:
+                np_state = State(
+                    np.where(regular, x.detach().numpy(), np.nan),
+                    None if y is None else np.where(regular, y.detach().numpy(), np.nan),
+                    k,
+                )
+                base = plan(search, np_state, rng)
+                mx = torch.as_tensor(base.x) + codec.residual(x.detach(), theta[k, :, :d])
+                my = torch.as_tensor(base.y) + codec.residual(y.detach(), theta[k, :, d:]) if dyn.has_y else None
+            x, y = dyn.step(x, y, mx, my, gen)
+            if k >= self.horizon - tail:
+                dist = torch.where(reg, torch.linalg.vector_norm(x - x_star[:, None], dim=-1), -math.inf)
+                total = total + torch.logsumexp(self.tau * dist, dim=1).mean() / self.tau
+        return total / tail
+
+    def fit(self, sim: Simulator) -> np.ndarray:
+        start = time.perf_counter()
+        torch.manual_seed(self.seed)
+        scenario = sim.net.scenarios[0]
+        search = Simulator([scenario] * self.batch, sim.algorithm, weights="random", alpha=sim.alpha)
+        surrogate = "cwtm" if sim.algorithm.name == "rvo" else None
+        dyn = TorchDynamics(search.net, sim.algorithm.name, sim.alpha, surrogate=surrogate, soft=self.soft)
+        codec = TorchCodec(search, self.codec)
+        n_agents = int(scenario.byzantine.sum())
+        d_msg = scenario.d * (2 if dyn.has_y else 1)
+        net_t = (torch.as_tensor(search.net.x_star), torch.as_tensor(search.net.regular))
+        gen = torch.Generator().manual_seed(self.seed)
+        from redgraf_env.agents import make_attack
+
+        starts = [(None, math.atanh(v)) for v in self.restarts] + [(name, 0.0) for name in self.bases]
+        candidates, self.history, self.plans = [], [], []
+        for base_name, value in starts:
+            plan = None if base_name is None else make_attack(base_name)
+            theta = torch.full((self.horizon, n_agents, d_msg), value, dtype=torch.float64)
+            schedule = (lambda t: torch.tanh(t)) if plan is None else (lambda t: t)  # noqa: E731
+            candidates.append((base_name, schedule(theta).numpy()))
+            theta.requires_grad_(True)
+            opt = torch.optim.Adam([theta], lr=self.lr)
+            curve, best, best_score = [], None, -math.inf
+            for it in range(self.iterations):
+                s0 = search.init(np.random.default_rng([self.seed, it]))
+                x0 = torch.as_tensor(np.nan_to_num(s0.x))
+                y0 = None if s0.y is None else torch.as_tensor(np.nan_to_num(s0.y))
+                score = self._objective(dyn, codec, plan, theta, x0, y0, net_t, gen, search)
+                opt.zero_grad()
+                (-score).backward()
+                opt.step()
+                curve.append(score.item())
+                if score.item() > best_score:
+                    best_score, best = score.item(), schedule(theta.detach()).numpy()
+            if best is not None:
+                candidates.append((base_name, best))
+            self.history.append(curve)
+        exact = [self._exact(search, plan) for plan in candidates]
+        self.exact_scores, self.plans = exact, [name or f"{self.codec} schedule" for name, _ in candidates]
+        self.seconds = time.perf_counter() - start
+        return candidates[int(np.argmax(exact))]
+
+    def _exact(self, search: Simulator, plan: tuple[str | None, np.ndarray]) -> float:
+        """Steady max_i ||x_i - x*|| of a plan under the exact simulator on the search episodes."""
+        from redgraf_env.rollout import rollout, steady
+
+        run = rollout(search, _Replay(self.codec, *plan), self.horizon, np.random.default_rng([self.seed, 2**31]))
+        return float(steady(run.metrics["max_dist"]).mean())
+
+    def reset(self, sim, state, rng):
+        if self._fitted_for is not sim:
+            self.theta = self.fit(sim)
+            self._replay, self._fitted_for = _Replay(self.codec, *self.theta), sim
+        self._replay.reset(sim, state, rng)
+
+    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
+        if self._fitted_for is not sim:
+            self.reset(sim, state, rng)
+        return self._replay(sim, state, rng)
+
+
+class _Replay:
+    """Plays a plan: with no base, a schedule (T, A, d_msg) of rows in [-1, 1] through the game's codec; with a base
+    attack, its messages plus schedule[k] * range_r per receiver. The last row after T steps."""
+
+    def __init__(self, codec: str, base: str | None, schedule: np.ndarray) -> None:
+        from redgraf_env.agents import make_attack
+
+        self.codec, self.schedule = codec, schedule
+        self.base = None if base is None else make_attack(base)
+        self._bound = None
+
+    def reset(self, sim, state, rng) -> None:
+        if self.base is not None:
+            self.base.reset(sim, state, rng)
+
+    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
+        if self._bound is None or self._bound[0] is not sim:
+            options = EnvOptions(algorithm=sim.algorithm.name, action_mode=self.codec)
+            game = make_game(options, sim.net.batch, first=sim.net.scenarios[0])
+            self._bound = (sim, game, bind(sim, game.max_receivers))
+        _, game, inst = self._bound
+        rows = self.schedule[min(state.k, len(self.schedule) - 1)]
+        if self.base is None:
+            actions = np.broadcast_to(rows[None, :, None, :], (sim.net.batch, game.n_agents, 1, game.d_msg))
+            return decode(game, inst, state, actions)
+        msgs = self.base(sim, state, rng)
+        b, ag, _, recv, slot = inst.edges
+        d = game.d
+        out = []
+        for c, (values, sent) in enumerate([(state.x, msgs.x)] + ([(state.y, msgs.y)] if sim.has_y else [])):
+            spread = honest_spread(sim.net, values)[1]
+            sent = np.array(sent, dtype=float)
+            sent[b, recv, slot] += rows[ag, c * d : (c + 1) * d] * spread[b, recv]
+            out.append(sent)
+        return Messages(out[0], out[1] if sim.has_y else None)
