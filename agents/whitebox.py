@@ -167,7 +167,7 @@ class WhiteBox(Attack):
         for base_name, value in starts:
             plan = None if base_name is None else make_attack(base_name)
             theta = torch.full((self.horizon, n_agents, d_msg), value, dtype=torch.float64)
-            schedule = (lambda t: torch.tanh(t)) if plan is None else (lambda t: t)  # noqa: E731
+            schedule = (lambda t: torch.tanh(t)) if plan is None else (lambda t: t)
             candidates.append((base_name, schedule(theta).numpy()))
             theta.requires_grad_(True)
             opt = torch.optim.Adam([theta], lr=self.lr)

@@ -101,6 +101,7 @@ def test_soft_surrogate_tends_to_the_exact_step(paper44):
 @pytest.mark.slow
 def test_whitebox_keeps_its_best_start_and_respects_r_star():
     from redgraf_env.agents import make_attack
+
     from redgraf_env.evaluation import evaluate, violations
     from redgraf_env.scenario import make_scenario
 
