@@ -168,7 +168,7 @@ class WhiteBox(Attack):
             plan = None if base_name is None else make_attack(base_name)
             theta = torch.full((self.horizon, n_agents, d_msg), value, dtype=torch.float64)
             schedule = (lambda t: torch.tanh(t)) if plan is None else (lambda t: t)
-            candidates.append((base_name, schedule(theta).numpy()))
+            candidates.append((base_name, schedule(theta).numpy().copy()))  # theta moves in place
             theta.requires_grad_(True)
             opt = torch.optim.Adam([theta], lr=self.lr)
             curve, best, best_score = [], None, -math.inf
@@ -182,7 +182,7 @@ class WhiteBox(Attack):
                 opt.step()
                 curve.append(score.item())
                 if score.item() > best_score:
-                    best_score, best = score.item(), schedule(theta.detach()).numpy()
+                    best_score, best = score.item(), schedule(theta.detach()).numpy().copy()
             if best is not None:
                 candidates.append((base_name, best))
             self.history.append(curve)

@@ -92,7 +92,6 @@ from redgraf_env.simulator import (
     State,
     honest_spread,
     random_messages,
-    regular_dists,
     regular_max_dist,
 )
 from redgraf_env.theory import radius_factor
@@ -521,6 +520,28 @@ def decode(game: Game, inst: Instances, state: State, actions: np.ndarray) -> Me
 # --- reward, infos, observations -------------------------------------------------------------------------------------
 
 
+@njit(cache=True)
+def _state_measures(
+    x: np.ndarray, x_star: np.ndarray, x_c: np.ndarray, regular: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One pass over the regular states: ||x_i - x*|| (B, N; 0 on Byzantine rows), sum_i x_i (B, d) and
+    max_i ||x_i - x_c|| (B,)."""
+    B, N, d = x.shape
+    node, total, far = np.zeros((B, N)), np.zeros((B, d)), np.full(B, -np.inf)
+    for b in range(B):
+        for i in range(N):
+            if regular[b, i]:
+                s = t = 0.0
+                for c in range(d):
+                    v = x[b, i, c]
+                    total[b, c] += v
+                    s += (v - x_star[b, c]) ** 2
+                    t += (v - x_c[b, c]) ** 2
+                node[b, i] = np.sqrt(s)
+                far[b] = max(far[b], np.sqrt(t))
+    return node, total, far
+
+
 class _Measures:
     """Quantities of one state, each computed at most once (the reward and the infos share them)."""
 
@@ -533,13 +554,15 @@ class _Measures:
             self._cache[key] = make()
         return self._cache[key]
 
-    def node_dist(self) -> np.ndarray:  # (B, N) ||x_i - x*||, 0 on Byzantine rows
+    def _pass(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         net = self.net
-        return self._get("node", lambda: regular_dists(self.state.x, net.x_star, net.regular))
+        return self._get("pass", lambda: _state_measures(self.state.x, net.x_star, self.x_c(), net.regular))
+
+    def node_dist(self) -> np.ndarray:  # (B, N) ||x_i - x*||, 0 on Byzantine rows
+        return self._pass()[0]
 
     def xbar(self) -> np.ndarray:
-        net = self.net
-        return self._get("xbar", lambda: np.where(net.regular[..., None], self.state.x, 0.0).sum(1) / self.n_reg())
+        return self._get("xbar", lambda: self._pass()[1] / self.n_reg())
 
     def n_reg(self) -> np.ndarray:
         return self._get("n_reg", lambda: self.net.regular.sum(1)[:, None])
@@ -563,7 +586,7 @@ class _Measures:
             case "max_dist":
                 return self._get(key, lambda: self.node_dist().max(axis=1))
             case "max_dist_xc":
-                return self._get(key, lambda: regular_max_dist(self.state.x, self.x_c(), net.regular))
+                return self._pass()[2]
             case "ratio_R":
                 return self._get(key, lambda: self.metric("max_dist_xc") / (self.inst.radius_factor * self.r_c()))
             case "diameter":
