@@ -162,13 +162,15 @@ class WhiteBox(Attack):
         gen = torch.Generator().manual_seed(self.seed)
         from redgraf_env.agents import make_attack
 
-        starts = [(None, math.atanh(v)) for v in self.restarts] + [(name, 0.0) for name in self.bases]
+        starts = [(None, math.atanh(v), f"{self.codec} {v:g}") for v in self.restarts]
+        starts += [(name, 0.0, f"{name} + residual") for name in self.bases]
         candidates, self.history, self.plans = [], [], []
-        for base_name, value in starts:
+        for base_name, value, label in starts:
             plan = None if base_name is None else make_attack(base_name)
             theta = torch.full((self.horizon, n_agents, d_msg), value, dtype=torch.float64)
             schedule = (lambda t: torch.tanh(t)) if plan is None else (lambda t: t)
             candidates.append((base_name, schedule(theta).numpy().copy()))  # theta moves in place
+            self.plans.append((label, False))
             theta.requires_grad_(True)
             opt = torch.optim.Adam([theta], lr=self.lr)
             curve, best, best_score = [], None, -math.inf
@@ -185,11 +187,11 @@ class WhiteBox(Attack):
                     best_score, best = score.item(), schedule(theta.detach()).numpy().copy()
             if best is not None:
                 candidates.append((base_name, best))
+                self.plans.append((label, True))
             self.history.append(curve)
-        exact = [self._exact(search, plan) for plan in candidates]
-        self.exact_scores, self.plans = exact, [name or f"{self.codec} schedule" for name, _ in candidates]
+        self.exact_scores = [self._exact(search, plan) for plan in candidates]
         self.seconds = time.perf_counter() - start
-        return candidates[int(np.argmax(exact))]
+        return candidates[int(np.argmax(self.exact_scores))]
 
     def _exact(self, search: Simulator, plan: tuple[str | None, np.ndarray]) -> float:
         """Steady max_i ||x_i - x*|| of a plan under the exact simulator on the search episodes."""
@@ -197,6 +199,19 @@ class WhiteBox(Attack):
 
         run = rollout(search, _Replay(self.codec, *plan), self.horizon, np.random.default_rng([self.seed, 2**31]))
         return float(steady(run.metrics["max_dist"]).mean())
+
+    def report(self) -> dict:
+        """The last search: its cost, every candidate plan's exact score on the search episodes, the one played."""
+        best = int(np.argmax(self.exact_scores))
+        return {
+            "seconds": self.seconds,
+            "iterations": self.iterations,
+            "candidates": [
+                {"plan": p, "optimised": o, "exact_max_dist": s}
+                for (p, o), s in zip(self.plans, self.exact_scores, strict=True)
+            ],
+            "chosen": {"plan": self.plans[best][0], "optimised": self.plans[best][1]},
+        }
 
     def reset(self, sim, state, rng):
         if self._fitted_for is not sim:

@@ -31,6 +31,7 @@ class Evaluation:
     per_episode: dict[str, np.ndarray]  # metric -> (episodes,), ratio_R all-NaN where R* does not apply
     run: Rollout
     R_star: np.ndarray  # (episodes,) NaN where it does not apply
+    details: dict | None = None  # what a searching attack reports about its search (``attack.report()``)
 
     def summary(self) -> dict:
         """Per metric {"mean", "std"} over the episodes with a finite value (None when there is none)."""
@@ -70,7 +71,8 @@ def evaluate(
     R = r_star_per_episode(sim, run)
     per = {key: steady(run.metrics[key]) for key in METRICS}
     per["ratio_R"] = per["max_dist_xc"] / R
-    return Evaluation(attack.name, per, run, R)
+    report = getattr(attack, "report", None)
+    return Evaluation(attack.name, per, run, R, report() if callable(report) else None)
 
 
 def violations(ev: Evaluation) -> np.ndarray:

@@ -127,9 +127,24 @@ def attack_command(
 ) -> dict:
     console = console or make_console()
     names = attack_names(attacks)
+    if "whitebox" in names:
+        import torch
+
+        torch.set_num_threads(1)  # its search is torch on small tensors: threads only contend on 2 cores
     sc = resolve_scenario(scenario, seed, instance, algorithm=algorithm, robustness_check=robustness_check)
     results = run_attacks(sc, algorithm, names, episodes, steps, seed, console)
     console.print(ranked_table(algorithm, results))
+    for ev in results.values():
+        if ev.details:
+            chosen = ev.details["chosen"]
+            console.print(
+                f"{ev.name}: search {ev.details['seconds']:.0f} s; played: {chosen['plan']}"
+                f"{' (optimised)' if chosen['optimised'] else ' (its starting point)'}; exact scores of the candidates: "
+                + ", ".join(
+                    f"{c['plan']}{'*' if c['optimised'] else ''} {c['exact_max_dist']:.3f}"
+                    for c in ev.details["candidates"]
+                )
+            )
     theory = analyse(sc, algorithm).to_dict()
     if theory["R_star"] is None:
         console.print(theory["reason"])
@@ -143,6 +158,7 @@ def attack_command(
         "episodes": episodes,
         "steps": steps,
         "attacks": {name: ev.summary() for name, ev in results.items()},
+        "search": {name: ev.details for name, ev in results.items() if ev.details},
         "theory": theory,
     }
     write_json(json_path, payload, console)
