@@ -137,3 +137,22 @@ def test_rvo_lp_path_in_three_dimensions_under_hostile_messages(msgs):
     honest = state.x[0, reg]
     for i in np.flatnonzero(reg):
         assert hull_residual(honest, info["x_tilde"][0, i]) <= 1e-7 * np.abs(honest).max()
+
+
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd", "sdmmfd"])
+def test_message_dtypes_cannot_skip_the_rule(algorithm):
+    """float16 messages (where 1e15 is inf) are converted to float64 before the rule: the inf is discarded and
+    counted; complex or object messages are refused."""
+    from redgraf_env.scenario import make_scenario
+    from redgraf_env.simulator import Messages, Simulator, random_messages
+
+    sim = Simulator([make_scenario("paper", seed=44)], algorithm)
+    rng = np.random.default_rng(0)
+    state = sim.init(rng)
+    honest = random_messages(sim, state, rng)
+    hostile = [m.astype(np.float16) if m is not None else None for m in (honest.x, honest.y)]
+    hostile[0][sim.net.byzantine_slot[:, :, 1:]] = np.float16(1e15)  # inf in float16
+    nxt, info = sim.step(state, Messages(*hostile), rng)
+    assert np.isfinite(nxt.x[sim.net.regular]).all() and info["rejected"][0] == sim.net.byzantine_slot.sum()
+    with pytest.raises(ValueError, match="real numbers"):
+        sim.step(state, Messages(honest.x.astype(complex), honest.y), rng)
