@@ -9,7 +9,7 @@ Byzantine agents that may tell every receiver something different. B networks ad
 
 The core is functional, like gymnax: ``make_game(options, n_envs)`` builds the immutable ``Game`` (options, shapes,
 the default instance); ``reset(game, rng)`` returns a ``GameState``; ``step(game, state, actions, rng)`` returns
-``(state, reward, truncated, info)``; ``observe(game, state, joint)`` the observations; ``decode(game, inst, x, y,
+``(state, reward, truncated, info)``; ``observe(game, state, joint)`` the observations; ``decode(game, inst, sim_state,
 actions)`` the action codec. No function keeps hidden state: randomness comes only from the ``rng`` passed in. The
 PettingZoo, Gymnasium and SB3 views (``redgraf_env.views``) only translate spaces, seeds and infos.
 
