@@ -25,8 +25,7 @@ Other keys are ignored by ``load_instance``; ``load_reference`` reads per-step r
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +34,7 @@ from redgraf_env import graphs
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import Quadratics
+from redgraf_env.io import atomic_write
 from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec, make_scenario
 
 FORMAT_VERSION = 1
@@ -197,18 +197,9 @@ def save_instance(scenario: Scenario, path: str | Path) -> Path:
         "F": np.int64(scenario.F),
     }
     arrays.update({k: v for k, v in (("x0", scenario.x0), ("y0", scenario.y0)) if v is not None})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return atomic_write(path, buffer.getvalue())
 
 
 def load_reference(path: str | Path) -> dict[str, dict[str, np.ndarray]] | None:

@@ -16,6 +16,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, evaluate
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.rollout import TAIL
@@ -28,6 +29,8 @@ def attack_names(spec: str) -> list[str]:
     names = []
     for item in (s.strip() for s in spec.split(",") if s.strip()):
         names += list(ATTACKS) if item == "all" else [item]
+    if not names:
+        raise ConfigurationError("--attack names no attack; give names or 'all'")
     for name in names:
         make_attack(name)  # raises a ConfigurationError naming the choices
     return names

@@ -3,18 +3,51 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 from pathlib import Path
 
 from redgraf_env.algorithms import ALGORITHMS
 from redgraf_env.errors import ConfigurationError
 
 
+def _count(low: int):
+    """An argparse type: an integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
 def _floats(text: str) -> list[float]:
-    return [float(t) for t in text.split(",") if t]
+    values = [_positive(t) for t in text.split(",") if t.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one value")
+    return values
 
 
 def _names(text: str) -> list[str]:
     names = [t.strip().lower() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("give at least one algorithm")
     unknown = [n for n in names if n not in ALGORITHMS]
     if unknown:
         raise argparse.ArgumentTypeError(f"unknown algorithm(s) {unknown}; choose from {sorted(ALGORITHMS)}")
@@ -22,7 +55,10 @@ def _names(text: str) -> list[str]:
 
 
 def _ints(text: str) -> list[int]:
-    return [int(t) for t in text.split(",") if t]
+    values = [_count(1)(t) for t in text.split(",") if t.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("give at least one value")
+    return values
 
 
 def _allow_weak_graph(parser: argparse.ArgumentParser) -> None:
@@ -47,15 +83,39 @@ def _instance(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("redgraf-env")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse output paths that cannot be written before any computation starts."""
+    from redgraf_env.io import check_writable
+
+    check_writable(getattr(args, "json_path", None), "--json")
+    if args.command == "graph":
+        check_writable(args.plot, "--plot")
+    for name in ("out", "trace") + (("plot",) if args.command == "attack" else ()):
+        folder = getattr(args, name, None)
+        if folder is not None and folder.exists() and not folder.is_dir():
+            raise ConfigurationError(f"--{name} {folder} is a file; give a folder")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redgraf", description="REDGRAF Byzantine-resilient optimisation toolkit")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Section 6 experiment (Figure 3)")
     rep.add_argument("--alpha", type=_floats, default=[0.02, 0.04], help="step sizes (default 0.02,0.04)")
-    rep.add_argument("--seed", type=int, default=44, help="scenario seed (default 44)")
-    rep.add_argument("--rounds", type=int, default=4, help="independent rounds, run as one batch (default 4)")
-    rep.add_argument("--steps", type=int, default=300)
+    rep.add_argument("--seed", type=_count(0), default=44, help="scenario seed (default 44)")
+    rep.add_argument("--rounds", type=_count(1), default=4, help="independent rounds, run as one batch (default 4)")
+    rep.add_argument("--steps", type=_count(1), default=300, help="steps per round (default 300)")
     rep.add_argument("--algorithms", type=_names, default=["sdmmfd", "sdfd", "cwtm", "rvo"])
     rep.add_argument("--weights", choices=["random", "uniform"], default="random")
     rep.add_argument("--scenario", default="paper")
@@ -74,18 +134,20 @@ def build_parser() -> argparse.ArgumentParser:
     ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
     ben.add_argument("--batch", type=_ints, default=[1, 64, 1024])
     ben.add_argument("--weights", choices=["random", "uniform"], default="random")
-    ben.add_argument("--repeats", type=int, default=7)
+    ben.add_argument("--repeats", type=_count(1), default=7, help="timed repeats (default 7)")
     ben.add_argument("--json", type=Path, default=None, dest="json_path")
     ben.add_argument("--env", action="store_true", help="benchmark the RL environments and PPO instead")
-    ben.add_argument("--ppo-steps", type=int, default=16_384, help="timed PPO steps per run (with --env)")
+    ben.add_argument("--ppo-steps", type=_count(1), default=16_384, help="timed PPO steps per run (with --env)")
     ben.add_argument(
         "--no-tune", action="store_true", help="leave glibc's allocator untuned (see redgraf_env.allocator)"
     )
 
     gra = sub.add_parser("graph", help="a scenario's graph: degrees, certified robustness, each algorithm's needs")
     gra.add_argument("--scenario", default="paper")
-    gra.add_argument("--seed", type=int, default=44)
-    gra.add_argument("--time-limit", type=float, default=120.0, help="seconds for the robustness MILP (default 120)")
+    gra.add_argument("--seed", type=_count(0), default=44, help="scenario seed (default 44)")
+    gra.add_argument(
+        "--time-limit", type=_positive, default=120.0, help="seconds for the robustness MILP (default 120)"
+    )
     gra.add_argument("--json", type=Path, default=None, dest="json_path")
     gra.add_argument("--plot", type=Path, default=None, help="PNG file for a render of the network")
     _instance(gra)
@@ -98,9 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated attack names; 'all' = every attack but 'whitebox' (e.g. all,whitebox)",
     )
     att.add_argument("--scenario", default="paper")
-    att.add_argument("--episodes", type=int, default=16)
-    att.add_argument("--steps", type=int, default=300)
-    att.add_argument("--seed", type=int, default=44)
+    att.add_argument("--episodes", type=_count(1), default=16, help="evaluation episodes (default 16)")
+    att.add_argument("--steps", type=_count(1), default=300, help="steps per episode (default 300)")
+    att.add_argument("--seed", type=_count(0), default=44, help="instance and evaluation seed (default 44)")
     att.add_argument("--json", type=Path, default=None, dest="json_path")
     att.add_argument("--plot", type=Path, default=None, help="folder for attacks_<algorithm>.png")
     _instance(att)
@@ -110,11 +172,16 @@ def build_parser() -> argparse.ArgumentParser:
     tra.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS), help="the filter to attack")
     tra.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm")
     tra.add_argument("--scenario", default="paper")
-    tra.add_argument("--instance-seed", type=int, default=44, help="seed of the scenario instance (default 44)")
-    tra.add_argument("--timesteps", type=int, default=100_000)
-    tra.add_argument("--n-envs", type=int, default=None, help="networks per batch (default: the config's)")
+    tra.add_argument("--instance-seed", type=_count(0), default=44, help="seed of the scenario instance (default 44)")
+    tra.add_argument(
+        "--timesteps",
+        type=_count(1),
+        default=100_000,
+        help="total training steps, a target counted from 0 (default 100000)",
+    )
+    tra.add_argument("--n-envs", type=_count(1), default=None, help="networks per batch (default: the config's)")
     tra.add_argument("--mode", choices=["joint", "shared"], default=None)
-    tra.add_argument("--seed", type=int, default=0)
+    tra.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
     tra.add_argument("--out", type=Path, default=Path("runs/train"))
     tra.add_argument("--config", type=Path, default=None, help="YAML merged over the algorithm's defaults")
     tra.add_argument(
@@ -129,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
     st.add_argument("--scenario", default="paper", help="paper, or isotropic (where every filter's R* applies)")
     st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
-    st.add_argument("--seed", type=int, default=44)
+    st.add_argument("--seed", type=_count(0), default=44, help="instance and training seed (default 44)")
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
     st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (about a minute per filter)")
@@ -145,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
 
         tune_allocator()
     try:
+        _check_outputs(args)
         if args.command == "reproduce":
             from redgraf_env.train.reproduce import reproduce
 
@@ -231,7 +299,13 @@ def main(argv: list[str] | None = None) -> int:
                 whitebox=args.whitebox,
             )
     except ConfigurationError as err:
+        if args.debug:
+            raise
         raise SystemExit(f"redgraf: configuration error: {err}") from None
+    except KeyboardInterrupt:
+        hint = f"; continue with: redgraf train ... --out {args.out} --resume" if args.command == "train" else ""
+        print(f"redgraf: interrupted{hint}", file=sys.stderr)
+        return 130
     return 0
 
 

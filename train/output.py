@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from rich.console import Console
 
+from redgraf_env.io import atomic_write, to_json
+
 
 def write_json(path: Path | None, payload: dict, console: Console) -> None:
-    """Write ``payload`` as indented JSON to ``path`` (creating its folder) and say so; nothing when path is None."""
+    """Write ``payload`` as indented strict JSON to ``path``, atomically, and say so; nothing when path is None."""
     if path is None:
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(payload, indent=2))
+    atomic_write(path, to_json(payload))
     console.print(f"wrote {path}")
 
 

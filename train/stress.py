@@ -9,7 +9,6 @@ exceeds 2R*); its trajectory is then saved for inspection.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from rich.table import Table
 from redgraf_env.checks import check_setup
 from redgraf_env.evaluation import Evaluation, evaluate, strongest_attack, violations
 from redgraf_env.instance import resolve_scenario
+from redgraf_env.io import atomic_write, to_json
 from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
 
@@ -278,7 +278,7 @@ def stress(
         )
     console.print(table)
     ratio_figure(report, out / "ratio.png")
-    (out / "report.md").write_text(_markdown(report, scenario, budget, seed))
+    atomic_write(out / "report.md", _markdown(report, scenario, budget, seed))
     payload = {
         "scenario": scenario if instance is None else None,
         "instance": None if instance is None else str(instance),
@@ -286,7 +286,7 @@ def stress(
         "seed": seed,
         "algorithms": report,
     }
-    (out / "results.json").write_text(json.dumps(payload, indent=2, default=str))
+    atomic_write(out / "results.json", to_json(payload))
     console.print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'ratio.png'}")
     write_json(json_path, payload, console)
     return payload

@@ -27,6 +27,7 @@ from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, scenario_of
+from redgraf_env.io import atomic_write, to_json
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -73,12 +74,6 @@ def _scalar(text: str) -> Any:
         except ValueError:
             return value
     return value
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # --- environment, model and their persistence ----------------------------------------------------------------------
@@ -151,7 +146,7 @@ def save_checkpoint(root: Path, model, env, off_policy: bool) -> Path:
     name = f"step-{model.num_timesteps:010d}"
     save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True)
     previous = (ckpts / "latest").read_text().strip() if (ckpts / "latest").exists() else None
-    _atomic_write(ckpts / "latest", name)
+    atomic_write(ckpts / "latest", name)
     for old in ckpts.glob("step-*"):
         if old.name not in (name, previous):
             shutil.rmtree(old, ignore_errors=True)
@@ -230,11 +225,11 @@ def _callback(root: Path, config: dict, off_policy: bool):
                     if value is not None:
                         self.logger.record(f"eval/{key}", value["mean"])
                 with open(root / "evaluations.jsonl", "a") as fh:
-                    fh.write(json.dumps({"timesteps": t, **summary}) + "\n")
+                    fh.write(to_json({"timesteps": t, **summary}, indent=None) + "\n")
                 if summary["max_dist"]["mean"] > self.best:
                     self.best = summary["max_dist"]["mean"]
                     save_bundle(root / "best", self.model, self.model.get_env())
-                    _atomic_write(root / "best" / "eval.json", json.dumps({"timesteps": t, **summary}, indent=2))
+                    atomic_write(root / "best" / "eval.json", to_json({"timesteps": t, **summary}))
             if t >= self.next_ckpt:
                 self.next_ckpt += config["checkpoint_freq"]
                 save_checkpoint(root, self.model, self.model.get_env(), off_policy)
@@ -244,7 +239,7 @@ def _callback(root: Path, config: dict, off_policy: bool):
             t = self.model.num_timesteps
             if t - self.last_status >= 1000:
                 self.last_status = t
-                _atomic_write(root / "status.json", json.dumps({"timesteps": t, "best": self.best}))
+                atomic_write(root / "status.json", to_json({"timesteps": t, "best": self.best}))
 
     return RunCallback()
 
@@ -297,7 +292,7 @@ def train(
         config["env"]["robustness_check"] = robustness_check
         scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
         out.mkdir(parents=True, exist_ok=True)
-        _atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
+        atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     off_policy = config["algo"] in OFF_POLICY
     if resume:
         model, env, start = load_checkpoint(out, config, tb)
@@ -317,6 +312,6 @@ def train(
         "best_max_dist": callback.best,
         "config": config,
     }
-    _atomic_write(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    atomic_write(out / "summary.json", to_json(summary))
     console.print(f"trained {config['algo']} against {config['algorithm']} for {model.num_timesteps:,} steps: {out}")
     return summary

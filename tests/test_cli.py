@@ -1,0 +1,61 @@
+"""The command line refuses bad numbers and unwritable outputs before computing, and writes strict, atomic JSON."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from redgraf_env.train.cli import main
+
+from redgraf_env.io import atomic_write, check_writable, to_json
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["attack", "--steps", "0"],
+        ["attack", "--episodes", "-5"],
+        ["reproduce", "--steps", "-5"],
+        ["reproduce", "--rounds", "0"],
+        ["reproduce", "--alpha", "inf"],
+        ["reproduce", "--alpha", ""],
+        ["reproduce", "--algorithms", ","],
+        ["train", "--timesteps", "-5"],
+        ["train", "--n-envs", "2.5"],
+        ["graph", "--time-limit", "-1"],
+        ["bench", "--batch", "0"],
+        ["attack", "--seed", "1.5"],
+    ],
+)
+def test_bad_numbers_are_refused(argv, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2 and "error: argument" in capsys.readouterr().err
+
+
+def test_outputs_are_checked_first(tmp_path):
+    with pytest.raises(SystemExit, match="is a folder"):
+        main(["attack", "--json", str(tmp_path)])
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(SystemExit, match="is a file"):
+        main(["reproduce", "--out", str(tmp_path / "file")])
+    with pytest.raises(SystemExit, match="names no attack"):
+        main(["attack", "--attack", ","])
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and "redgraf" in capsys.readouterr().out
+
+
+def test_strict_atomic_json(tmp_path):
+    text = to_json({"a": float("nan"), "b": [np.float32(1.5), -np.inf], "c": np.arange(2), "d": tmp_path})
+    assert json.loads(text) == {"a": None, "b": [1.5, None], "c": [0, 1], "d": str(tmp_path)}
+    path = atomic_write(tmp_path / "sub" / "out.json", text)
+    assert path.read_text() == text and [p.name for p in path.parent.iterdir()] == ["out.json"]
+    from redgraf_env.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="is a file, not a folder"):
+        check_writable(path / "inner.json", "--json")
