@@ -340,7 +340,8 @@ def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -
         byz_out = first.graph.adjacency[:, first.byzantine] & first.regular[:, None]
         max_receivers = int(byz_out.sum(axis=0).max())
         base = bind(sim, max_receivers)
-    spec = replace(SCENARIOS[options.scenario], **options.scenario_options, max_byzantine=n_agents) if fresh else None
+    recipe = {**options.scenario_options, "max_byzantine": n_agents}
+    spec = replace(SCENARIOS[options.scenario], **recipe) if fresh else None
     no_bound = base is not None and not np.isfinite(base.radius_factor).any()
     infos = tuple(k for k in options.infos if not (k == "ratio_R" and no_bound))
     return Game(
