@@ -40,6 +40,8 @@ class TorchCodec:
         net = sim.net
         game = make_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=mode), net.batch, first=net.scenarios[0])
         inst = bind(sim, game.max_receivers)
+        self.game, self.regular_nodes = game, torch.as_tensor(inst.regular_nodes)
+        self.r_star, self.out_mask = torch.as_tensor(inst.r_star), torch.as_tensor(inst.out_mask, dtype=torch.float64)
         self.mode, self.scale, self.d, self.shape = mode, scale, net.d, (net.batch, net.n, net.max_in_degree, net.d)
         self.edges = tuple(torch.as_tensor(e) for e in inst.edges)
         senders, count = net.honest_senders
@@ -57,7 +59,22 @@ class TorchCodec:
         member = self.member[..., None, :]
         spread = torch.where(member, S, -math.inf).amax(-1) - torch.where(member, S, math.inf).amin(-1)
         out = torch.zeros(self.shape, dtype=values.dtype)
-        return out.index_put((b, recv, slot), rows[ag] * spread[b, recv])
+        act = rows[ag] if rows.dim() == 2 else rows[b, ag]
+        return out.index_put((b, recv, slot), act * spread[b, recv])
+
+    def observe(self, x: torch.Tensor, y: torch.Tensor | None, k: int) -> torch.Tensor:
+        """The game's joint omniscient observation (``redgraf_env.game.observe``) of torch states at step k (the
+        time feature read as k mod horizon, as ``PolicyAttack`` does)."""
+        B = x.shape[0]
+        idx = torch.arange(B)[:, None]
+        parts = [
+            ((v[idx, self.regular_nodes] - self.x_star[:, None]) / self.r_star[:, None, None])
+            for v in (x, y)
+            if v is not None
+        ]
+        states = torch.cat([p.reshape(B, -1) for p in parts], dim=1).clamp(-1e6, 1e6)
+        t = torch.full((B, 1), (k % self.game.options.horizon) / self.game.options.horizon, dtype=x.dtype)
+        return torch.cat([states, self.out_mask.reshape(B, -1), t], dim=1)
 
     def messages(self, values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
         """(B, N, d) channel states and (A, d) actions in [-1, 1] -> (B, N, K, d) messages."""
@@ -66,7 +83,7 @@ class TorchCodec:
         values = torch.where(self.regular[..., None], values, 0.0)
         S = values[torch.arange(B)[:, None, None], self.senders].transpose(-1, -2)  # (B, N, d, M)
         member = self.member[..., None, :]
-        act = rows[ag]  # (E, d)
+        act = rows[ag] if rows.dim() == 2 else rows[b, ag]  # (E, d): one row per agent, or per network and agent
         if self.mode == "oriented":
             lo = torch.where(member, S, math.inf).amin(-1)[b, recv]
             hi = torch.where(member, S, -math.inf).amax(-1)[b, recv]
@@ -106,13 +123,16 @@ class WhiteBox(Attack):
         restarts: tuple[float, ...] = (0.0, 0.999),
         bases: tuple[str, ...] = ("stealth", "mimic"),
         soft: float = 0.05,
+        policy: bool = True,
+        policy_lr: float = 3e-3,
         seed: int = 0,
     ) -> None:
         if codec not in CODECS:
             raise ValueError(f"codec must be one of {CODECS}, got {codec!r}")
         self.codec, self.horizon, self.iterations, self.batch = codec, horizon, iterations, batch
         self.lr, self.tau, self.restarts, self.soft, self.seed = lr, tau, restarts, soft, seed
-        self.bases = bases
+        self.bases, self.policy, self.policy_lr = bases, policy, policy_lr
+        self.policy_net: torch.nn.Module | None = None
         self.theta: np.ndarray | None = None
         self.history: list[list[float]] = []
         self.seconds = 0.0
@@ -129,10 +149,11 @@ class WhiteBox(Attack):
         regular = search.net.regular[..., None]
         for k in range(self.horizon):
             d = codec.d
-            if plan is None:
-                rows = torch.tanh(theta[k])
-                mx = codec.messages(x, rows[:, :d])
-                my = codec.messages(y, rows[:, d:]) if dyn.has_y else None
+            if plan is None or isinstance(plan, torch.nn.Module):
+                rows = torch.tanh(theta[k]) if plan is None else torch.tanh(plan(codec.observe(x, y, k)))
+                rows = rows if plan is None else rows.reshape(x.shape[0], -1, 2 * d if dyn.has_y else d)
+                mx = codec.messages(x, rows[..., :d])
+                my = codec.messages(y, rows[..., d:]) if dyn.has_y else None
             else:
                 np_state = State(
                     np.where(regular, x.detach().numpy(), np.nan),
@@ -189,9 +210,46 @@ class WhiteBox(Attack):
                 candidates.append((base_name, best))
                 self.plans.append((label, True))
             self.history.append(curve)
+        if self.policy:
+            candidates += self._fit_policy(dyn, codec, search, net_t, gen, n_agents, d_msg)
         self.exact_scores = [self._exact(search, plan) for plan in candidates]
         self.seconds = time.perf_counter() - start
         return candidates[int(np.argmax(self.exact_scores))]
+
+    def _fit_policy(self, dyn, codec, search, net_t, gen, n_agents: int, d_msg: int) -> list[tuple[str, object]]:
+        """The closed-loop variant: an MLP (64, 64, tanh) of the game's joint observation whose tanh output is every
+        agent's row, trained by backpropagation through the unrolled dynamics (the analytic policy gradient), started
+        at the codec's constant 0.999 (last layer 0, bias atanh(0.999)). Returns the start and the trained policy."""
+        import copy
+
+        n_obs = codec.game.obs_size(joint=True)
+        net = torch.nn.Sequential(
+            torch.nn.Linear(n_obs, 64),
+            torch.nn.Tanh(),
+            torch.nn.Linear(64, 64),
+            torch.nn.Tanh(),
+            torch.nn.Linear(64, n_agents * d_msg),
+        ).double()
+        torch.nn.init.zeros_(net[-1].weight)
+        torch.nn.init.constant_(net[-1].bias, math.atanh(0.999))
+        start = copy.deepcopy(net)
+        opt = torch.optim.Adam(net.parameters(), lr=self.policy_lr)
+        curve, best, best_score = [], copy.deepcopy(net), -math.inf
+        for it in range(self.iterations):
+            s0 = search.init(np.random.default_rng([self.seed, it]))
+            x0 = torch.as_tensor(np.nan_to_num(s0.x))
+            y0 = None if s0.y is None else torch.as_tensor(np.nan_to_num(s0.y))
+            score = self._objective(dyn, codec, net, None, x0, y0, net_t, gen, search)
+            opt.zero_grad()
+            (-score).backward()
+            opt.step()
+            curve.append(score.item())
+            if score.item() > best_score:
+                best_score, best = score.item(), copy.deepcopy(net)
+        self.history.append(curve)
+        self.plans += [("policy", False), ("policy", True)]
+        self.policy_net = best
+        return [("policy", start), ("policy", best)]
 
     def _exact(self, search: Simulator, plan: tuple[str | None, np.ndarray]) -> float:
         """Steady max_i ||x_i - x*|| of a plan under the exact simulator on the search episodes."""
@@ -229,11 +287,12 @@ class _Replay:
     """Plays a plan: with no base, a schedule (T, A, d_msg) of rows in [-1, 1] through the game's codec; with a base
     attack, its messages plus schedule[k] * range_r per receiver. The last row after T steps."""
 
-    def __init__(self, codec: str, base: str | None, schedule: np.ndarray) -> None:
+    def __init__(self, codec: str, base: str | None, schedule) -> None:
         from redgraf_env.agents import make_attack
 
         self.codec, self.schedule = codec, schedule
-        self.base = None if base is None else make_attack(base)
+        self.base = None if base in (None, "policy") else make_attack(base)
+        self.closed_loop = base == "policy"  # schedule is then the policy network
         self._bound = None
 
     def reset(self, sim, state, rng) -> None:
@@ -244,8 +303,18 @@ class _Replay:
         if self._bound is None or self._bound[0] is not sim:
             options = EnvOptions(algorithm=sim.algorithm.name, action_mode=self.codec)
             game = make_game(options, sim.net.batch, first=sim.net.scenarios[0])
-            self._bound = (sim, game, bind(sim, game.max_receivers))
-        _, game, inst = self._bound
+            torch_codec = TorchCodec(sim, self.codec) if self.closed_loop else None
+            self._bound = (sim, game, bind(sim, game.max_receivers), torch_codec)
+        _, game, inst, torch_codec = self._bound
+        if self.closed_loop:
+            obs = torch_codec.observe(
+                torch.as_tensor(np.nan_to_num(state.x)),
+                None if state.y is None else torch.as_tensor(np.nan_to_num(state.y)),
+                state.k,
+            )
+            with torch.no_grad():
+                rows = torch.tanh(self.schedule(obs)).numpy().reshape(sim.net.batch, game.n_agents, 1, game.d_msg)
+            return decode(game, inst, state, rows)
         rows = self.schedule[min(state.k, len(self.schedule) - 1)]
         if self.base is None:
             actions = np.broadcast_to(rows[None, :, None, :], (sim.net.batch, game.n_agents, 1, game.d_msg))

@@ -109,9 +109,26 @@ def test_whitebox_keeps_its_best_start_and_respects_r_star():
     for algorithm in ("cwtm", "sdmmfd"):
         wb = make_attack("whitebox", horizon=40, iterations=3, batch=2, restarts=(0.0, 0.999), bases=("stealth",))
         ev = evaluate(iso, algorithm, wb, episodes=2, steps=40, seed=44)
-        assert len(wb.exact_scores) == 6 and len(wb.history) == 3 and wb.seconds > 0
+        assert len(wb.exact_scores) == 8 and len(wb.history) == 4 and wb.seconds > 0  # 2 + 1 bases, the policy
         search = Simulator(
             [iso] * 2, algorithm
         )  # the schedule played is the candidate the exact simulator ranked first
         assert wb._exact(search, wb.theta) == pytest.approx(max(wb.exact_scores), rel=1e-12)
         assert np.isfinite(ev.R_star).all() and not violations(ev).any()
+
+
+def test_torch_observation_equals_the_games(paper44):
+    from redgraf_env.agents.whitebox import TorchCodec
+    from redgraf_env.game import GameState, observe
+
+    sim = Simulator([paper44] * 2, "sdfd")
+    state = sim.init(np.random.default_rng(5))
+    codec = TorchCodec(sim, "quantile")
+    game, inst = codec.game, None
+    from redgraf_env.game import bind
+
+    inst = bind(sim, game.max_receivers)
+    t = np.full(2, 7 % game.options.horizon)
+    ours = observe(game, GameState(inst, state, t, np.zeros(2)), joint=True)
+    theirs = codec.observe(torch.as_tensor(np.nan_to_num(state.x)), torch.as_tensor(np.nan_to_num(state.y)), 7)
+    np.testing.assert_allclose(theirs.numpy(), ours, rtol=1e-6, atol=1e-6)  # float32 observations
