@@ -119,6 +119,7 @@ def test_whitebox_keeps_its_best_start_and_respects_r_star():
 
 def test_torch_observation_equals_the_games(paper44):
     from redgraf_env.agents.whitebox import TorchCodec
+
     from redgraf_env.game import GameState, observe
 
     sim = Simulator([paper44] * 2, "sdfd")
