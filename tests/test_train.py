@@ -150,3 +150,25 @@ def test_stress_smoke(tmp_path, monkeypatch):
     for name in ("report.md", "results.json", "ratio.png", "curves_cwtm.png"):
         assert (out / name).stat().st_size > 100
     assert make_scenario("isotropic", seed=44).r_star > 0
+
+
+def test_a_run_folder_is_never_mixed(tmp_path):
+    out = tmp_path / "run"
+    every = ("--set", "checkpoint_freq=64", "--set", "hyperparams.n_steps=16", "--set", "hyperparams.batch_size=16")
+    assert main(train_args(out, 256, *every)) == 0
+    with pytest.raises(SystemExit, match="already holds a run"):
+        main(train_args(out, 256, *every))
+    target = yaml_target(out)
+    assert main(["train", "--resume", "--out", str(out), "--no-progress"]) == 0  # keeps the recorded target
+    assert yaml_target(out) == target == 256
+    assert main([*train_args(out, 512, *every), "--overwrite"]) == 0 and yaml_target(out) == 512
+    (tmp_path / "stress").mkdir()
+    (tmp_path / "stress" / "old.json").write_text("{}")
+    with pytest.raises(SystemExit, match="already holds a stress run"):
+        main(["stress", "--out", str(tmp_path / "stress")])
+
+
+def yaml_target(out):
+    import yaml
+
+    return yaml.safe_load((out / "config.yaml").read_text())["timesteps"]

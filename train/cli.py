@@ -176,8 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     tra.add_argument(
         "--timesteps",
         type=_count(1),
-        default=100_000,
-        help="total training steps, a target counted from 0 (default 100000)",
+        default=None,
+        help="total training steps, a target counted from 0 (default 100000; --resume keeps the run's own)",
     )
     tra.add_argument("--n-envs", type=_count(1), default=None, help="networks per batch (default: the config's)")
     tra.add_argument("--mode", choices=["joint", "shared"], default=None)
@@ -188,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. hyperparams.n_steps=64"
     )
     tra.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/latest")
+    tra.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a run")
     tra.add_argument("--no-progress", action="store_true", help="no progress bar")
     _instance(tra)
     _allow_weak_graph(tra)
@@ -200,6 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
     st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (about a minute per filter)")
+    st.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a stress run")
     _instance(st)
     _allow_weak_graph(st)
     return parser
@@ -283,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
                 progress_bar=not args.no_progress,
                 instance=args.instance,
                 robustness_check=args.robustness_check,
+                overwrite=args.overwrite,
             )
         elif args.command == "stress":
             from redgraf_env.train.stress import stress
@@ -297,6 +300,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.robustness_check,
                 instance=args.instance,
                 whitebox=args.whitebox,
+                overwrite=args.overwrite,
             )
     except ConfigurationError as err:
         if args.debug:

@@ -22,6 +22,7 @@ from rich.panel import Panel
 from rich.table import Table
 
 from redgraf_env.checks import check_setup
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, evaluate, strongest_attack, violations
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
@@ -233,10 +234,21 @@ def stress(
     robustness_check: str = "strict",
     instance: Path | None = None,
     whitebox: bool = False,
+    overwrite: bool = False,
     console: Console | None = None,
 ) -> dict:
+    """Stress-test every algorithm into ``out``, a fresh folder: one that holds files is refused unless ``overwrite``
+    (which deletes it first), so a report never mixes two runs."""
+    import shutil
+
     console = console or make_console()
     plan = BUDGETS[budget]
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigurationError(
+                f"{out} already holds a stress run: give another --out, or --overwrite to replace it"
+            )
+        shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
     report = {}
     for alg in algorithms:

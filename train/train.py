@@ -248,7 +248,7 @@ def train(
     algorithm: str = "cwtm",
     algo: str = "ppo",
     scenario: str = "paper",
-    timesteps: int = 100_000,
+    timesteps: int | None = None,
     n_envs: int | None = None,
     mode: str | None = None,
     seed: int = 0,
@@ -261,8 +261,13 @@ def train(
     console: Console | None = None,
     instance: Path | None = None,
     robustness_check: str = "strict",
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
+
+    ``timesteps`` is the run's total target (default 100,000); ``resume`` keeps the recorded target unless given. A new
+    run refuses a folder that holds one (its best model would be mixed with the new run's) unless ``overwrite``, which
+    deletes it first.
 
     ``instance``: an instance file (``redgraf_env.instance``) in place of ``scenario`` and ``instance_seed``; it is
     recorded as the environment option ``env.instance`` (an absolute path). ``robustness_check`` is recorded as
@@ -277,8 +282,17 @@ def train(
         if not (out / "config.yaml").exists():
             raise ConfigurationError(f"--resume: {out} holds no run (no config.yaml); start without --resume")
         config = yaml.safe_load((out / "config.yaml").read_text())
-        config["timesteps"] = timesteps
+        if timesteps is not None:
+            config["timesteps"] = timesteps
+            atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     else:
+        if out.exists() and any(out.iterdir()):
+            if not overwrite:
+                raise ConfigurationError(
+                    f"{out} already holds a run: continue it with --resume, or replace it with --overwrite"
+                )
+            shutil.rmtree(out)
+        timesteps = 100_000 if timesteps is None else timesteps
         config = load_config(algo, config_file, overrides)
         config.update(
             algorithm=algorithm, scenario=scenario, seed=seed, instance_seed=instance_seed, timesteps=timesteps
