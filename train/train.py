@@ -327,5 +327,14 @@ def train(
         "config": config,
     }
     atomic_write(out / "summary.json", to_json(summary))
-    console.print(f"trained {config['algo']} against {config['algorithm']} for {model.num_timesteps:,} steps: {out}")
+    done = model.num_timesteps - start
+    best = (
+        "no evaluation yet"
+        if not np.isfinite(callback.best)
+        else f"best evaluation max_i ||x_i - x*|| {callback.best:.4g}"
+    )
+    console.print(
+        f"trained {config['algo']} against {config['algorithm']}: {done:,} steps this call, {model.num_timesteps:,} in "
+        f"all (target {config['timesteps']:,}); {best}; {out}"
+    )
     return summary
