@@ -193,19 +193,15 @@ class WhiteBox(Attack):
             candidates.append((base_name, schedule(theta).numpy().copy()))  # theta moves in place
             self.plans.append((label, False))
             theta.requires_grad_(True)
-            opt = torch.optim.Adam([theta], lr=self.lr)
-            curve, best, best_score = [], None, -math.inf
-            for it in range(self.iterations):
-                s0 = search.init(np.random.default_rng([self.seed, it]))
-                x0 = torch.as_tensor(np.nan_to_num(s0.x))
-                y0 = None if s0.y is None else torch.as_tensor(np.nan_to_num(s0.y))
-                score = self._objective(dyn, codec, plan, theta, x0, y0, net_t, gen, search)
-                opt.zero_grad()
-                (-score).backward()
-                opt.step()
-                curve.append(score.item())
-                if score.item() > best_score:
-                    best_score, best = score.item(), schedule(theta.detach()).numpy().copy()
+            curve, best = self._ascend(
+                [theta],
+                self.lr,
+                search,
+                lambda x0, y0, plan=plan, theta=theta: self._objective(
+                    dyn, codec, plan, theta, x0, y0, net_t, gen, search
+                ),
+                lambda theta=theta, schedule=schedule: schedule(theta.detach()).numpy().copy(),
+            )
             if best is not None:
                 candidates.append((base_name, best))
                 self.plans.append((label, True))
@@ -215,6 +211,24 @@ class WhiteBox(Attack):
         self.exact_scores = [self._exact(search, plan) for plan in candidates]
         self.seconds = time.perf_counter() - start
         return candidates[int(np.argmax(self.exact_scores))]
+
+    def _ascend(self, params, lr: float, search: Simulator, objective, snapshot):
+        """Adam on ``params`` for ``iterations`` steps, each scoring ``objective(x0, y0)`` on fresh search episodes;
+        returns the objective per step and ``snapshot()`` of the parameters that scored best (None without steps)."""
+        opt = torch.optim.Adam(params, lr=lr)
+        curve, best, best_score = [], None, -math.inf
+        for it in range(self.iterations):
+            s0 = search.init(np.random.default_rng([self.seed, it]))
+            x0 = torch.as_tensor(np.nan_to_num(s0.x))
+            y0 = None if s0.y is None else torch.as_tensor(np.nan_to_num(s0.y))
+            score = objective(x0, y0)
+            if score.item() > best_score:  # the parameters that gave this score, before the update
+                best_score, best = score.item(), snapshot()
+            opt.zero_grad()
+            (-score).backward()
+            opt.step()
+            curve.append(score.item())
+        return curve, best
 
     def _fit_policy(self, dyn, codec, search, net_t, gen, n_agents: int, d_msg: int) -> list[tuple[str, object]]:
         """The closed-loop variant: an MLP (64, 64, tanh) of the game's joint observation whose tanh output is every
@@ -233,19 +247,14 @@ class WhiteBox(Attack):
         torch.nn.init.zeros_(net[-1].weight)
         torch.nn.init.constant_(net[-1].bias, math.atanh(0.999))
         start = copy.deepcopy(net)
-        opt = torch.optim.Adam(net.parameters(), lr=self.policy_lr)
-        curve, best, best_score = [], copy.deepcopy(net), -math.inf
-        for it in range(self.iterations):
-            s0 = search.init(np.random.default_rng([self.seed, it]))
-            x0 = torch.as_tensor(np.nan_to_num(s0.x))
-            y0 = None if s0.y is None else torch.as_tensor(np.nan_to_num(s0.y))
-            score = self._objective(dyn, codec, net, None, x0, y0, net_t, gen, search)
-            opt.zero_grad()
-            (-score).backward()
-            opt.step()
-            curve.append(score.item())
-            if score.item() > best_score:
-                best_score, best = score.item(), copy.deepcopy(net)
+        curve, best = self._ascend(
+            list(net.parameters()),
+            self.policy_lr,
+            search,
+            lambda x0, y0: self._objective(dyn, codec, net, None, x0, y0, net_t, gen, search),
+            lambda: copy.deepcopy(net),
+        )
+        best = start if best is None else best
         self.history.append(curve)
         self.plans += [("policy", False), ("policy", True)]
         self.policy_net = best
