@@ -207,7 +207,6 @@ class Instances:
     agent_nodes: np.ndarray  # (B, A) the Byzantine node of each agent
     regular_nodes: np.ndarray  # (B, R)
     receivers: np.ndarray  # (B, A, rows_max) regular out-neighbours, increasing, padded
-    receiver_valid: np.ndarray  # (B, A, rows_max)
     edges: tuple[np.ndarray, ...]  # (b, agent, row, receiver, slot) of every real Byzantine -> regular edge
     out_mask: np.ndarray  # (B, A, R) the agent's out-neighbours among the regular nodes
     visible: np.ndarray  # (B, A, R) regular nodes whose states the agent's receivers see
@@ -245,7 +244,6 @@ def bind(sim: Simulator, max_receivers: int) -> Instances:
         agent_nodes=agent_nodes,
         regular_nodes=regular_nodes,
         receivers=receivers,
-        receiver_valid=valid,
         edges=(b, a, r, receivers[b, a, r], slot[b, a, r]),
         out_mask=out_mask,
         visible=out_mask | hears,

@@ -381,7 +381,7 @@ def _regular_mean(x: np.ndarray, regular: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def regular_dists(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
+def _regular_dists(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
     """||x_i - centre_b|| for every regular node, 0 on Byzantine rows: x (B, N, d), centre (B, d) -> (B, N)."""
     B, N, d = x.shape
     out = np.zeros((B, N))
@@ -398,7 +398,7 @@ def regular_dists(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.
 
 def regular_max_dist(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np.ndarray:
     """max over regular i of ||x_i - centre|| per network: x (B, N, d), centre (B, d)."""
-    return regular_dists(np.asarray(x, dtype=float), np.asarray(centre, dtype=float), regular).max(axis=1)
+    return _regular_dists(np.asarray(x, dtype=float), np.asarray(centre, dtype=float), regular).max(axis=1)
 
 
 @njit(cache=True)
