@@ -10,7 +10,8 @@ Byzantine agents that may tell every receiver something different. B networks ad
 The core is functional, like gymnax: ``make_game(options, n_envs)`` builds the immutable ``Game`` (options, shapes,
 the default instance); ``reset(game, rng)`` returns a ``GameState``; ``step(game, state, actions, rng)`` returns
 ``(state, reward, truncated, info)``; ``observe(game, state, joint)`` the observations; ``decode(game, inst, sim_state,
-actions)`` the action codec. No function keeps hidden state: randomness comes only from the ``rng`` passed in. The
+actions)`` the action codec. No function keeps hidden state (``step`` decodes into a scratch inbox of the ``Instances``
+that nothing returned refers to): randomness comes only from the ``rng`` passed in. The
 PettingZoo, Gymnasium and SB3 views (``redgraf_env.views``) only translate spaces, seeds and infos.
 
 ## Action Space
@@ -212,6 +213,7 @@ class Instances:
     visible: np.ndarray  # (B, A, R) regular nodes whose states the agent's receivers see
     r_star: np.ndarray  # (B,) radius of the minimum enclosing ball of the regular x_i*
     radius_factor: np.ndarray  # (B,) R* / r_c (NaN where R* does not apply)
+    inbox: tuple[np.ndarray, ...]  # step's scratch (B, N, K, d) per channel: only the edges' slots are ever written
 
     @property
     def scenarios(self) -> tuple[Scenario, ...]:
@@ -249,6 +251,7 @@ def bind(sim: Simulator, max_receivers: int) -> Instances:
         visible=out_mask | hears,
         r_star=np.array([s.r_star for s in scenarios]),
         radius_factor=np.array([radius_factor(s, alg, sim.alpha) for s in scenarios]),
+        inbox=tuple(np.zeros((B, net.n, net.max_in_degree, net.d)) for _ in range(2 if sim.has_y else 1)),
     )
 
 
@@ -370,13 +373,13 @@ def fresh_scenario(game: Game, rng: np.random.Generator) -> Scenario:
 @dataclass(frozen=True, eq=False)
 class GameState:
     """The batch at agent step ``t``: the networks played, the simulator state, the reward quantity of that state
-    (for ``delta``) and the messages of the last step (for rendering)."""
+    (for ``delta``) and the x messages of the last step in the slots the filters read (for rendering)."""
 
     inst: Instances
     sim: State
     t: np.ndarray  # (B,)
     last: np.ndarray  # (B,)
-    messages: Messages | None = None
+    sent: np.ndarray | None = None  # (S, d): messages.x at ``net.byzantine_slot_index``, as sent
 
 
 def reset(game: Game, rng: np.random.Generator, state: GameState | None = None, envs=None) -> GameState:
@@ -492,15 +495,21 @@ def _spread_codec(
             out[b, r, eslot[e], c] = m + half_scale * a * spread[b, r, c]
 
 
-def decode(game: Game, inst: Instances, state: State, actions: np.ndarray) -> Messages:
-    """The action codec: (B, A, rows, d_msg) actions in [-1, 1] -> per-slot Byzantine messages of ``inst.sim``."""
+def decode(
+    game: Game, inst: Instances, state: State, actions: np.ndarray, out: tuple[np.ndarray, ...] | None = None
+) -> Messages:
+    """The action codec: (B, A, rows, d_msg) actions in [-1, 1] -> per-slot Byzantine messages of ``inst.sim``.
+
+    ``out``: (B, N, K, d) inboxes to write into, one per channel (``inst.inbox`` in ``step``: a fresh 1.4 MB array
+    per step costs more page faults than the codec's arithmetic); only the edges' slots are written, the others keep
+    their values. By default fresh zero inboxes, so the result can be kept."""
     opt, net, d = game.options, inst.sim.net, game.d
     B = net.batch
     actions = np.ascontiguousarray(actions, dtype=np.float64)
     b, ag, r, recv, slot = inst.edges
-    out = []
-    for c, values in enumerate([state.x] + ([state.y] if game.has_y else [])):
-        inbox = np.zeros((B, net.n, net.max_in_degree, d))
+    channels = [state.x] + ([state.y] if game.has_y else [])
+    inboxes = out or tuple(np.zeros((B, net.n, net.max_in_degree, d)) for _ in channels)
+    for c, (values, inbox) in enumerate(zip(channels, inboxes, strict=True)):
         if opt.action_mode in ("box", "oriented"):
             mid, spread = honest_spread(net, values)
             oriented = opt.action_mode == "oriented"
@@ -512,8 +521,7 @@ def decode(game: Game, inst: Instances, state: State, actions: np.ndarray) -> Me
             else:
                 msg = net.x_star[b] + opt.radius * inst.r_star[b, None] * rows[b, ag, r, c * d : (c + 1) * d]
             inbox[b, recv, slot] = msg
-        out.append(inbox)
-    return Messages(out[0], out[1] if game.has_y else None)
+    return Messages(inboxes[0], inboxes[1] if game.has_y else None)
 
 
 # --- reward, infos, observations -------------------------------------------------------------------------------------
@@ -579,7 +587,7 @@ class _Measures:
         net, sim = self.net, self.inst.sim
         match key:
             case "dist":
-                return self._get(key, lambda: np.linalg.norm(self.xbar() - net.x_star, axis=-1))
+                return self._get(key, lambda: np.sqrt(np.square(self.xbar() - net.x_star).sum(-1)))
             case "gap":
                 return self._get(key, lambda: net.average_value(self.xbar()) - net.f_star)
             case "max_dist":
@@ -606,9 +614,12 @@ class _Measures:
 def step(
     game: Game, state: GameState, actions: np.ndarray, rng: np.random.Generator
 ) -> tuple[GameState, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-    """Advance every network with (B, A, action_size) agent actions: (state, reward, truncated, info)."""
+    """Advance every network with (B, A, action_size) agent actions: (state, reward, truncated, info).
+
+    The messages are decoded into the scratch ``state.inst.inbox`` (nothing returned refers to it), so two threads
+    must not step states of one ``Instances`` at once."""
     actions = structured_actions(game, check_actions(game, actions))
-    return step_messages(game, state, decode(game, state.inst, state.sim, actions), rng)
+    return step_messages(game, state, decode(game, state.inst, state.sim, actions, out=state.inst.inbox), rng)
 
 
 def step_messages(
@@ -621,7 +632,9 @@ def step_messages(
     reward = quantity - state.last if game.options.delta else quantity
     info = {k: sim_info[k] if k in ("rejected", "clipped") else m.metric(k) for k in game.infos}
     t = state.t + 1
-    return GameState(state.inst, nxt, t, quantity, messages), reward, t >= game.options.horizon, info
+    net = state.inst.sim.net
+    sent = np.take(np.asarray(messages.x).reshape(-1, net.d), net.byzantine_slot_index, axis=0)  # 9x faster than []
+    return GameState(state.inst, nxt, t, quantity, sent), reward, t >= game.options.horizon, info
 
 
 @njit(cache=True)

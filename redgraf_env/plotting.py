@@ -81,9 +81,8 @@ def render_game(game, state, b: int = 0) -> np.ndarray:
     R = state.inst.radius_factor[b] * r_c
     if np.isfinite(R):
         ax.add_patch(plt.Circle(centre[:2], R, fill=False, ls="--", color="C3", label="R* ball"))
-    last = state.messages
-    if last is not None:
-        pts = last.x[b][net.byzantine_slot[b, :, 1:]]
+    if state.sent is not None:
+        pts = state.sent[net.byzantine_slot_index // (net.n * net.max_in_degree) == b]
         ax.scatter(*pts[:, :2].T, s=10, c="C1", alpha=0.6, label="Byzantine messages")
     span = np.abs(s.x[b, reg, :2] - net.x_star[b, :2]).max() * 1.5 + 1e-9
     ax.set_xlim(net.x_star[b, 0] - span, net.x_star[b, 0] + span)

@@ -402,29 +402,31 @@ def regular_max_dist(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> 
 
 
 @njit(cache=True)
-def _honest_range(values: np.ndarray, senders: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per node and coordinate, min and max of ``values`` over the first ``count`` of the node's ``senders``
-    (B, N, M): (B, N, d) each."""
+def _honest_spread(
+    values: np.ndarray, senders: np.ndarray, count: np.ndarray, regular: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per regular node and coordinate, midpoint and range of ``values`` over the first ``count`` of the node's
+    ``senders`` (B, N, M): (B, N, d) each, 0 on Byzantine rows."""
     B, N, _ = senders.shape
     d = values.shape[2]
-    lo, hi = np.empty((B, N, d)), np.empty((B, N, d))
+    mid, spread = np.zeros((B, N, d)), np.zeros((B, N, d))
     for b in range(B):
         for i in range(N):
-            for c in range(d):
-                low = high = values[b, senders[b, i, 0], c]
-                for j in range(1, count[b, i]):
-                    v = values[b, senders[b, i, j], c]
-                    low = min(low, v)
-                    high = max(high, v)
-                lo[b, i, c], hi[b, i, c] = low, high
-    return lo, hi
+            if regular[b, i]:
+                for c in range(d):
+                    low = high = values[b, senders[b, i, 0], c]
+                    for j in range(1, count[b, i]):
+                        v = values[b, senders[b, i, j], c]
+                        low = min(low, v)
+                        high = max(high, v)
+                    mid[b, i, c], spread[b, i, c] = 0.5 * (low + high), high - low
+    return mid, spread
 
 
 def honest_spread(net: Network, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per receiver i and coordinate, (mid, range) of the values of S_i = regular in-neighbours of i plus i: (B, N, d)."""
-    finite = np.where(net.regular[..., None], values, 0.0)  # Byzantine rows hold NaN; no receiver reads them
-    lo, hi = _honest_range(finite, *net.honest_senders)
-    return 0.5 * (lo + hi), hi - lo
+    """Per receiver i and coordinate, (mid, range) of the values of S_i = regular in-neighbours of i plus i: (B, N, d)
+    (0 on Byzantine rows: no filter reads what they receive)."""
+    return _honest_spread(values, *net.honest_senders, net.regular)
 
 
 def random_messages(sim: Simulator, state: State, rng: np.random.Generator, scale: float = 1.2) -> Messages:

@@ -506,6 +506,22 @@ def test_step_messages_is_pure():
     assert state.t.tolist() == [0, 0]  # the input state is untouched
 
 
+def test_step_is_pure_despite_the_scratch_inbox():
+    """``step`` reuses ``inst.inbox``; what it returns never refers to it, so earlier results stay as they were."""
+    game, state = started()
+    g = np.random.default_rng(3)
+    acts = [g.uniform(-1, 1, (2, game.n_agents, game.action_size)) for _ in range(2)]
+    first = step(game, state, acts[0], rng(5))
+    kept = first[0].sent.copy(), first[0].sim.x.copy()
+    step(game, first[0], acts[1], rng(6))
+    again = step(game, state, acts[0], rng(5))
+    assert np.array_equal(first[0].sent, kept[0]) and np.array_equal(first[0].sim.x, kept[1], equal_nan=True)
+    assert np.array_equal(again[0].sim.x, kept[1], equal_nan=True) and np.array_equal(again[0].sent, kept[0])
+    expected = decode(game, state.inst, state.sim, structured_actions(game, acts[0])).x
+    net = state.inst.sim.net
+    assert np.array_equal(kept[0], expected.reshape(-1, net.d)[net.byzantine_slot_index])
+
+
 @pytest.mark.slow
 def test_a_cleanrl_style_ppo_learns_on_the_defaults():
     """scripts/cleanrl_ppo.py, a hand-written PPO with per-step Gaussian noise, on gymnasium.make_vec unchanged."""

@@ -34,8 +34,8 @@ def info_dicts(info: dict[str, np.ndarray], n: int) -> list[dict[str, float]]:
     keys = list(info)
     if not keys:
         return [{} for _ in range(n)]
-    columns = np.stack([np.asarray(info[k], dtype=np.float64) for k in keys], axis=1).tolist()
-    return [dict(zip(keys, row, strict=True)) for row in columns]
+    columns = [np.asarray(info[k], dtype=np.float64).tolist() for k in keys]
+    return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
 
 
 def render(game: Game, state: GameState | None, mode: str | None, b: int = 0) -> np.ndarray | None:

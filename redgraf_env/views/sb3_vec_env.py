@@ -9,7 +9,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import EnvOptions, GameState, check_actions, make_game, observe, reset, step
+from redgraf_env.game import EnvOptions, GameState, make_game, observe, reset, step
 from redgraf_env.views.common import info_dicts, no_options, render, seeded_rng
 
 MODES = ("joint", "shared")
@@ -73,7 +73,7 @@ class AttackVecEnv(VecEnv):
                 f"actions must have shape {(self.num_envs, *self.action_space.shape)}, got {actions.shape}"
             )
         self._state, reward, truncated, info = step(
-            g, self._state, check_actions(g, actions.reshape(g.n_envs, g.n_agents, g.action_size)), self.rng
+            g, self._state, actions.reshape(g.n_envs, g.n_agents, g.action_size), self.rng
         )
         obs = self._obs()
         rewards = np.repeat(reward, self._per).astype(np.float32)
