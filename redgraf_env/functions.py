@@ -100,23 +100,24 @@ def paper_quadratics(n: int, d: int, rng: np.random.Generator) -> Quadratics:
     return Quadratics(q, rng.uniform(-2.5, 2.5, size=(n, d)))
 
 
-ISOTROPIC_EIGENVALUES = (1.0, 1.2)
-"""Eigenvalue range of the isotropic family: mu~ >= 1, L~ <= 1.2, so kappa = L~/mu~ <= 1.2."""
+ISOTROPIC_KAPPA = 1.2
+"""The default conditioning of the ``isotropic`` family: eigenvalues of Q_i in [1, 1.2], so kappa = L~/mu~ <= 1.2."""
 
 
-def isotropic_quadratics(n: int, d: int, rng: np.random.Generator) -> Quadratics:
-    """Nearly isotropic quadratics: Q_i = R_i diag(lambda) R_i' with a random rotation R_i and eigenvalues
-    lambda ~ U(1.0, 1.2), and b_i ~ U(-2.5, 2.5)^d as in the paper.
+def isotropic_quadratics(n: int, d: int, rng: np.random.Generator, kappa: float = ISOTROPIC_KAPPA) -> Quadratics:
+    """Quadratics of set conditioning: Q_i = R_i diag(lambda) R_i' with a random rotation R_i and eigenvalues
+    lambda ~ U(1, kappa), and b_i ~ U(-2.5, 2.5)^d as in the paper.
 
-    So mu~ >= 1, L~ <= 1.2 and kappa = L~/mu~ <= 1.2 < d/(d-1) for 2 <= d <= 5: the Type-II reduction property
-    (Definition 'def: reduction') then holds even for CWTM's contraction factor gamma = d, for step sizes
-    alpha in ((1 - 1/d)/mu~, 1/L~]; at d = 2 that interval contains (0.5, 0.833], and the ``isotropic`` scenario's
-    default alpha = 0.8 lies inside it.
+    So mu~ >= 1, L~ <= kappa and L~/mu~ <= kappa. With the default kappa = 1.2 < d/(d-1) for 2 <= d <= 5 the Type-II
+    reduction property (Definition 'def: reduction') holds even for CWTM's contraction factor gamma = d, for step
+    sizes alpha in ((1 - 1/d)/mu~, 1/L~]; at d = 2 that interval contains (0.5, 0.833], and the ``isotropic``
+    scenario's alpha = 0.8 lies inside it. Larger kappa sweeps the conditioning (``redgraf frontier``).
     """
-    lo, hi = ISOTROPIC_EIGENVALUES
+    if not kappa >= 1:
+        raise ConfigurationError(f"kappa sets the eigenvalues of Q_i in [1, kappa]: it must be >= 1, got {kappa}")
     q = np.empty((n, d, d))
     for i in range(n):
         rot, _ = np.linalg.qr(rng.standard_normal((d, d)))
-        q[i] = (rot * rng.uniform(lo, hi, size=d)) @ rot.T
+        q[i] = (rot * rng.uniform(1.0, kappa, size=d)) @ rot.T
     q = 0.5 * (q + np.swapaxes(q, 1, 2))
     return Quadratics(q, rng.uniform(-2.5, 2.5, size=(n, d)))

@@ -1,12 +1,16 @@
 """Scenarios: a graph, a Byzantine set, local functions, F, the step size alpha and the initial states.
 
 Everything is drawn from one seed through independent child streams (graph, Byzantine set, functions), so changing
-one ingredient's options never changes the others. Two named scenarios:
+one ingredient's options never changes the others. Three named scenarios:
 
 - ``paper``: the experiment of Section 6 (N = 40, d = 2, F = 2, the 11-robust construction with extra edges,
   the "Q-general" quadratics, alpha = 0.04, 300 steps, x_i[0] ~ U(-20, 20)^d, y_i[0] = x_i*).
 - ``isotropic``: the same graph and sizes with nearly isotropic quadratics (kappa <= 1.2) and alpha = 0.8, chosen so
-  that the theory's Type-II reduction property holds for every filter, CWTM (gamma = d) included.
+  that the theory's Type-II reduction property holds for every filter, CWTM (gamma = d) included; no attack can
+  move the states there (the step pulls each node to its own x_i*), so it checks the theory, not the attacks.
+- ``tight``: chosen from ``redgraf frontier`` (docs/stress_science.md): the same graph, eigenvalues of Q_i in
+  [1, TIGHT_KAPPA] and alpha = TIGHT_FRACTION / L~, where R* applies to SDFD, SDMMFD and RVO and the strongest attack
+  moves the states well beyond the attack-free floor.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import numpy as np
 from redgraf_env import graphs
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.functions import Quadratics, isotropic_quadratics, paper_quadratics
+from redgraf_env.functions import ISOTROPIC_KAPPA, Quadratics, isotropic_quadratics, paper_quadratics
 from redgraf_env.geometry import min_enclosing_ball
 
 FROM_DATA = "data"
@@ -35,6 +39,9 @@ class ScenarioSpec:
     graph: one of GRAPHS. ``graph_r`` is r for ``paper`` / ``preferential*`` and the half-degree k for ``circulant``;
     ``graph_p`` is the extra-edge probability of ``paper`` or the edge probability of ``erdos_renyi``.
     byzantine: explicit Byzantine node list, or None for the greedy F-local placement (at most ``max_byzantine``).
+    kappa: the ``isotropic`` family's conditioning, eigenvalues of Q_i drawn in [1, kappa].
+    alpha_fraction: when set, the step size is alpha = alpha_fraction / L~ (L~ of the drawn regular functions; the
+    theory's domain is alpha_fraction <= 1) and ``alpha`` is ignored.
     """
 
     name: str = "paper"
@@ -50,6 +57,8 @@ class ScenarioSpec:
     max_byzantine: int | None = None
     init_low: float = -20.0
     init_high: float = 20.0
+    kappa: float = ISOTROPIC_KAPPA
+    alpha_fraction: float | None = None
 
     def __post_init__(self) -> None:
         if self.graph not in GRAPHS:
@@ -60,6 +69,12 @@ class ScenarioSpec:
             raise ConfigurationError(f"F must be a positive integer (the F-local model), got {self.F}")
         if not self.alpha > 0:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
+        if self.kappa != ISOTROPIC_KAPPA and self.functions != "isotropic":
+            raise ConfigurationError(f"kappa sets the conditioning of functions='isotropic', not {self.functions!r}")
+        if self.alpha_fraction is not None and not self.alpha_fraction > 0:
+            raise ConfigurationError(
+                f"alpha_fraction (alpha = fraction / L~) must be positive, got {self.alpha_fraction}"
+            )
 
     def _graph(self, rng: np.random.Generator) -> graphs.Graph:
         match self.graph:
@@ -93,13 +108,24 @@ class ScenarioSpec:
             if idx.size and (idx.min() < 0 or idx.max() >= self.n):
                 raise ConfigurationError(f"Byzantine nodes {list(self.byzantine)} are not all in 0..{self.n - 1}")
             byz[idx] = True
-        make = paper_quadratics if self.functions == "paper" else isotropic_quadratics
-        return Scenario(spec=self, seed=seed, graph=graph, byzantine=byz, functions=make(self.n, self.d, fn_rng))
+        if self.functions == "paper":
+            functions = paper_quadratics(self.n, self.d, fn_rng)
+        else:
+            functions = isotropic_quadratics(self.n, self.d, fn_rng, self.kappa)
+        spec = self
+        if self.alpha_fraction is not None:
+            spec = replace(self, alpha=self.alpha_fraction / float(functions.L[~byz].max()))
+        return Scenario(spec=spec, seed=seed, graph=graph, byzantine=byz, functions=functions)
 
+
+TIGHT_KAPPA = 1.2
+TIGHT_FRACTION = 0.1
+"""The ``tight`` scenario's conditioning and step size as a fraction of 1/L~ (chosen from ``redgraf frontier``)."""
 
 SCENARIOS: dict[str, ScenarioSpec] = {
     "paper": ScenarioSpec(),
     "isotropic": ScenarioSpec(name="isotropic", functions="isotropic", alpha=0.8),
+    "tight": ScenarioSpec(name="tight", functions="isotropic", kappa=TIGHT_KAPPA, alpha_fraction=TIGHT_FRACTION),
 }
 
 

@@ -15,6 +15,15 @@ Symbols (each defined once, here):
   limsup ||x_i[k] - x_c|| <= R* under the reduction property of Type-I or Type-II; under Type-II, Theorem
   'thm: main-convergence' adds limsup ||x_i[k] - x*|| <= 2R*.
 - R_norm, D_norm: the normalised radius and consensus diameter ('def: norm-conv', 'def: norm-cons').
+- C, the quadratic cap (ours, docs/stress_science.md): for quadratics the step is exactly
+  x_i[k+1] - x_c = (I - alpha Q_i)(x~_i[k] - x_c) + alpha Q_i (x_i* - x_c), and for alpha <= 1/L~ the two norms are
+  at most 1 - alpha mu~ and alpha L~, so with the contraction (c[k] = 0), M[k] = max_R ||x_i[k] - x_c|| obeys
+  M[k+1] <= q_C M[k] + alpha L~ r_c, q_C = (1 - alpha mu~) sqrt(gamma). Where q_C < 1 this caps
+  limsup M[k] <= C = alpha L~ r_c / (1 - q_C), never above R* (q_C <= beta sqrt(gamma), alpha L~ <= sqrt(alpha L~)).
+- The any-time bounds: unfolding either recursion from M[0] gives, at every step k where c[k] = 0 (CWTM, RVO),
+  M[k] <= q^k M[0] + drive (1 - q^k) / (1 - q): the paper's (proof of Proposition 'prop: convergence', q = beta
+  sqrt(gamma), drive = r_c sqrt(alpha L~)) and the cap's (q = q_C, drive = alpha L~ r_c). Both need only
+  alpha <= 1/L~, not the reduction property.
 """
 
 from __future__ import annotations
@@ -41,6 +50,21 @@ def radius_norm(gamma: float, alpha_t: float) -> float:
 def diameter_norm(kappa: float, gamma: float, alpha_t: float) -> float:
     """D_norm(kappa, gamma, alpha~) = kappa alpha~ (1 + sqrt(kappa gamma) R_norm) ('def: norm-cons')."""
     return kappa * alpha_t * (1.0 + math.sqrt(kappa * gamma) * radius_norm(gamma, alpha_t))
+
+
+def cap_rate(gamma: float, alpha: float, mu: float) -> float:
+    """q_C = (1 - alpha mu~) sqrt(gamma), the contraction per step of the quadratic cap (module docstring)."""
+    return (1.0 - alpha * mu) * math.sqrt(gamma)
+
+
+def anytime_bound(M0: np.ndarray, steps: int, q: np.ndarray, drive: np.ndarray) -> np.ndarray:
+    """q^k M[0] + drive sum_{s<k} q^s for k = 0..steps: (steps + 1, B) from per-network M[0], q and drive (B,)."""
+    k = np.arange(steps + 1, dtype=float)[:, None]
+    q = np.broadcast_to(np.asarray(q, dtype=float), np.shape(M0))
+    power = q[None] ** k
+    unit = np.isclose(q, 1.0, rtol=0.0, atol=1e-15)
+    geometric = np.where(unit[None], k, (1.0 - power) / np.where(unit, 0.5, 1.0 - q)[None])
+    return power * np.asarray(M0)[None] + np.asarray(drive)[None] * geometric
 
 
 def reduction_type(gamma: float, alpha: float, mu: float, L: float) -> tuple[str | None, str]:
@@ -88,6 +112,10 @@ class Theory:
     two_R_star: float | None
     R_norm: float | None
     D_norm: float | None
+    cap: float | None  # C with this r_c (None where alpha > 1/L~ or q_C >= 1)
+    cap_bound: float | None  # C with the a-priori r_c bound
+    cap_rate: float | None
+    anytime: bool  # c[k] = 0 and alpha <= 1/L~: the any-time bounds hold at every step
     robustness_needed: int | None
     reason: str
 
@@ -139,6 +167,10 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
             two_R_star=None,
             R_norm=None,
             D_norm=None,
+            cap=None,
+            cap_bound=None,
+            cap_rate=None,
+            anytime=False,
             robustness_needed=None,
             reason=f"{alg} is not covered by Theorem 'thm: contraction' (it filters nothing), so R* does not apply",
         )
@@ -159,6 +191,11 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
     r_norm = radius_norm(gamma, alpha_t) if applies else None
     R = r_c * math.sqrt(alpha * L) / (1.0 - beta * math.sqrt(gamma)) if applies else None
     R_bound = r_c_bound * math.sqrt(alpha * L) / (1.0 - beta * math.sqrt(gamma)) if applies else None
+    in_domain = 0 < alpha <= 1.0 / L
+    q_c = cap_rate(gamma, alpha, mu)
+    has_cap = in_domain and q_c < 1
+    cap = alpha * L * r_c / (1.0 - q_c) if has_cap else None
+    cap_bound = alpha * L * r_c_bound / (1.0 - q_c) if has_cap else None
     reason = (
         f"Type-{kind} reduction property holds: {why}"
         if applies
@@ -179,6 +216,10 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
         two_R_star=2 * R if kind == "II" else None,
         R_norm=r_norm,
         D_norm=diameter_norm(L / mu, gamma, alpha_t) if applies else None,
+        cap=cap,
+        cap_bound=cap_bound,
+        cap_rate=q_c if in_domain else None,
+        anytime=in_domain and facts.centre != "y[inf]",
         robustness_needed=facts.robustness_needed(d, f),
         reason=reason,
     )
@@ -189,3 +230,9 @@ def radius_factor(scenario: Scenario, algorithm: str, alpha: float | None = None
     contraction centre x_c is this factor times r_c = max_R ||x_c - x_i*||."""
     th = analyse(scenario, algorithm, alpha)
     return math.nan if th.R_star is None else th.R_star / th.r_c
+
+
+def cap_factor(scenario: Scenario, algorithm: str, alpha: float | None = None) -> float:
+    """C / r_c = alpha L~ / (1 - q_C) where the quadratic cap applies, else NaN (like ``radius_factor``)."""
+    th = analyse(scenario, algorithm, alpha)
+    return math.nan if th.cap is None else th.cap / th.r_c

@@ -3,7 +3,7 @@ import pytest
 
 from redgraf_env import graphs
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.functions import ISOTROPIC_EIGENVALUES
+from redgraf_env.functions import ISOTROPIC_KAPPA
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
 
@@ -78,11 +78,25 @@ def test_paper_functions(paper44):
     assert np.allclose(np.einsum("nij,nj->ni", fn.Q, fn.local_minimisers) + fn.b, 0, atol=1e-10)
 
 
-@pytest.mark.parametrize("d", [2, 3, 5])
-def test_isotropic_condition_numbers(d):
-    sc = make_scenario("isotropic", seed=1, d=d)
-    lo, hi = ISOTROPIC_EIGENVALUES
-    assert sc.functions.mu.min() >= lo - 1e-12 and sc.functions.L.max() <= hi + 1e-12
+@pytest.mark.parametrize(("d", "kappa"), [(2, ISOTROPIC_KAPPA), (3, ISOTROPIC_KAPPA), (5, ISOTROPIC_KAPPA), (2, 20.0)])
+def test_isotropic_condition_numbers(d, kappa):
+    sc = make_scenario("isotropic", seed=1, d=d, kappa=kappa)
+    assert sc.functions.mu.min() >= 1.0 - 1e-12 and sc.functions.L.max() <= kappa + 1e-12
+    assert sc.functions.L.max() > 1.0 + 0.5 * (kappa - 1.0)  # the range is used, not just its lower end
+
+
+def test_step_size_as_a_fraction_of_one_over_L():
+    sc = make_scenario("isotropic", seed=1, kappa=5.0, alpha_fraction=0.5)
+    assert sc.alpha == pytest.approx(0.5 / sc.functions.L[sc.regular].max())
+    assert sc.spec.alpha_fraction == 0.5  # the recipe is kept: another seed recomputes alpha from its own L~
+    with pytest.raises(ConfigurationError, match="kappa sets the conditioning"):
+        make_scenario("paper", seed=1, kappa=5.0)
+    with pytest.raises(ConfigurationError, match="alpha_fraction"):
+        make_scenario("isotropic", seed=1, alpha_fraction=0.0)
+    assert (
+        make_scenario("isotropic", seed=1).functions.Q.tobytes()
+        == make_scenario("isotropic", seed=1, kappa=ISOTROPIC_KAPPA).functions.Q.tobytes()
+    )
 
 
 def test_too_few_in_neighbours_is_explained():

@@ -119,3 +119,37 @@ def test_theory_on_a_hand_instance():
     assert sdfd.r_c == pytest.approx(math.sqrt(29) / 4) and sdfd.R_star == pytest.approx(math.sqrt(29) / 4 * factor)
     assert sdfd.R_star_bound == pytest.approx((math.sqrt(2) + 1) * factor, rel=1e-7)  # Lemma: (sqrt(d) + 1) r*
     assert theory.analyse(sc, "rvo", alpha=0.3).R_star is None  # alpha > 1/L~ = 0.25
+
+
+def three_node_instance(alpha: float = 0.4):
+    """Node 0 Byzantine; regular f_1 = 1/2 ||x||^2 (x_1* = 0), f_2 = ||x - (2, 0)||^2 (Q_2 = 2I): mu~ = 1, L~ = 2,
+    c* = (1, 0), r* = 1."""
+    from redgraf_env.instance import from_arrays
+
+    Q = np.array([np.eye(2), np.eye(2), 2 * np.eye(2)])
+    xs = np.array([[5.0, 5.0], [0.0, 0.0], [2.0, 0.0]])
+    return from_arrays(np.ones((3, 3)), [0], Q, -np.einsum("nij,nj->ni", Q, xs), alpha=alpha, F=1)
+
+
+def test_cap_and_anytime_bounds_by_hand():
+    """alpha = 0.4: q_C = (1 - alpha mu~) sqrt(gamma); C = alpha L~ r_c / (1 - q_C).
+    RVO (gamma = 1): q_C = 0.6, C = 0.8 / 0.4 = 2. CWTM (gamma = 2): q_C = 0.6 sqrt(2), C = 0.8 / (1 - 0.6 sqrt(2)),
+    while its R* needs kappa < 2 (here kappa = 2). SDFD with y[inf] = (0, 0): r_c = 2, C = 4."""
+    sc = three_node_instance()
+    rvo, cwtm = theory.analyse(sc, "rvo"), theory.analyse(sc, "cwtm")
+    assert sc.c_star == pytest.approx([1.0, 0.0], abs=1e-7) and rvo.r_c == pytest.approx(1.0, abs=1e-7)
+    assert rvo.cap_rate == pytest.approx(0.6) and rvo.cap == pytest.approx(2.0, rel=1e-7) and rvo.anytime
+    assert rvo.R_star == pytest.approx(math.sqrt(0.8) / (1 - math.sqrt(0.6)), rel=1e-7) and rvo.cap < rvo.R_star
+    assert cwtm.cap_rate == pytest.approx(0.6 * math.sqrt(2)) and cwtm.R_star is None
+    assert cwtm.cap == pytest.approx(0.8 / (1 - 0.6 * math.sqrt(2)), rel=1e-7)
+    sdfd = theory.analyse(sc, "sdfd", y_inf=np.zeros(2))
+    assert sdfd.cap == pytest.approx(4.0) and not sdfd.anytime  # c[k] != 0: a limsup only
+    assert theory.cap_factor(sc, "rvo") == pytest.approx(2.0)
+    assert theory.analyse(sc, "rvo", alpha=0.6).cap is None  # alpha > 1/L~ = 0.5
+    assert theory.analyse(three_node_instance(0.2), "cwtm").cap is None  # q_C = 0.8 sqrt(2) >= 1
+    # the any-time bound q^k M0 + drive (1 - q^k) / (1 - q): M0 = 3, q = 0.6, drive = 0.8 -> 3, 2.6, 2.36
+    bound = theory.anytime_bound(np.array([3.0]), 2, np.array([0.6]), np.array([0.8]))
+    assert bound[:, 0] == pytest.approx([3.0, 2.6, 2.36])
+    assert theory.anytime_bound(np.array([3.0]), 2, np.array([1.0]), np.array([0.5]))[:, 0] == pytest.approx(
+        [3.0, 3.5, 4.0]
+    )  # q = 1: M0 + k drive

@@ -142,12 +142,18 @@ def test_stress_smoke(tmp_path, monkeypatch):
         == 0
     )
     payload = json.loads((tmp_path / "s.json").read_text())
-    entry = payload["algorithms"]["cwtm"]
+    entry = payload["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["theory"]["R_star"] is not None and entry["assumptions_hold"] is True
     assert entry["strongest"] in {*entry["attacks"], "learned"}
     assert isinstance(entry["violation"], bool) and entry["tightness"] is not None
+    assert entry["anytime_violation"] is False and entry["cap"] is not None and entry["floor"] is not None
+    best = entry["learned"] if entry["strongest"] == "learned" else entry["attacks"][entry["strongest"]]
+    assert entry["tightness"] * entry["R_star"] == pytest.approx(best["max_dist_xc"])
+    assert entry["attack_effect"] == pytest.approx(
+        (entry["achieved"] - entry["floor"]) / (entry["cap"] - entry["floor"])
+    )
     assert "max_dist_xc" in entry["learned"] and "max_dist_xc" in entry["attacks"]["stealth"]
-    for name in ("report.md", "results.json", "ratio.png", "curves_cwtm.png"):
+    for name in ("report.md", "results.json", "isotropic/tightness.png", "isotropic/curves_cwtm.png"):
         assert (out / name).stat().st_size > 100
     assert make_scenario("isotropic", seed=44).r_star > 0
 

@@ -17,7 +17,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.evaluation import Evaluation, evaluate
+from redgraf_env.evaluation import Evaluation, evaluate, strength
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.rollout import TAIL
 from redgraf_env.scenario import Scenario
@@ -60,9 +60,9 @@ def run_attacks(
 
 def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | None = None) -> Table:
     table = Table(title=title or f"{algorithm}: steady state (last {TAIL:.0%} of steps), mean ± std over episodes")
-    for col in ("#", "attack", "max|x_i-x*|", "|xbar-x*|", "max|x_i-x_c|", "/R*", "diameter"):
+    for col in ("#", "attack", "max|x_i-x*|", "|xbar-x*|", "max|x_i-x_c|", "/R*", "/C", "diameter"):
         table.add_column(col, justify="right", no_wrap=True)
-    order = sorted(results.values(), key=lambda e: -np.nanmean(e.per_episode["max_dist"]))
+    order = sorted(results.values(), key=lambda e: -strength(e))
     fmt = lambda s: "n/a" if s is None else f"{s['mean']:.3g}±{s['std']:.1g}"  # noqa: E731
     for rank, ev in enumerate(order, 1):
         s = ev.summary()
@@ -73,40 +73,55 @@ def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | No
             fmt(s["dist"]),
             fmt(s["max_dist_xc"]),
             fmt(s["ratio_R"]),
+            fmt(s.get("ratio_C")),
             fmt(s["diameter"]),
         )
     return table
 
 
+ALWAYS_DRAWN = ("none", "random", "learned", "whitebox")
+"""Curves drawn in every attack figure beside the strongest attacks, when they were run."""
+
+
 def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, top: int | None = None) -> Path:
-    """Per-attack curves (mean over episodes) of max_i ||x_i - x*|| and max_i ||x_i - x_c||, with 2R* and R*."""
+    """Curves (mean over episodes) of max_i ||x_i - x*|| and max_i ||x_i - x_c|| of the ``top`` strongest attacks
+    (``evaluation.strength``) and of ``ALWAYS_DRAWN``, on axes fitted to the curves; 2R*, R* and C as lines where they
+    fall on the axes, as a note where they are off-scale."""
     import matplotlib.pyplot as plt
 
-    order = sorted(results.values(), key=lambda e: -np.nanmean(e.per_episode["max_dist"]))[:top]
+    ranked = sorted(results.values(), key=lambda e: -strength(e))
+    order = ranked[:top] + [e for e in ranked[top:] if e.name in ALWAYS_DRAWN] if top else ranked
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
-    for ax, key, label in (
-        (axes[0], "max_dist", r"$\max_i \|x_i - x^*\|$"),
-        (axes[1], "max_dist_xc", r"$\max_i \|x_i - x_c\|$"),
+    R = np.nanmean([ev.mean("R_star") for ev in order]) if order else np.nan
+    C = np.nanmean([ev.mean("cap") for ev in order]) if order else np.nan
+    for ax, key, label, lines in (
+        (axes[0], "max_dist", r"$\max_i \|x_i - x^*\|$", {"2R*": 2 * R}),
+        (axes[1], "max_dist_xc", r"$\max_i \|x_i - x_c\|$", {"R*": R, "C": C}),
     ):
-        for idx, ev in enumerate(order):
-            ax.plot(
-                ev.run.metrics[key].mean(axis=1),
-                color=f"C{idx % 10}",
-                ls="-" if idx < 10 else "--",
-                lw=1.2,
-                label=ev.name,
-            )
-        finite_R = np.concatenate([ev.R_star[np.isfinite(ev.R_star)] for ev in order]) if order else np.zeros(0)
-        R = float(finite_R.mean()) if finite_R.size else np.nan
-        if np.isfinite(R):
-            ax.axhline(
-                2 * R if key == "max_dist" else R, color="k", ls="--", lw=1, label="2R*" if key == "max_dist" else "R*"
-            )
+        curves = [ev.run.metrics[key].mean(axis=1) for ev in order]
+        for idx, (ev, curve) in enumerate(zip(order, curves, strict=True)):
+            style = dict(color="k", lw=1.6, ls=":") if ev.name == "none" else dict(color=f"C{idx % 10}", lw=1.2)
+            ax.plot(curve, label=ev.name, **style)
         ax.set_yscale("log")
+        tail = np.concatenate([c[len(c) // 10 :] for c in curves]) if curves else np.ones(1)
+        tail = tail[np.isfinite(tail) & (tail > 0)]
+        low, high = (tail.min() / 1.5, tail.max() * 1.5) if tail.size else (1e-3, 1.0)
+        ax.set_ylim(low, high)
+        notes = []
+        for (name, value), ls in zip(lines.items(), ("--", "-."), strict=False):
+            if not np.isfinite(value):
+                continue
+            if low <= value <= high:
+                ax.axhline(value, color="k", ls=ls, lw=1, label=name)
+            else:
+                notes.append(f"{name} = {value:.3g} (off-scale)")
+        if notes:
+            ax.text(0.02, 0.02, "; ".join(notes), transform=ax.transAxes, fontsize=8)
         ax.set_xlabel("step k")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7, ncol=2)
+    axes[1].legend(fontsize=7, ncol=2)
     fig.suptitle(f"{algorithm}: attacks" + ("" if np.isfinite(R) else " (R* does not apply here)"))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -44,6 +44,16 @@ def _floats(text: str) -> list[float]:
     return values
 
 
+def _scenario_names(text: str) -> list[str]:
+    from redgraf_env.scenario import SCENARIOS
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in SCENARIOS]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(f"give named scenarios from {sorted(SCENARIOS)}, got {text!r}")
+    return names
+
+
 def _names(text: str) -> list[str]:
     names = [t.strip().lower() for t in text.split(",") if t.strip()]
     if not names:
@@ -195,7 +205,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     st = sub.add_parser("stress", help="stress-test each filter's R* bound with every attack and a learned one")
     st.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
-    st.add_argument("--scenario", default="paper", help="paper, or isotropic (where every filter's R* applies)")
+    st.add_argument(
+        "--scenario",
+        type=_scenario_names,
+        default=["paper", "tight"],
+        help="named scenarios, comma-separated (default paper,tight; see docs/stress_science.md)",
+    )
     st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
     st.add_argument("--seed", type=_count(0), default=44, help="instance and training seed (default 44)")
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
@@ -204,6 +219,22 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a stress run")
     _instance(st)
     _allow_weak_graph(st)
+
+    fr = sub.add_parser(
+        "frontier", help="sweep the conditioning and step size: where is R* tight, where do attacks act?"
+    )
+    fr.add_argument("--kappa", type=_floats, default=[1.2, 2.0, 5.0, 20.0, 143.0], help="eigenvalue ranges [1, kappa]")
+    fr.add_argument(
+        "--alpha-fraction", type=_floats, default=[0.1, 1.0], help="step sizes as fractions of 1/L~ (default 0.1,1)"
+    )
+    fr.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
+    fr.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
+    fr.add_argument("--learned", action="store_true", help="also train a PPO attacker at every point (slow)")
+    fr.add_argument("--seed", type=_count(0), default=44, help="instance seed (default 44)")
+    fr.add_argument("--out", type=Path, default=Path("runs/frontier"))
+    fr.add_argument("--json", type=Path, default=None, dest="json_path")
+    fr.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a frontier run")
+    _allow_weak_graph(fr)
     return parser
 
 
@@ -300,6 +331,21 @@ def main(argv: list[str] | None = None) -> int:
                 args.robustness_check,
                 instance=args.instance,
                 whitebox=args.whitebox,
+                overwrite=args.overwrite,
+            )
+        elif args.command == "frontier":
+            from redgraf_env.train.frontier import frontier
+
+            frontier(
+                args.kappa,
+                args.alpha_fraction,
+                args.algorithms,
+                args.budget,
+                args.seed,
+                args.out,
+                args.json_path,
+                learned=args.learned,
+                robustness_check=args.robustness_check,
                 overwrite=args.overwrite,
             )
     except ConfigurationError as err:

@@ -1,10 +1,11 @@
 """``redgraf stress``: how close does the strongest attack we can find get to each filter's R* bound?
 
-Per algorithm: (1) the theory's quantities and whether their assumptions hold, (2) every attack of the library,
-(3) a PPO attacker trained within the budget, all evaluated like ``redgraf attack``, and (4) the verdict: the
-strongest attack (largest steady-state max_i ||x_i - x_c||), its tightness max_i ||x_i - x_c|| / R*, and a violation
-flag when, where every assumption of the theorem holds, an episode's steady state exceeds R* (or max_i ||x_i - x*||
-exceeds 2R*); its trajectory is then saved for inspection.
+Per scenario (``paper`` and ``tight`` by default) and algorithm: (1) the theory's quantities and whether their
+assumptions hold, (2) every attack of the library, (3) a PPO attacker trained within the budget, all evaluated like
+``redgraf attack`` (``redgraf_env.evaluation``), and (4) the verdict (``evaluation.verdict``): the strongest attack, its
+tightness achieved / R*, achieved / C, the attack-free floor and the attack effect, and a violation flag when, where
+the assumptions hold, an episode's steady state exceeds R* (or max_i ||x_i - x*|| exceeds 2R*), or, for CWTM and RVO,
+any step breaks the any-time bound or the cap; its trajectory is then saved for inspection.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from rich.table import Table
 
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.evaluation import Evaluation, evaluate, strongest_attack, violations
+from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, verdict, violations
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.scenario import Scenario
@@ -48,7 +49,28 @@ def _means(ev: Evaluation) -> dict:
     s = ev.summary()
     out = {k: (None if v is None else v["mean"]) for k, v in s.items()}
     out["std"] = {k: (None if v is None else v["std"]) for k, v in s.items()}
+    for key in ("R_star", "cap"):
+        out[key] = None if not np.isfinite(ev.mean(key)) else ev.mean(key)
     return out
+
+
+def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad: np.ndarray, why: str, budget, seed, out, console):
+    """Re-run ``attack`` recording its trajectory and save the first bad episode with its bounds."""
+    b = int(np.flatnonzero(bad)[0])
+    rerun = evaluate(sc, algorithm, attack, budget.episodes, budget.steps, seed, record=True)
+    path = out / f"counterexample_{algorithm}_{ev.name}.npz"
+    cap = np.nan if ev.cap is None else ev.cap[b]
+    np.savez_compressed(
+        path, episode=b, R_star=ev.R_star[b], cap=cap, **{k: v[:, b] for k, v in rerun.run.trajectory.items()}
+    )
+    console.print(
+        Panel(
+            f"[bold red]{algorithm}: {ev.name} breaks {why} in episode {b}[/] "
+            f"(max ||x_i - x_c|| = {ev.per_episode['max_dist_xc'][b]:.4g}, R* = {ev.R_star[b]:.4g}, C = {cap:.4g});"
+            f" trajectory in {path}",
+            title="VIOLATION",
+        )
+    )
 
 
 def stress_one(
@@ -61,28 +83,34 @@ def stress_one(
     robustness_check: str,
     instance: Path | None = None,
     whitebox: bool = False,
+    learned: bool = True,
 ) -> dict:
+    """Every attack (and, with ``learned``, a PPO attacker trained within the budget) on one (instance, filter), the
+    verdict (``evaluation.verdict``) and the figures; counterexamples are saved where a bound whose assumptions hold
+    is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
+    attacks = {name: ATTACKS[name]() for name in results}
     model_dir = out / "models" / algorithm
-    train(
-        algorithm,
-        "ppo",
-        sc.name,
-        budget.timesteps,
-        seed=seed,
-        out=model_dir,
-        instance_seed=sc.seed,
-        progress_bar=True,
-        console=console,
-        instance=instance,
-        robustness_check=robustness_check,
-    )
-    learned = load(model_dir)
-    results["learned"] = evaluate(sc, algorithm, learned, budget.episodes, budget.steps, seed)
+    if learned:
+        train(
+            algorithm,
+            "ppo",
+            sc.name,
+            budget.timesteps,
+            seed=seed,
+            out=model_dir,
+            instance_seed=sc.seed,
+            progress_bar=True,
+            console=console,
+            instance=instance,
+            robustness_check=robustness_check,
+        )
+        attacks["learned"] = load(model_dir)
+        results["learned"] = evaluate(sc, algorithm, attacks["learned"], budget.episodes, budget.steps, seed)
     if whitebox:
         with console.status(f"{algorithm}: white-box search"):
-            wb = make_attack("whitebox", horizon=budget.steps)
+            attacks["whitebox"] = wb = make_attack("whitebox", horizon=budget.steps)
             results["whitebox"] = evaluate(sc, algorithm, wb, budget.episodes, budget.steps, seed)
         console.print(
             f"{algorithm}: white-box search {wb.seconds:.0f} s, exact scores of its candidates {wb.exact_scores}"
@@ -90,35 +118,20 @@ def stress_one(
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
-    strongest = strongest_attack(results)
-    tight = strongest.summary()["ratio_R"]
+    contraction = robust is True  # the any-time bounds need the contraction (robustness) and alpha <= 1/L~ only
+    found = verdict(results, theory["R_star_bound"], theory["cap_bound"])
     violation = False
-    for ev in results.values():
-        bad = violations(ev)
-        if assumptions and bad.any():
-            violation = True
-            b = int(np.flatnonzero(bad)[0])
-            rerun = evaluate(
-                sc,
-                algorithm,
-                learned if ev.name == "learned" else ATTACKS[ev.name](),
-                budget.episodes,
-                budget.steps,
-                seed,
-                record=True,
-            )
-            path = out / f"counterexample_{algorithm}_{ev.name}.npz"
-            np.savez_compressed(
-                path, episode=b, R_star=ev.R_star[b], **{k: v[:, b] for k, v in rerun.run.trajectory.items()}
-            )
-            console.print(
-                Panel(
-                    f"[bold red]{algorithm}: {ev.name} breaks the bound in episode {b}[/] "
-                    f"(max ||x_i - x_c|| = {ev.per_episode['max_dist_xc'][b]:.4g}, R* = {ev.R_star[b]:.4g});"
-                    f" trajectory in {path}",
-                    title="VIOLATION",
-                )
-            )
+    for name, ev in results.items():
+        checks = (
+            (violations(ev) if assumptions else np.zeros(len(ev.R_star), bool), "the R* bound (steady state)"),
+            (anytime_violations(ev) if contraction else np.zeros(len(ev.R_star), bool), "the any-time bound"),
+            (anytime_violations(ev, "cap") if contraction else np.zeros(len(ev.R_star), bool), "the cap C"),
+        )
+        for bad, why in checks:
+            if bad.any():
+                violation = True
+                _save_counterexample(sc, algorithm, attacks[name], ev, bad, why, budget, seed, out, console)
+                break
     console.print(ranked_table(algorithm, results))
     attack_figure(algorithm, results, out / f"curves_{algorithm}.png", top=6)
     return {
@@ -129,9 +142,8 @@ def stress_one(
         "assumptions_hold": assumptions,
         "attacks": {name: _means(ev) for name, ev in results.items() if name not in ("learned", "whitebox")},
         **({"whitebox": _means(results["whitebox"])} if whitebox else {}),
-        "learned": {**_means(results["learned"]), "model": str(model_dir)},
-        "strongest": strongest.name,
-        "tightness": None if tight is None else tight["mean"],
+        **({"learned": {**_means(results["learned"]), "model": str(model_dir)}} if learned else {}),
+        **found,
         "violation": violation,
         "_results": results,
     }
@@ -142,91 +154,160 @@ def _entry(r: dict, name: str) -> dict:
     return r[name] if name in ("learned", "whitebox") else r["attacks"][name]
 
 
-def ratio_figure(report: dict, path: Path) -> Path:
-    """Heat map of achieved steady-state max_i ||x_i - x_c|| / R* per filter (rows) and attack (columns)."""
+def _rows(r: dict) -> dict[str, dict]:
+    return {**r["attacks"], **{k: r[k] for k in ("learned", "whitebox") if k in r}}
+
+
+def tightness_figure(report: dict, path: Path) -> Path:
+    """Per filter, every attack's mean steady max_i ||x_i - x_c|| over R* (over the attack-free floor where R* does
+    not apply), sorted, on an axis fitted to the attacks so that they separate; C / R* and the floor marked."""
     import matplotlib.pyplot as plt
 
     algs = list(report)
-    names = [*ATTACKS, "learned", *(["whitebox"] if any("whitebox" in r for r in report.values()) else [])]
-    grid = np.full((len(algs), len(names)), np.nan)
-    for r, alg in enumerate(algs):
-        for c, name in enumerate(names):
-            entry = _entry(report[alg], name)
-            grid[r, c] = np.nan if entry["ratio_R"] is None else entry["ratio_R"]
-    fig, ax = plt.subplots(figsize=(1 + 0.6 * len(names), 1.2 + 0.6 * len(algs)))
-    cmap = plt.get_cmap("magma").copy()
-    cmap.set_bad("0.85")
-    im = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, aspect="auto")
-    ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
-    ax.set_yticks(range(len(algs)), algs)
-    for r in range(len(algs)):
-        for c in range(len(names)):
-            text = "n/a" if np.isnan(grid[r, c]) else f"{grid[r, c]:.2g}"
-            ax.text(
-                c,
-                r,
-                text,
-                ha="center",
-                va="center",
-                fontsize=6,
-                color="w" if np.isfinite(grid[r, c]) and grid[r, c] < np.nanmax(grid) / 2 else "k",
-            )
-    fig.colorbar(im, ax=ax, label="max ||x_i - x_c|| / R*")
-    ax.set_title("achieved / R* (n/a: R* does not apply)")
+    fig, axes = plt.subplots(1, len(algs), figsize=(3.6 * len(algs), 4.6), squeeze=False)
+    for ax, alg in zip(axes[0], algs, strict=True):
+        r = report[alg]
+        rows = _rows(r)
+        by_R = r["R_star"] is not None
+        floor = rows["none"]["max_dist_xc"]
+        value = {n: e["max_dist_xc"] / (e["R_star"] if by_R and e["R_star"] else floor) for n, e in rows.items()}
+        order = sorted(value, key=value.get)
+        colours = ["C3" if n == r["strongest"] else "C1" if n in ("learned", "whitebox") else "0.5" for n in order]
+        ax.barh(range(len(order)), [value[n] for n in order], color=colours)
+        ax.set_yticks(range(len(order)), order, fontsize=7)
+        low, high = min(value.values()), max(value.values())
+        pad = 0.08 * (high - low) + 1e-12
+        ax.set_xlim(max(0.0, low - pad), high + pad)
+        marks = {"floor (none)": value["none"]}
+        if by_R and r["cap"] is not None:
+            marks["C / R*"] = r["cap"] / r["R_star"]
+        for (label, x), ls in zip(marks.items(), (":", "--"), strict=False):
+            if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]:
+                ax.axvline(x, color="k", ls=ls, lw=1, label=label)
+            else:
+                ax.text(0.98, 0.02, f"{label} = {x:.3g} (off-scale)", transform=ax.transAxes, ha="right", fontsize=7)
+        ax.set_xlabel("max‖x_i−x_c‖ / R*" if by_R else "max‖x_i−x_c‖ / floor (R* n/a)", fontsize=8)
+        ax.set_title(f"{alg}: strongest {r['strongest']}", fontsize=9)
+        ax.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def _markdown(report: dict, scenario: str, budget: str, seed: int) -> str:
-    lines = [f"# Stress test: {scenario} scenario, seed {seed}, budget {budget}", ""]
-    lines += [
-        "| filter | R* | assumptions | strongest | max ‖x_i−x_c‖ | tightness | learned | random | violation |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for alg, r in report.items():
-        R = r["theory"]["R_star"]
-        best = _entry(r, r["strongest"])
-        R_text = "n/a" if R is None else f"{R:.4g}"
-        tight = "n/a" if r["tightness"] is None else f"{r['tightness']:.3g}"
-        lines.append(
-            f"| {alg} | {R_text} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | "
-            f"{best['max_dist_xc']:.4g} | {tight} | {r['learned']['max_dist_xc']:.4g} | "
-            f"{r['attacks']['random']['max_dist_xc']:.4g} | {'**YES**' if r['violation'] else 'no'} |"
-        )
-    lines += ["", "![achieved / R*](ratio.png)", ""]
-    for alg, r in report.items():
-        th, rob = r["theory"], r["robustness"] or {}
-        fmt = lambda v: "n/a" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+def _fmt(v, digits: int = 3) -> str:
+    return "n/a" if v is None else f"{v:.{digits}g}" if isinstance(v, float) else str(v)
+
+
+HEADLINE = (
+    "Every distance is the mean steady max_i ‖x_i − x_c‖ (x_c = c* for CWTM/RVO, the run's y[∞] for SDFD/SDMMFD). "
+    "R* and C are per-episode means for the strongest attack's runs (x_c from its runs); R* bound: the a-priori "
+    "figure (Lemma's r_c bound). tightness = achieved / R*; effect = (achieved − floor) / (C − floor), floor = the "
+    "`none` attack. strongest: largest tightness where R* applies, else largest max_i ‖x_i − x*‖."
+)
+
+
+def _markdown(scenarios: dict, budget: str, seed: int) -> str:
+    lines = [f"# Stress test: budget {budget}, seed {seed}", "", HEADLINE, ""]
+    for name, report in scenarios.items():
         lines += [
-            f"## {alg}",
+            f"## {name}",
             "",
-            "| gamma | x_c | r_c | R* | 2R* | rate | reduction | robustness needed | certified |",
-            "|---|---|---|---|---|---|---|---|---|",
-            f"| {fmt(th['gamma'])} | {th['x_c_source']} | {fmt(th['r_c'])} | {fmt(th['R_star'])} | "
-            f"{fmt(th['two_R_star'])} | {fmt(th['rate'])} | {th['reduction'] or 'none'} | "
-            f"{th['robustness_needed']} | {rob.get('lower', '?')}..{rob.get('upper', '?')} "
-            f"({'holds' if rob.get('holds') else 'not certified'}) |",
-            "",
-            f"Theory: {th['reason']}",
-            "",
+            "| filter | assumptions | strongest | achieved | R* | R* bound | tightness | C | achieved / C | floor | "
+            "effect | learned / random (max‖x_i−x*‖) | any-time bound | violation |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
-        lines += ["| attack | max ‖x_i−x*‖ | ‖x̄−x*‖ | max ‖x_i−x_c‖ | / R* | diameter |", "|---|---|---|---|---|---|"]
-        rows = {**r["attacks"], **{k: r[k] for k in ("learned", "whitebox") if k in r}}
-        for name, e in sorted(rows.items(), key=lambda kv: -kv[1]["max_dist"]):
-            ratio = "n/a" if e["ratio_R"] is None else f"{e['ratio_R']:.3g}"
-            lines.append(
-                f"| {name} | {e['max_dist']:.4g} | {e['dist']:.4g} | {e['max_dist_xc']:.4g} | {ratio} | "
-                f"{e['diameter']:.4g} |"
+        for alg, r in report.items():
+            learned = (
+                "n/a" if "learned" not in r else f"{r['learned']['max_dist'] / r['attacks']['random']['max_dist']:.2f}"
             )
-        lines += ["", f"![{alg}](curves_{alg}.png)", ""]
+            anytime = "n/a" if r["anytime_violation"] is None else "broken" if r["anytime_violation"] else "holds"
+            lines.append(
+                f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | "
+                f"{_fmt(r['achieved'], 4)} | {_fmt(r['R_star'], 4)} | {_fmt(r['R_star_bound'], 4)} | "
+                f"{_fmt(r['tightness'])} | {_fmt(r['cap'], 4)} | {_fmt(r['cap_tightness'])} | {_fmt(r['floor'], 4)} | "
+                f"{_fmt(r['attack_effect'])} | {learned} | {anytime} | {'**YES**' if r['violation'] else 'no'} |"
+            )
+        lines += ["", f"![tightness]({name}/tightness.png)", ""]
+        for alg, r in report.items():
+            th = r["theory"]
+            lines += [
+                f"### {name}: {alg}",
+                "",
+                f"gamma {_fmt(th['gamma'])}, x_c {th['x_c_source']}, rate {_fmt(th['rate'])}, reduction "
+                f"{th['reduction'] or 'none'}, cap rate q_C {_fmt(th['cap_rate'])}. Theory: {th['reason']}",
+                "",
+                "| attack | max‖x_i−x_c‖ | / R* | / C | max‖x_i−x*‖ | ‖x̄−x*‖ | diameter |",
+                "|---|---|---|---|---|---|---|",
+            ]
+            for attack, e in sorted(_rows(r).items(), key=lambda kv: -kv[1]["max_dist_xc"]):
+                lines.append(
+                    f"| {attack} | {e['max_dist_xc']:.4g} | {_fmt(e['ratio_R'])} | {_fmt(e['ratio_C'])} | "
+                    f"{e['max_dist']:.4g} | {e['dist']:.4g} | {e['diameter']:.4g} |"
+                )
+            lines += ["", f"![{alg}]({name}/curves_{alg}.png)", ""]
     return "\n".join(lines)
+
+
+def _table(name: str, budget: str, report: dict) -> Table:
+    table = Table(title=f"stress test ({name}, {budget}): mean steady max‖x_i−x_c‖ of the strongest attack per filter")
+    for col in (
+        "filter",
+        "strongest",
+        "achieved",
+        "R*",
+        "tight",
+        "C",
+        "/C",
+        "floor",
+        "effect",
+        "learned/random",
+        "learned/best hand",
+        "any-time",
+        "violation",
+    ):
+        table.add_column(col, justify="right")
+    for alg, r in report.items():
+        hand = max(r["attacks"].values(), key=lambda e: e["max_dist"])
+        ratios = ("-", "-")
+        if "learned" in r:
+            ratios = (
+                f"{r['learned']['max_dist'] / r['attacks']['random']['max_dist']:.2f}",
+                f"{r['learned']['max_dist'] / hand['max_dist']:.2f}",
+            )
+        anytime = "n/a" if r["anytime_violation"] is None else "[red]broken[/]" if r["anytime_violation"] else "holds"
+        table.add_row(
+            alg,
+            r["strongest"],
+            _fmt(r["achieved"], 4),
+            _fmt(r["R_star"], 4),
+            _fmt(r["tightness"]),
+            _fmt(r["cap"], 4),
+            _fmt(r["cap_tightness"]),
+            _fmt(r["floor"], 4),
+            _fmt(r["attack_effect"]),
+            *ratios,
+            anytime,
+            "[bold red]YES[/]" if r["violation"] else "no",
+        )
+    return table
+
+
+def fresh_folder(out: Path, overwrite: bool, what: str) -> None:
+    """Make ``out`` an empty folder: one that holds files is refused unless ``overwrite`` (which deletes it first),
+    so a report never mixes two runs."""
+    import shutil
+
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigurationError(f"{out} already holds a {what}: give another --out, or --overwrite to replace it")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
 
 
 def stress(
     algorithms: list[str],
-    scenario: str = "paper",
+    scenarios: list[str] | str = ("paper", "tight"),
     budget: str = "quick",
     seed: int = 44,
     out: Path = Path("runs/stress"),
@@ -237,68 +318,31 @@ def stress(
     overwrite: bool = False,
     console: Console | None = None,
 ) -> dict:
-    """Stress-test every algorithm into ``out``, a fresh folder: one that holds files is refused unless ``overwrite``
-    (which deletes it first), so a report never mixes two runs."""
-    import shutil
-
+    """Stress-test every algorithm on every scenario (or on ``instance``) into ``out``, a fresh folder
+    (``fresh_folder``): OUT/<scenario>/ holds the figures, OUT/report.md and OUT/results.json everything."""
     console = console or make_console()
     plan = BUDGETS[budget]
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            raise ConfigurationError(
-                f"{out} already holds a stress run: give another --out, or --overwrite to replace it"
-            )
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    report = {}
-    for alg in algorithms:
-        console.rule(f"{alg}: {scenario} scenario, budget {budget}")
-        sc = resolve_scenario(scenario, seed, instance)
-        report[alg] = stress_one(sc, alg, plan, seed, out, console, robustness_check, instance, whitebox)
-    for r in report.values():
-        r.pop("_results")
-    table = Table(
-        title=f"stress test ({scenario}, {budget}): strongest attack per filter; learned vs others: ratio of "
-        "steady max|x_i-x*|"
-    )
-    for col in (
-        "filter",
-        "R*",
-        "strongest",
-        "max|x_i-x_c|",
-        "/R*",
-        "learned",
-        "vs random",
-        "vs best hand",
-        "violation",
-    ):
-        table.add_column(col, justify="right")
-    for alg, r in report.items():
-        hand = max(r["attacks"].values(), key=lambda e: e["max_dist"])
-        best = _entry(r, r["strongest"])
-        R = r["theory"]["R_star"]
-        table.add_row(
-            alg,
-            "n/a" if R is None else f"{R:.4g}",
-            r["strongest"],
-            f"{best['max_dist_xc']:.4g}",
-            "n/a" if r["tightness"] is None else f"{r['tightness']:.3g}",
-            f"{r['learned']['max_dist_xc']:.4g}",
-            f"{r['learned']['max_dist'] / r['attacks']['random']['max_dist']:.2f}",
-            f"{r['learned']['max_dist'] / hand['max_dist']:.2f}",
-            "[bold red]YES[/]" if r["violation"] else "no",
-        )
-    console.print(table)
-    ratio_figure(report, out / "ratio.png")
-    atomic_write(out / "report.md", _markdown(report, scenario, budget, seed))
-    payload = {
-        "scenario": scenario if instance is None else None,
-        "instance": None if instance is None else str(instance),
-        "budget": budget,
-        "seed": seed,
-        "algorithms": report,
-    }
+    names = [scenarios] if isinstance(scenarios, str) else list(scenarios)
+    if instance is not None:
+        names = [Path(instance).stem]
+    fresh_folder(out, overwrite, "stress run")
+    results = {}
+    for name in names:
+        folder = out / name
+        folder.mkdir()
+        report = {}
+        for alg in algorithms:
+            console.rule(f"{alg}: {name}, budget {budget}")
+            sc = resolve_scenario(name if instance is None else "paper", seed, instance)
+            report[alg] = stress_one(sc, alg, plan, seed, folder, console, robustness_check, instance, whitebox)
+        for r in report.values():
+            r.pop("_results")
+        console.print(_table(name, budget, report))
+        tightness_figure(report, folder / "tightness.png")
+        results[name] = {"instance": None if instance is None else str(instance), "algorithms": report}
+    atomic_write(out / "report.md", _markdown({n: r["algorithms"] for n, r in results.items()}, budget, seed))
+    payload = {"budget": budget, "seed": seed, "scenarios": results}
     atomic_write(out / "results.json", to_json(payload))
-    console.print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'ratio.png'}")
+    console.print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures under {out}/<scenario>/")
     write_json(json_path, payload, console)
     return payload
