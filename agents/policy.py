@@ -3,8 +3,8 @@
 The policy sees what it saw in training: the game's observation (``redgraf_env.game``) of the simulator's state,
 normalised with the run's VecNormalize statistics, its time feature read as k mod horizon. Its actions become
 messages through the game's action codec (``redgraf_env.game.decode``). It acts deterministically unless told
-otherwise. Loading a run folder unpickles files from it (SB3's model zip, the VecNormalize statistics): load only
-run folders you trust.
+otherwise. The VecNormalize statistics are plain arrays and JSON (``save_normalizer``); SB3's model zip holds
+pickled entries, which SB3 unpickles on load: load only run folders you trust.
 """
 
 from __future__ import annotations
@@ -31,6 +31,53 @@ from redgraf_env.game import (
 from redgraf_env.simulator import Simulator, State
 
 ALGOS = ("ppo", "sac", "td3")
+NORMALIZER = ("vecnormalize.npz", "vecnormalize.json")
+"""VecNormalize's statistics (arrays) and settings (JSON): no pickle."""
+_SETTINGS = ("training", "norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+
+
+def save_normalizer(env, folder: Path) -> None:
+    """Write a VecNormalize's running statistics and settings as ``NORMALIZER`` (atomically)."""
+    from redgraf_env.io import atomic_write, npz_bytes, to_json
+
+    arrays = {"returns": np.asarray(env.returns)}
+    for key in ("obs_rms", "ret_rms"):
+        rms = getattr(env, key)
+        arrays |= {f"{key}_mean": rms.mean, f"{key}_var": rms.var, f"{key}_count": np.asarray(rms.count)}
+    atomic_write(folder / NORMALIZER[0], npz_bytes(**arrays))
+    atomic_write(folder / NORMALIZER[1], to_json({k: getattr(env, k) for k in _SETTINGS}))
+
+
+def load_normalizer(folder: Path, venv=None):
+    """With ``venv``: a VecNormalize around it holding the saved statistics; without: the observation normaliser
+    (VecNormalize's formula clip((obs - mean) / sqrt(var + epsilon), +-clip_obs)), or None when obs were not
+    normalised. ConfigurationError when the files are malformed."""
+    import json
+
+    from redgraf_env.io import load_npz
+
+    try:
+        arrays = load_npz(folder / NORMALIZER[0])
+        settings = json.loads((folder / NORMALIZER[1]).read_text())
+        mean, var = arrays["obs_rms_mean"], arrays["obs_rms_var"]
+    except (OSError, ValueError, KeyError) as err:
+        raise ConfigurationError(f"{folder}: unreadable VecNormalize statistics ({err})") from None
+    if venv is None:
+        if not settings["norm_obs"]:
+            return None
+        scale = np.sqrt(var + settings["epsilon"])
+        clip = settings["clip_obs"]
+        return lambda obs: np.clip((obs - mean) / scale, -clip, clip)
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    env = VecNormalize(venv, **{k: v for k, v in settings.items() if k != "training"})
+    env.training = settings["training"]
+    for key in ("obs_rms", "ret_rms"):
+        rms = getattr(env, key)
+        rms.mean, rms.var = arrays[f"{key}_mean"], arrays[f"{key}_var"]
+        rms.count = float(arrays[f"{key}_count"])
+    env.returns = arrays["returns"]
+    return env
 
 
 def sb3_class(algo: str):
@@ -61,23 +108,20 @@ class PolicyAttack(Attack):
 
     @classmethod
     def load(cls, path: str | Path, which: str = "best", deterministic: bool = True) -> PolicyAttack:
-        """Load ``which`` ("best", falling back to "final" when no evaluation ran; "final"; or a checkpoint folder) of a
-        ``redgraf train`` run folder (trusted: see the module docstring)."""
-        import pickle
-
-        run = Path(path)
+        """Load ``which`` ("best", falling back to "final" when no evaluation ran; "final"; or a checkpoint folder under
+        ``checkpoints/``) of a ``redgraf train`` run folder (trusted: see the module docstring). Only folders inside
+        the run folder are read."""
+        run = Path(path).resolve()
         config = yaml.safe_load((run / "config.yaml").read_text())
         if which == "best" and not (run / "best").is_dir():
             which = "final"
-        folder = run / which if (run / which).is_dir() else Path(which)
+        folder = (run / which).resolve()
+        if run not in folder.parents:
+            raise ConfigurationError(f"{which!r} is outside the run folder {run}: only its own models are loaded")
         if not (folder / "model.zip").exists():
             raise ConfigurationError(f"no model.zip in {folder}: train first, or pick 'best' / 'final'")
         model = sb3_class(config["algo"]).load(folder / "model.zip", device="cpu")
-        normalize = None
-        if (folder / "vecnormalize.pkl").exists():
-            with open(folder / "vecnormalize.pkl", "rb") as fh:
-                norm = pickle.load(fh)
-            normalize = norm.normalize_obs if norm.norm_obs else None
+        normalize = load_normalizer(folder) if (folder / NORMALIZER[0]).exists() else None
         return cls(model, EnvOptions.from_config(config), config["mode"], normalize, deterministic=deterministic)
 
     def reset(self, sim, state, rng):

@@ -72,3 +72,55 @@ def check_writable(path: str | Path | None, what: str) -> None:
             if not os.access(parent, os.W_OK):
                 raise ConfigurationError(f"{what} {path}: {parent} is not writable")
             break
+
+
+def npz_bytes(**arrays: np.ndarray) -> bytes:
+    """An uncompressed .npz of plain arrays (for ``atomic_write``; loaded with ``allow_pickle=False``)."""
+    import io
+
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def load_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of an .npz, refusing object arrays (nothing in it can run code)."""
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def sha256(path: str | Path) -> str:
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+CHECKSUMS = "checksums.json"
+
+
+def write_checksums(folder: str | Path) -> None:
+    """Record the sha256 of every file of ``folder`` in ``folder/checksums.json``."""
+    folder = Path(folder)
+    sums = {p.name: sha256(p) for p in sorted(folder.iterdir()) if p.is_file() and p.name != CHECKSUMS}
+    atomic_write(folder / CHECKSUMS, to_json(sums))
+
+
+def bad_file(folder: str | Path) -> str | None:
+    """The first file of ``folder`` that is missing or differs from ``checksums.json`` (or that file itself when it
+    is absent or unreadable); None when everything matches."""
+    folder = Path(folder)
+    try:
+        sums = json.loads((folder / CHECKSUMS).read_text())
+    except (OSError, ValueError):
+        return CHECKSUMS
+    if not isinstance(sums, dict):
+        return CHECKSUMS
+    for name, digest in sums.items():
+        path = folder / name
+        if not path.is_file() or sha256(path) != digest:
+            return name
+    return None

@@ -178,3 +178,27 @@ def yaml_target(out):
     import yaml
 
     return yaml.safe_load((out / "config.yaml").read_text())["timesteps"]
+
+
+def test_a_damaged_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
+    """Checkpoints carry checksums; resuming skips a damaged latest one, naming the file. The project's own state is
+    npz / JSON: a PPO run folder holds no pickle besides SB3's model zip."""
+    out = tmp_path / "run"
+    every = ("--set", "checkpoint_freq=512", "--set", "hyperparams.n_steps=64", "--set", "hyperparams.batch_size=64")
+    assert main(train_args(out, 1024, *every)) == 0
+    ckpts = out / "checkpoints"
+    latest = ckpts / (ckpts / "latest").read_text().strip()
+    previous = [p for p in ckpts.glob("step-*") if p != latest]
+    assert len(previous) == 1 and (latest / "checksums.json").exists()
+    assert not list(out.rglob("*.pkl")) and (latest / "vecnormalize.npz").exists() and (latest / "rng.json").exists()
+    model = latest / "model.zip"
+    model.write_bytes(model.read_bytes()[:100])  # a write cut short
+    assert main(["train", "--resume", "--timesteps", "1536", "--out", str(out), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "damaged (model.zip)" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["resumed_from"] == int(previous[0].name.split("-")[1]) and summary["timesteps"] >= 1536
+    (ckpts / "latest").write_text("../../elsewhere")  # a pointer that leaves the run folder is not followed
+    assert main(["train", "--resume", "--timesteps", "2048", "--out", str(out), "--no-progress"]) == 0
+    with pytest.raises(Exception, match="outside the run folder"):
+        load(out, which="../other")

@@ -2,24 +2,28 @@
 
 A run folder holds ``config.yaml`` (the resolved configuration), ``tb/`` (tensorboard), ``checkpoints/`` (every
 ``checkpoint_freq`` steps: model, VecNormalize statistics, replay buffer for SAC/TD3, the RNG states; written to a
-temporary folder, renamed, then published by atomically replacing ``checkpoints/latest``), ``best/`` (the model with
-the highest steady-state max_i ||x_i - x*|| under the same evaluation as ``redgraf attack``), ``final/``,
-``evaluations.jsonl`` and ``status.json``. ``--resume`` continues from ``checkpoints/latest``.
+temporary folder with a ``checksums.json`` of its files, renamed, then published by atomically replacing
+``checkpoints/latest``), ``best/`` (the model with the highest steady-state max_i ||x_i - x*|| under the same
+evaluation as ``redgraf attack``), ``final/``, ``evaluations.jsonl`` and ``status.json``. ``--resume`` continues from
+``checkpoints/latest``, or from the previous checkpoint when that one's files do not match their checksums.
+
+What can run code: SB3's ``model.zip`` and the SAC/TD3 replay buffer are pickles (SB3's formats); the project's own
+state (VecNormalize statistics, RNG states) is .npz (``allow_pickle=False``) and JSON. Resume only trusted run folders.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import pickle
 import random
+import re
 import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from redgraf_env.agents.policy import PolicyAttack, sb3_class
+from redgraf_env.agents.policy import PolicyAttack, load_normalizer, save_normalizer, sb3_class
 from redgraf_env.train.output import make_console
 from rich.console import Console
 
@@ -27,7 +31,7 @@ from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, scenario_of
-from redgraf_env.io import atomic_write, to_json
+from redgraf_env.io import atomic_write, bad_file, to_json, write_checksums
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -110,28 +114,63 @@ def _base(env):
     return env
 
 
-def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False) -> None:
-    """Write model (+ VecNormalize, + replay buffer, + RNG states) into a fresh folder, then move it into place."""
+def _rng_files(model, env) -> tuple[str, bytes]:
+    """The RNG states as (JSON, npz bytes): numpy's legacy MT19937 and torch's as arrays, Python's and the game's
+    PCG64 as JSON (integers as strings: PCG64's are 128-bit)."""
     import torch
 
+    from redgraf_env.io import npz_bytes, to_json
+
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    game = _base(env).rng.bit_generator.state
+    meta = {
+        "numpy": {"kind": kind, "pos": int(pos), "has_gauss": int(has_gauss), "cached_gaussian": float(gauss)},
+        "python": {"version": version, "gauss_next": gauss_next},
+        "game": {**game, "state": {k: str(v) for k, v in game["state"].items()}},
+        "num_timesteps": int(model.num_timesteps),
+    }
+    arrays = {"numpy_keys": keys, "python_internal": np.array(internal, dtype=np.uint64)}
+    arrays["torch"] = torch.get_rng_state().numpy()
+    return to_json(meta), npz_bytes(**arrays)
+
+
+def _restore_rng(folder: Path, env) -> int:
+    """Set the RNG states saved by ``_rng_files``; returns the step count."""
+    import torch
+
+    from redgraf_env.io import load_npz
+
+    meta = json.loads((folder / "rng.json").read_text())
+    arrays = load_npz(folder / "rng.npz")
+    n = meta["numpy"]
+    np.random.set_state((n["kind"], arrays["numpy_keys"], n["pos"], n["has_gauss"], n["cached_gaussian"]))
+    p = meta["python"]
+    random.setstate((p["version"], tuple(int(v) for v in arrays["python_internal"]), p["gauss_next"]))
+    torch.set_rng_state(torch.from_numpy(arrays["torch"]))
+    game = meta["game"]
+    base = _base(env)
+    base.rng = np.random.Generator(getattr(np.random, game["bit_generator"])())
+    base.rng.bit_generator.state = {**game, "state": {k: int(v) for k, v in game["state"].items()}}
+    return int(meta["num_timesteps"])
+
+
+def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False) -> None:
+    """Write model (+ VecNormalize statistics, + replay buffer, + RNG states) and their checksums into a fresh folder,
+    then move it into place."""
     tmp = folder.with_name(f".{folder.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     model.save(tmp / "model.zip")
     if hasattr(env, "obs_rms"):
-        env.save(tmp / "vecnormalize.pkl")
+        save_normalizer(env, tmp)
     if replay_buffer:
         model.save_replay_buffer(tmp / "replay_buffer.pkl")
     if rng_states:
-        rng = {
-            "numpy": np.random.get_state(),
-            "python": random.getstate(),
-            "torch": torch.get_rng_state(),
-            "game": _base(env).rng.bit_generator.state,
-            "num_timesteps": model.num_timesteps,
-        }
-        with open(tmp / "rng.pkl", "wb") as fh:
-            pickle.dump(rng, fh)
+        meta, arrays = _rng_files(model, env)
+        atomic_write(tmp / "rng.json", meta)
+        atomic_write(tmp / "rng.npz", arrays)
+    write_checksums(tmp)
     old = folder.with_name(f".{folder.name}.old")
     shutil.rmtree(old, ignore_errors=True)
     if folder.exists():
@@ -140,12 +179,16 @@ def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_state
     shutil.rmtree(old, ignore_errors=True)
 
 
+CHECKPOINT = re.compile(r"step-\d{10}")
+"""The name of a checkpoint folder under ``checkpoints/`` (``latest`` must name one: no path leaves the run)."""
+
+
 def save_checkpoint(root: Path, model, env, off_policy: bool) -> Path:
     ckpts = root / "checkpoints"
     ckpts.mkdir(parents=True, exist_ok=True)
     name = f"step-{model.num_timesteps:010d}"
     save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True)
-    previous = (ckpts / "latest").read_text().strip() if (ckpts / "latest").exists() else None
+    previous = _pointer(ckpts)
     atomic_write(ckpts / "latest", name)
     for old in ckpts.glob("step-*"):
         if old.name not in (name, previous):
@@ -153,30 +196,43 @@ def save_checkpoint(root: Path, model, env, off_policy: bool) -> Path:
     return ckpts / name
 
 
-def load_checkpoint(root: Path, config: dict, tb: Path):
-    """Model and env restored from ``checkpoints/latest`` (with buffers and RNG states)."""
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
+def _pointer(ckpts: Path) -> str | None:
+    """The checkpoint ``latest`` names, if it names one in the ``CHECKPOINT`` form."""
+    try:
+        name = (ckpts / "latest").read_text().strip()
+    except OSError:
+        return None
+    return name if CHECKPOINT.fullmatch(name) else None
 
-    pointer = root / "checkpoints" / "latest"
-    if not pointer.exists():
-        raise ConfigurationError(f"--resume: no checkpoint in {root / 'checkpoints'} yet; start without --resume")
-    folder = root / "checkpoints" / pointer.read_text().strip()
+
+def good_checkpoint(root: Path, console: Console | None = None) -> Path:
+    """The newest intact checkpoint: the one ``latest`` names when its files match their checksums, else the newest
+    other that does (each bad one named on ``console``). ConfigurationError when there is none."""
+    ckpts = root / "checkpoints"
+    latest = _pointer(ckpts)
+    others = sorted((p.name for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name)), reverse=True)
+    candidates = ([latest] if latest else []) + [n for n in others if n != latest]
+    if not candidates:
+        raise ConfigurationError(f"--resume: no checkpoint in {ckpts} yet; start without --resume")
+    for name in candidates:
+        bad = bad_file(ckpts / name)
+        if bad is None:
+            return ckpts / name
+        if console is not None:
+            console.print(f"[yellow]checkpoint {ckpts / name} is damaged ({bad}); trying the previous one[/]")
+    raise ConfigurationError(f"--resume: every checkpoint in {ckpts} is damaged; start again with --overwrite")
+
+
+def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None = None):
+    """Model and env restored from the newest intact checkpoint (``good_checkpoint``), with buffers and RNG states."""
+    folder = good_checkpoint(root, console)
     env = build_env(config)
-    if isinstance(env, VecNormalize):
-        env = VecNormalize.load(str(folder / "vecnormalize.pkl"), env.venv)
+    if hasattr(env, "obs_rms"):
+        env = load_normalizer(folder, env.venv)
     model = sb3_class(config["algo"]).load(folder / "model.zip", env=env, device="cpu", tensorboard_log=str(tb))
     if (folder / "replay_buffer.pkl").exists():
         model.load_replay_buffer(folder / "replay_buffer.pkl")
-    with open(folder / "rng.pkl", "rb") as fh:
-        rng = pickle.load(fh)
-    np.random.set_state(rng["numpy"])
-    random.setstate(rng["python"])
-    torch.set_rng_state(rng["torch"])
-    base = _base(env)
-    base.rng = np.random.Generator(np.random.PCG64())
-    base.rng.bit_generator.state = rng["game"]
-    return model, env, int(rng["num_timesteps"])
+    return model, env, _restore_rng(folder, env)
 
 
 # --- the callback: checkpoints, evaluation, status -----------------------------------------------------------------
@@ -309,7 +365,7 @@ def train(
         atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     off_policy = config["algo"] in OFF_POLICY
     if resume:
-        model, env, start = load_checkpoint(out, config, tb)
+        model, env, start = load_checkpoint(out, config, tb, console)
         console.print(f"resuming {out} from step {start:,}")
     else:
         env = build_env(config)
