@@ -202,3 +202,20 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
     assert main(["train", "--resume", "--timesteps", "2048", "--out", str(out), "--no-progress"]) == 0
     with pytest.raises(Exception, match="outside the run folder"):
         load(out, which="../other")
+
+
+def test_resume_of_a_finished_run(tmp_path, capsys):
+    """A finished run resumes from its end state (not an older checkpoint); at its target it trains nothing and
+    says so; the progress bar ends at the target."""
+    out = tmp_path / "run"
+    assert main([*train_args(out, 1000), "--set", "checkpoint_freq=512"]) == 0
+    end = json.loads((out / "summary.json").read_text())["timesteps"]
+    assert (out / "checkpoints" / "latest").read_text().strip() == f"step-{end:010d}"
+    assert main(["train", "--resume", "--out", str(out), "--no-progress"]) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    assert json.loads((out / "summary.json").read_text())["resumed_from"] == end
+    assert main(["train", "--resume", "--timesteps", str(end + 1), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    target = end + 1
+    assert f"{target:,}/{target:,}" in printed.replace(" ", "") or f"{target}/{target}" in printed.replace(" ", "")
+    assert json.loads((out / "summary.json").read_text())["resumed_from"] == end

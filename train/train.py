@@ -188,11 +188,9 @@ def save_checkpoint(root: Path, model, env, off_policy: bool) -> Path:
     ckpts.mkdir(parents=True, exist_ok=True)
     name = f"step-{model.num_timesteps:010d}"
     save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True)
-    previous = _pointer(ckpts)
     atomic_write(ckpts / "latest", name)
-    for old in ckpts.glob("step-*"):
-        if old.name not in (name, previous):
-            shutil.rmtree(old, ignore_errors=True)
+    for old in sorted(p for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name))[:-2]:
+        shutil.rmtree(old, ignore_errors=True)  # the newest two stay: the fallback of a damaged latest one
     return ckpts / name
 
 
@@ -236,6 +234,30 @@ def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None 
 
 
 # --- the callback: checkpoints, evaluation, status -----------------------------------------------------------------
+
+
+def _progress(console: Console, target: int):
+    """A rich progress bar of the run's steps against its total target, ending at the target (SB3 collects whole
+    rollouts, so the step count may pass it)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class ProgressCallback(BaseCallback):
+        def _on_training_start(self) -> None:
+            columns = (BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
+            self.bar = Progress("training", *columns, console=console, transient=False)
+            self.task = self.bar.add_task("steps", total=target, completed=min(self.model.num_timesteps, target))
+            self.bar.start()
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.task, completed=min(self.model.num_timesteps, target))
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.update(self.task, completed=min(self.model.num_timesteps, target))
+            self.bar.stop()
+
+    return ProgressCallback()
 
 
 def _callback(root: Path, config: dict, off_policy: bool):
@@ -372,10 +394,16 @@ def train(
         model, start = build_model(config, env, tb), 0
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
     callback = _callback(out, config, off_policy)
-    model.learn(
-        remaining, callback=callback, reset_num_timesteps=not resume, progress_bar=progress_bar, tb_log_name="run"
-    )
-    save_bundle(out / "final", model, env)
+    if remaining == 0:
+        console.print(
+            f"{out} has already trained {model.num_timesteps:,} steps (target {config['timesteps']:,}): "
+            "nothing to do; give a larger --timesteps to continue"
+        )
+    else:
+        callbacks = [callback, _progress(console, config["timesteps"])] if progress_bar else [callback]
+        model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, tb_log_name="run")
+        save_checkpoint(out, model, env, off_policy)  # the end state: --resume with a larger target continues here
+        save_bundle(out / "final", model, env)
     summary = {
         "timesteps": model.num_timesteps,
         "resumed_from": start,
