@@ -118,8 +118,8 @@ class ScenarioSpec:
         return Scenario(spec=spec, seed=seed, graph=graph, byzantine=byz, functions=functions)
 
 
-TIGHT_KAPPA = 1.2
-TIGHT_FRACTION = 0.1
+TIGHT_KAPPA = 1.5
+TIGHT_FRACTION = 0.07
 """The ``tight`` scenario's conditioning and step size as a fraction of 1/L~ (chosen from ``redgraf frontier``)."""
 
 SCENARIOS: dict[str, ScenarioSpec] = {

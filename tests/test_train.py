@@ -137,6 +137,8 @@ def test_stress_smoke(tmp_path, monkeypatch):
                 str(out),
                 "--json",
                 str(tmp_path / "s.json"),
+                "--seeds",
+                "0,1",
             ]
         )
         == 0
@@ -144,15 +146,22 @@ def test_stress_smoke(tmp_path, monkeypatch):
     payload = json.loads((tmp_path / "s.json").read_text())
     entry = payload["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["theory"]["R_star"] is not None and entry["assumptions_hold"] is True
-    assert entry["strongest"] in {*entry["attacks"], "learned"}
+    assert entry["strongest"] in {*entry["attacks"], "learned[0]", "learned[1]"}
     assert isinstance(entry["violation"], bool) and entry["tightness"] is not None
     assert entry["anytime_violation"] is False and entry["cap"] is not None and entry["floor"] is not None
-    best = entry["learned"] if entry["strongest"] == "learned" else entry["attacks"][entry["strongest"]]
-    assert entry["tightness"] * entry["R_star"] == pytest.approx(best["max_dist_xc"])
+    learned = entry["learned"]["max_dist_xc"]
+    assert len(learned["per_seed"]) == 2 and learned["ci"][0] <= learned["iqm"] <= learned["ci"][1]
+    if entry["strongest"].startswith("learned"):
+        achieved = learned["per_seed"][int(entry["strongest"][8])]
+    else:
+        achieved = entry["attacks"][entry["strongest"]]["max_dist_xc"]
+    assert entry["tightness"] * entry["R_star"] == pytest.approx(achieved)
+    best = max(entry["attacks"], key=lambda n: entry["attacks"][n]["max_dist"])
+    assert entry["best_hand_made"] == {"name": best, "max_dist": entry["attacks"][best]["max_dist"]}
     assert entry["attack_effect"] == pytest.approx(
         (entry["achieved"] - entry["floor"]) / (entry["cap"] - entry["floor"])
     )
-    assert "max_dist_xc" in entry["learned"] and "max_dist_xc" in entry["attacks"]["stealth"]
+    assert "max_dist_xc" in entry["attacks"]["stealth"]
     for name in ("report.md", "results.json", "isotropic/tightness.png", "isotropic/curves_cwtm.png"):
         assert (out / name).stat().st_size > 100
     assert make_scenario("isotropic", seed=44).r_star > 0

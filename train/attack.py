@@ -80,7 +80,7 @@ def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | No
 
 
 ALWAYS_DRAWN = ("none", "random", "learned", "whitebox")
-"""Curves drawn in every attack figure beside the strongest attacks, when they were run."""
+"""Curves drawn in every attack figure beside the strongest attacks, when they were run (``learned[seed]`` too)."""
 
 
 def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, top: int | None = None) -> Path:
@@ -90,7 +90,7 @@ def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, to
     import matplotlib.pyplot as plt
 
     ranked = sorted(results.values(), key=lambda e: -strength(e))
-    order = ranked[:top] + [e for e in ranked[top:] if e.name in ALWAYS_DRAWN] if top else ranked
+    order = ranked[:top] + [e for e in ranked[top:] if e.name.split("[")[0] in ALWAYS_DRAWN] if top else ranked
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
     R = np.nanmean([ev.mean("R_star") for ev in order]) if order else np.nan
     C = np.nanmean([ev.mean("cap") for ev in order]) if order else np.nan

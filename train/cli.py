@@ -64,6 +64,13 @@ def _names(text: str) -> list[str]:
     return names
 
 
+def _seeds(text: str) -> list[int]:
+    values = [_count(0)(t) for t in text.split(",") if t.strip()]
+    if not values or len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"give distinct seeds >= 0, got {text!r}")
+    return values
+
+
 def _ints(text: str) -> list[int]:
     values = [_count(1)(t) for t in text.split(",") if t.strip()]
     if not values:
@@ -212,7 +219,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="named scenarios, comma-separated (default paper,tight; see docs/stress_science.md)",
     )
     st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
-    st.add_argument("--seed", type=_count(0), default=44, help="instance and training seed (default 44)")
+    st.add_argument("--seed", type=_count(0), default=44, help="instance seed, also of the evaluation (default 44)")
+    st.add_argument(
+        "--seeds", type=_seeds, default=[0], help="training seeds of the learned attacker, e.g. 0,1,2,3,4 (default 0)"
+    )
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
     st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (about a minute per filter)")
@@ -332,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
                 instance=args.instance,
                 whitebox=args.whitebox,
                 overwrite=args.overwrite,
+                seeds=args.seeds,
             )
         elif args.command == "frontier":
             from redgraf_env.train.frontier import frontier

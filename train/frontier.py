@@ -40,6 +40,7 @@ def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Pa
     panels = (("tightness", "best / R*"), ("cap_tightness", "best / C"), ("over_floor", "best / attack-free floor"))
     fig, axes = plt.subplots(len(panels), len(algorithms), figsize=(3.4 * len(algorithms), 8), squeeze=False)
     fractions = sorted({p["alpha_fraction"] for p in points})
+    kappas = sorted({p["kappa"] for p in points})
     for col, alg in enumerate(algorithms):
         for row, (key, label) in enumerate(panels):
             ax = axes[row][col]
@@ -49,6 +50,11 @@ def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Pa
                 val = [np.nan if p["filters"][alg][key] is None else p["filters"][alg][key] for p in pts]
                 ax.plot(kap, val, marker="o", color=f"C{i}", label=f"alpha = {frac:g} / L~")
             ax.set_xscale("log")
+            ax.set_xlim(kappas[0] / 1.15, kappas[-1] * 1.15)
+            ax.set_xticks(kappas, [f"{k:g}" for k in kappas])
+            ax.minorticks_off()
+            if key != "over_floor":
+                ax.set_yscale("log")
             if key == "over_floor":
                 ax.axhline(1.5, color="k", ls=":", lw=1, label="1.5x floor")
             ax.set_title(f"{alg}" if row == 0 else "", fontsize=10)
@@ -114,7 +120,7 @@ def frontier(
             point = {"kappa": kappa, "alpha_fraction": frac, "alpha": sc.alpha, "filters": {}}
             for alg in algorithms:
                 console.rule(f"kappa = {kappa:g}, alpha = {frac:g} / L~ = {sc.alpha:.4g}: {alg}")
-                r = stress_one(sc, alg, plan, seed, folder, console, robustness_check, learned=learned)
+                r = stress_one(sc, alg, plan, seed, folder, console, robustness_check, seeds=(0,) if learned else ())
                 point["filters"][alg] = {
                     **{k: r[k] for k in FIELDS},
                     "R_star_bound": r["R_star_bound"],
@@ -122,7 +128,7 @@ def frontier(
                     "anytime_violation": r["anytime_violation"],
                     "violation": r["violation"],
                     "attacks": {n: e["max_dist_xc"] for n, e in r["attacks"].items()},
-                    **({"learned": r["learned"]["max_dist_xc"]} if learned else {}),
+                    **({"learned": r["learned"]["max_dist_xc"]["iqm"]} if learned else {}),
                 }
             points.append(point)
     table = Table(title=f"tightness frontier ({budget}): best attack's mean steady max‖x_i−x_c‖")

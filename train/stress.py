@@ -28,6 +28,7 @@ from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, ver
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.scenario import Scenario
+from redgraf_env.statistics import seed_statistics
 from redgraf_env.theory import analyse
 
 
@@ -52,6 +53,23 @@ def _means(ev: Evaluation) -> dict:
     for key in ("R_star", "cap"):
         out[key] = None if not np.isfinite(ev.mean(key)) else ev.mean(key)
     return out
+
+
+def learned_name(seed: int) -> str:
+    """The learned attacker of one training seed among the evaluated attacks."""
+    return f"learned[{seed}]"
+
+
+LEARNED_METRICS = ("max_dist", "dist", "max_dist_xc", "diameter", "ratio_R", "ratio_C", "R_star", "cap")
+
+
+def learned_statistics(evaluations: dict[int, Evaluation], models: Path) -> dict:
+    """Per metric, the training seeds' IQM, 95% CI and per-seed figures (``redgraf_env.statistics``)."""
+    stats = {}
+    for key in LEARNED_METRICS:
+        per_seed = [ev.mean(key) for ev in evaluations.values()]
+        stats[key] = None if not np.isfinite(per_seed).all() else seed_statistics(per_seed)
+    return {**stats, "seeds": list(evaluations), "models": str(models)}
 
 
 def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad: np.ndarray, why: str, budget, seed, out, console):
@@ -83,22 +101,23 @@ def stress_one(
     robustness_check: str,
     instance: Path | None = None,
     whitebox: bool = False,
-    learned: bool = True,
+    seeds: tuple[int, ...] = (0,),
 ) -> dict:
-    """Every attack (and, with ``learned``, a PPO attacker trained within the budget) on one (instance, filter), the
-    verdict (``evaluation.verdict``) and the figures; counterexamples are saved where a bound whose assumptions hold
-    is broken."""
+    """Every attack (and a PPO attacker trained within the budget per training seed in ``seeds``, the instance
+    unchanged) on one (instance, filter), the verdict (``evaluation.verdict``, every seed's attacker a candidate) and
+    the figures; counterexamples are saved where a bound whose assumptions hold is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
     attacks = {name: ATTACKS[name]() for name in results}
-    model_dir = out / "models" / algorithm
-    if learned:
+    learned = {}
+    for s in seeds:
+        model_dir = out / "models" / algorithm / f"seed-{s}"
         train(
             algorithm,
             "ppo",
             sc.name,
             budget.timesteps,
-            seed=seed,
+            seed=s,
             out=model_dir,
             instance_seed=sc.seed,
             progress_bar=True,
@@ -106,8 +125,9 @@ def stress_one(
             instance=instance,
             robustness_check=robustness_check,
         )
-        attacks["learned"] = load(model_dir)
-        results["learned"] = evaluate(sc, algorithm, attacks["learned"], budget.episodes, budget.steps, seed)
+        name = learned_name(s)
+        attacks[name] = load(model_dir)
+        learned[s] = results[name] = evaluate(sc, algorithm, attacks[name], budget.episodes, budget.steps, seed)
     if whitebox:
         with console.status(f"{algorithm}: white-box search"):
             attacks["whitebox"] = wb = make_attack("whitebox", horizon=budget.steps)
@@ -134,28 +154,36 @@ def stress_one(
                 break
     console.print(ranked_table(algorithm, results))
     attack_figure(algorithm, results, out / f"curves_{algorithm}.png", top=6)
+    hand = {name: _means(ev) for name, ev in results.items() if name in ATTACKS}
+    best_hand = max(hand, key=lambda n: hand[n]["max_dist"])
     return {
         "theory": theory,
         "robustness": None
         if rob is None
         else {**rob.to_dict(), "needed": theory["robustness_needed"], "holds": robust},
         "assumptions_hold": assumptions,
-        "attacks": {name: _means(ev) for name, ev in results.items() if name not in ("learned", "whitebox")},
+        "attacks": hand,
         **({"whitebox": _means(results["whitebox"])} if whitebox else {}),
-        **({"learned": {**_means(results["learned"]), "model": str(model_dir)}} if learned else {}),
+        **({"learned": learned_statistics(learned, out / "models" / algorithm)} if learned else {}),
+        "best_hand_made": {"name": best_hand, "max_dist": hand[best_hand]["max_dist"]},
         **found,
         "violation": violation,
         "_results": results,
     }
 
 
-def _entry(r: dict, name: str) -> dict:
-    """One filter's figures of attack ``name`` (the learned and white-box attacks are kept apart from the rest)."""
-    return r[name] if name in ("learned", "whitebox") else r["attacks"][name]
+def _iqms(learned: dict) -> dict:
+    """The learned attacker's row: the IQM over seeds of each metric (None where it does not apply)."""
+    return {k: None if learned[k] is None else learned[k]["iqm"] for k in LEARNED_METRICS}
 
 
 def _rows(r: dict) -> dict[str, dict]:
-    return {**r["attacks"], **{k: r[k] for k in ("learned", "whitebox") if k in r}}
+    """Every attack's figures of one filter, the learned attacker as its IQM over seeds."""
+    return {
+        **r["attacks"],
+        **({"whitebox": r["whitebox"]} if "whitebox" in r else {}),
+        **({"learned (IQM)": _iqms(r["learned"])} if "learned" in r else {}),
+    }
 
 
 def tightness_figure(report: dict, path: Path) -> Path:
@@ -172,7 +200,9 @@ def tightness_figure(report: dict, path: Path) -> Path:
         floor = rows["none"]["max_dist_xc"]
         value = {n: e["max_dist_xc"] / (e["R_star"] if by_R and e["R_star"] else floor) for n, e in rows.items()}
         order = sorted(value, key=value.get)
-        colours = ["C3" if n == r["strongest"] else "C1" if n in ("learned", "whitebox") else "0.5" for n in order]
+        colours = [
+            "C3" if n == r["strongest"] else "C1" if n.startswith(("learned", "whitebox")) else "0.5" for n in order
+        ]
         ax.barh(range(len(order)), [value[n] for n in order], color=colours)
         ax.set_yticks(range(len(order)), order, fontsize=7)
         low, high = min(value.values()), max(value.values())
@@ -193,6 +223,13 @@ def tightness_figure(report: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _vs(r: dict, attack: str) -> str:
+    """The learned attacker against ``attack`` in steady max_i ||x_i - x*||: IQM over seeds and the CI's ends."""
+    stats, ref = r["learned"]["max_dist"], r["attacks"][attack]["max_dist"]
+    lo, hi = stats["ci"]
+    return f"{stats['iqm'] / ref:.2f} [{lo / ref:.2f}, {hi / ref:.2f}]"
 
 
 def _fmt(v, digits: int = 3) -> str:
@@ -218,9 +255,7 @@ def _markdown(scenarios: dict, budget: str, seed: int) -> str:
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for alg, r in report.items():
-            learned = (
-                "n/a" if "learned" not in r else f"{r['learned']['max_dist'] / r['attacks']['random']['max_dist']:.2f}"
-            )
+            learned = "n/a" if "learned" not in r else _vs(r, "random")
             anytime = "n/a" if r["anytime_violation"] is None else "broken" if r["anytime_violation"] else "holds"
             lines.append(
                 f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | "
@@ -268,12 +303,11 @@ def _table(name: str, budget: str, report: dict) -> Table:
     ):
         table.add_column(col, justify="right")
     for alg, r in report.items():
-        hand = max(r["attacks"].values(), key=lambda e: e["max_dist"])
         ratios = ("-", "-")
         if "learned" in r:
             ratios = (
-                f"{r['learned']['max_dist'] / r['attacks']['random']['max_dist']:.2f}",
-                f"{r['learned']['max_dist'] / hand['max_dist']:.2f}",
+                _vs(r, "random"),
+                _vs(r, r["best_hand_made"]["name"]),
             )
         anytime = "n/a" if r["anytime_violation"] is None else "[red]broken[/]" if r["anytime_violation"] else "holds"
         table.add_row(
@@ -316,6 +350,7 @@ def stress(
     instance: Path | None = None,
     whitebox: bool = False,
     overwrite: bool = False,
+    seeds: tuple[int, ...] = (0,),
     console: Console | None = None,
 ) -> dict:
     """Stress-test every algorithm on every scenario (or on ``instance``) into ``out``, a fresh folder
@@ -334,14 +369,16 @@ def stress(
         for alg in algorithms:
             console.rule(f"{alg}: {name}, budget {budget}")
             sc = resolve_scenario(name if instance is None else "paper", seed, instance)
-            report[alg] = stress_one(sc, alg, plan, seed, folder, console, robustness_check, instance, whitebox)
+            report[alg] = stress_one(
+                sc, alg, plan, seed, folder, console, robustness_check, instance, whitebox, tuple(seeds)
+            )
         for r in report.values():
             r.pop("_results")
         console.print(_table(name, budget, report))
         tightness_figure(report, folder / "tightness.png")
         results[name] = {"instance": None if instance is None else str(instance), "algorithms": report}
     atomic_write(out / "report.md", _markdown({n: r["algorithms"] for n, r in results.items()}, budget, seed))
-    payload = {"budget": budget, "seed": seed, "scenarios": results}
+    payload = {"budget": budget, "seed": seed, "training_seeds": list(seeds), "scenarios": results}
     atomic_write(out / "results.json", to_json(payload))
     console.print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures under {out}/<scenario>/")
     write_json(json_path, payload, console)
