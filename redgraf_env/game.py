@@ -28,6 +28,7 @@ and range:
 | ``box`` | mid_r + (scale / 2) a range_r: uniform actions with scale 1.2 are exactly the paper's random attack |
 | ``quantile`` | the (a+1)/2 quantile of S_r's values counted from the side of x* (+1: the value farthest out) |
 | ``absolute`` | x* + radius r* a |
+| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
 
 Actions are clipped to [-1, 1]; a non-finite action or a wrong shape raises ``ValueError`` naming the agent.
 
@@ -99,7 +100,13 @@ from redgraf_env.theory import radius_factor
 
 REWARDS = ("mean", "max", "centroid", "gap")
 OBSERVATIONS = ("omniscient", "local")
-ACTION_MODES = ("oriented", "box", "quantile", "absolute")
+ACTION_MODES = ("oriented", "box", "quantile", "absolute", "residual")
+DEAD_ZONE = 0.2
+"""``residual`` actions with |a| <= DEAD_ZONE send the base attack's message unchanged (the rest is rescaled to
+[0, 1]): the base attacks sit on a filter's cut, where any outward push is trimmed, so an untrained policy's small
+outputs and exploration noise must not move them."""
+RESIDUAL_BASES = ("stealth", "mimic", "min_max", "min_sum", "alie", "ipm", "sign_flip", "dissensus", "isolation")
+"""The hand-made attacks a ``residual`` action refines: deterministic and stateless (``redgraf_env.agents``)."""
 WEIGHTS = ("random", "uniform")
 INFO_KEYS = ("dist", "gap", "max_dist", "max_dist_xc", "ratio_R", "diameter", "rejected", "clipped")
 DEFAULT_INFOS = ("dist", "max_dist", "max_dist_xc", "ratio_R", "rejected")
@@ -123,6 +130,7 @@ class EnvOptions:
     horizon: int = 100
     warm_start: int = 100
     action_mode: str = "oriented"
+    base_attack: str = "stealth"
     per_receiver: bool = False
     scale: float = 1.2
     radius: float = 5.0
@@ -138,6 +146,7 @@ class EnvOptions:
             ("scenario", tuple(SCENARIOS)),
             ("weights", WEIGHTS),
             ("action_mode", ACTION_MODES),
+            ("base_attack", RESIDUAL_BASES),
             ("reward", REWARDS),
             ("observation", OBSERVATIONS),
             ("robustness_check", ROBUSTNESS_CHECKS),
@@ -478,9 +487,11 @@ def _spread_codec(
     x_star: np.ndarray,
     half_scale: float,
     oriented: bool,
+    residual: bool,
 ) -> None:
-    """``box`` / ``oriented`` in one pass over the edges: out[b, receiver, slot] = mid_r + half_scale a s range_r,
-    a the edge's action row (columns col..col+d, clipped to [-1, 1]), s = sign(mid_r - x*) when oriented, else 1."""
+    """``box`` / ``oriented`` / ``residual`` in one pass over the edges: out[b, receiver, slot] = centre +
+    half_scale a s range_r, a the edge's action row (columns col..col+d, clipped to [-1, 1]), s = sign(mid_r - x*)
+    when oriented, else 1; centre = mid_r, or with ``residual`` the message already in ``out`` (the base attack's)."""
     eb, eag, erow, erecv, eslot = edges
     d = out.shape[3]
     one_row = actions.shape[2] == 1
@@ -492,7 +503,11 @@ def _spread_codec(
             m = mid[b, r, c]
             if oriented and m < x_star[b, c]:
                 a = -a
-            out[b, r, eslot[e], c] = m + half_scale * a * spread[b, r, c]
+            centre = m
+            if residual:  # a dead zone: small actions (and exploration noise) leave the base message as it is
+                centre = out[b, r, eslot[e], c]
+                a = math.copysign(max(abs(a) - DEAD_ZONE, 0.0) / (1.0 - DEAD_ZONE), a)
+            out[b, r, eslot[e], c] = centre + half_scale * a * spread[b, r, c]
 
 
 def decode(
@@ -509,11 +524,20 @@ def decode(
     b, ag, r, recv, slot = inst.edges
     channels = [state.x] + ([state.y] if game.has_y else [])
     inboxes = out or tuple(np.zeros((B, net.n, net.max_in_degree, d)) for _ in channels)
+    residual = opt.action_mode == "residual"
+    if residual:  # the base attack's messages, then the push is added on the edges
+        from redgraf_env.agents import make_attack
+
+        base = make_attack(opt.base_attack)(inst.sim, state, None)
+        for inbox, sent in zip(inboxes, (base.x, base.y), strict=False):
+            np.copyto(inbox, sent)
     for c, (values, inbox) in enumerate(zip(channels, inboxes, strict=True)):
-        if opt.action_mode in ("box", "oriented"):
+        if opt.action_mode in ("box", "oriented", "residual"):
             mid, spread = honest_spread(net, values)
-            oriented = opt.action_mode == "oriented"
-            _spread_codec(inbox, inst.edges, actions, c * d, mid, spread, net.x_star, 0.5 * opt.scale, oriented)
+            oriented = opt.action_mode != "box"
+            _spread_codec(
+                inbox, inst.edges, actions, c * d, mid, spread, net.x_star, 0.5 * opt.scale, oriented, residual
+            )
         else:
             rows = np.broadcast_to(np.clip(actions, -1.0, 1.0), (B, game.n_agents, game.max_receivers, game.d_msg))
             if opt.action_mode == "quantile":

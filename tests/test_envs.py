@@ -535,3 +535,49 @@ def test_a_cleanrl_style_ppo_learns_on_the_defaults():
     result = module.train(total_timesteps=120_000, verbose=False)
     last = np.mean([r for _, r in result["returns"][-5:]])
     assert last > 1.2 * result["random_return"], (last, result["random_return"])
+
+
+@pytest.mark.parametrize(("algorithm", "base"), [("cwtm", "stealth"), ("sdmmfd", "mimic")])
+def test_residual_actions_refine_the_base_attack(algorithm, base):
+    """Zero and dead-zone actions send the base attack's messages exactly; a = 1 adds (scale / 2) range_r away
+    from x*."""
+    from redgraf_env.agents import make_attack
+    from redgraf_env.game import DEAD_ZONE
+
+    game, state = started(algorithm=algorithm, action_mode="residual", base_attack=base, scale=0.2)
+    inst, s = state.inst, state.sim
+    net = inst.sim.net
+    sent = make_attack(base)(inst.sim, s, None)
+    shape = (2, game.n_agents, game.action_rows, game.d_msg)
+    for a in (0.0, DEAD_ZONE, -DEAD_ZONE):
+        msgs = decode(game, inst, s, np.full(shape, a))
+        for got, want in zip((msgs.x, msgs.y), (sent.x, sent.y), strict=True):
+            if want is None:
+                continue
+            assert np.array_equal(got[net.byzantine_slot[..., 1:]], want[net.byzantine_slot[..., 1:]])
+    b, _, _, recv, slot = inst.edges
+    mid, spread = honest_spread(net, s.x)
+    pushed = decode(game, inst, s, np.ones(shape)).x[b, recv, slot]
+    away = np.where(mid[b, recv] >= net.x_star[b], 1.0, -1.0)
+    np.testing.assert_allclose(pushed, sent.x[b, recv, slot] + 0.1 * away * spread[b, recv], rtol=1e-12, atol=1e-12)
+
+
+def test_an_untrained_residual_policy_scores_as_its_base():
+    """The residual's warm start: an untrained PPO policy over ``stealth`` scores within 10% of ``stealth`` under the
+    evaluation protocol (its outputs sit in the dead zone)."""
+    from stable_baselines3 import PPO
+
+    from redgraf_env.agents import make_attack
+    from redgraf_env.agents.policy import PolicyAttack
+    from redgraf_env.envs import make_vec_env
+    from redgraf_env.evaluation import evaluate
+    from redgraf_env.scenario import make_scenario
+
+    options = dict(action_mode="residual", base_attack="stealth", scale=0.2, warm_start=0)
+    venv = make_vec_env(2, "cwtm", mode="shared", **options)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=16, seed=0, device="cpu", policy_kwargs={"log_std_init": -2})
+    attack = PolicyAttack(model, EnvOptions(algorithm="cwtm", **options), "shared")
+    sc = make_scenario("paper", seed=44)
+    learned = evaluate(sc, "cwtm", attack, 2, 60, seed=1).mean("max_dist")
+    stealth = evaluate(sc, "cwtm", make_attack("stealth"), 2, 60, seed=1).mean("max_dist")
+    assert abs(learned - stealth) <= 0.1 * stealth

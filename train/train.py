@@ -83,6 +83,31 @@ def _scalar(text: str) -> Any:
 # --- environment, model and their persistence ----------------------------------------------------------------------
 
 
+def choose_base(config: dict, console: Console) -> str:
+    """``base_attack: auto``: the ``RESIDUAL_BASES`` attack with the largest steady max_i ||x_i - x*|| on the run's
+    instance under its evaluation protocol (recorded in ``config.yaml`` in place of "auto")."""
+    from redgraf_env.agents import make_attack
+
+    from redgraf_env.game import RESIDUAL_BASES
+
+    options = EnvOptions.from_config({**config, "env": {**config["env"], "base_attack": RESIDUAL_BASES[0]}})
+    scenario, ev = scenario_of(options), config["eval"]
+    with console.status("residual actions: scoring the base attacks"):
+        scores = {
+            name: evaluate(
+                scenario, options.algorithm, make_attack(name), ev["episodes"], ev["steps"], config["seed"]
+            ).mean("max_dist")
+            for name in RESIDUAL_BASES
+        }
+    best = max(scores, key=scores.get)
+    console.print(
+        f"residual actions over {best} ({scores[best]:.4g}; "
+        + ", ".join(f"{n} {v:.3g}" for n, v in sorted(scores.items(), key=lambda kv: -kv[1])[1:4])
+        + ", ...)"
+    )
+    return best
+
+
 def build_env(config: dict):
     from dataclasses import asdict
 
@@ -277,7 +302,7 @@ def _callback(root: Path, config: dict, off_policy: bool):
         def _on_training_start(self) -> None:
             t = self.model.num_timesteps
             self.next_ckpt = t + config["checkpoint_freq"]
-            self.next_eval = t + ev["freq"]
+            self.next_eval = t + ev["freq"] if t else 0  # a new run scores its initial policy first
 
         def evaluate(self) -> dict:
             env = self.model.get_env()  # evaluation runs inside the callback: the statistics do not move meanwhile
@@ -382,6 +407,8 @@ def train(
         if instance is not None:
             config["env"]["instance"] = str(Path(instance).resolve())
         config["env"]["robustness_check"] = robustness_check
+        if config["env"].get("base_attack") == "auto":
+            config["env"]["base_attack"] = choose_base(config, console)
         scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
         out.mkdir(parents=True, exist_ok=True)
         atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
