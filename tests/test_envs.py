@@ -542,6 +542,7 @@ def test_residual_actions_refine_the_base_attack(algorithm, base):
     """Zero and dead-zone actions send the base attack's messages exactly; a = 1 adds (scale / 2) range_r away
     from x*."""
     from redgraf_env.agents import make_attack
+
     from redgraf_env.game import DEAD_ZONE
 
     game, state = started(algorithm=algorithm, action_mode="residual", base_attack=base, scale=0.2)
@@ -565,10 +566,10 @@ def test_residual_actions_refine_the_base_attack(algorithm, base):
 def test_an_untrained_residual_policy_scores_as_its_base():
     """The residual's warm start: an untrained PPO policy over ``stealth`` scores within 10% of ``stealth`` under the
     evaluation protocol (its outputs sit in the dead zone)."""
-    from stable_baselines3 import PPO
-
     from redgraf_env.agents import make_attack
     from redgraf_env.agents.policy import PolicyAttack
+    from stable_baselines3 import PPO
+
     from redgraf_env.envs import make_vec_env
     from redgraf_env.evaluation import evaluate
     from redgraf_env.scenario import make_scenario

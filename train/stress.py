@@ -25,6 +25,7 @@ from rich.table import Table
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, verdict, violations
+from redgraf_env.game import RESIDUAL_BASES
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.scenario import Scenario
@@ -110,6 +111,8 @@ def stress_one(
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
     attacks = {name: ATTACKS[name]() for name in results}
     learned = {}
+    formula = [name for name in RESIDUAL_BASES if name in results]
+    base = max(formula, key=lambda n: results[n].mean("max_dist"))  # the residual's base: the strongest formula attack
     for s in seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
         train(
@@ -124,6 +127,7 @@ def stress_one(
             console=console,
             instance=instance,
             robustness_check=robustness_check,
+            overrides=[f"env.base_attack={base}"],
         )
         name = learned_name(s)
         attacks[name] = load(model_dir)
@@ -229,7 +233,8 @@ def _vs(r: dict, attack: str) -> str:
     """The learned attacker against ``attack`` in steady max_i ||x_i - x*||: IQM over seeds and the CI's ends."""
     stats, ref = r["learned"]["max_dist"], r["attacks"][attack]["max_dist"]
     lo, hi = stats["ci"]
-    return f"{stats['iqm'] / ref:.2f} [{lo / ref:.2f}, {hi / ref:.2f}]"
+    spread = f" [{lo / ref:.2f}, {hi / ref:.2f}]" if len(stats["per_seed"]) > 1 else ""
+    return f"{stats['iqm'] / ref:.2f}{spread}"
 
 
 def _fmt(v, digits: int = 3) -> str:
