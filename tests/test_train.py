@@ -146,7 +146,7 @@ def test_stress_smoke(tmp_path, monkeypatch):
     payload = json.loads((tmp_path / "s.json").read_text())
     entry = payload["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["theory"]["R_star"] is not None and entry["assumptions_hold"] is True
-    assert entry["strongest"] in {*entry["attacks"], "learned[0]", "learned[1]"}
+    assert entry["strongest"] in {*entry["attacks"], "learned[0]", "learned[1]"}, entry["strongest"]
     assert isinstance(entry["violation"], bool) and entry["tightness"] is not None
     assert entry["anytime_violation"] is False and entry["cap"] is not None and entry["floor"] is not None
     learned = entry["learned"]["max_dist_xc"]

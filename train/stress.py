@@ -132,6 +132,7 @@ def stress_one(
         name = learned_name(s)
         attacks[name] = load(model_dir)
         learned[s] = results[name] = evaluate(sc, algorithm, attacks[name], budget.episodes, budget.steps, seed)
+        learned[s].name = name
     if whitebox:
         with console.status(f"{algorithm}: white-box search"):
             attacks["whitebox"] = wb = make_attack("whitebox", horizon=budget.steps)
