@@ -216,12 +216,14 @@ def tightness_figure(report: dict, path: Path) -> Path:
         marks = {"floor (none)": value["none"]}
         if by_R and r["cap"] is not None:
             marks["C / R*"] = r["cap"] / r["R_star"]
+        off = []
         for (label, x), ls in zip(marks.items(), (":", "--"), strict=False):
             if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]:
                 ax.axvline(x, color="k", ls=ls, lw=1, label=label)
             else:
-                ax.text(0.98, 0.02, f"{label} = {x:.3g} (off-scale)", transform=ax.transAxes, ha="right", fontsize=7)
-        ax.set_xlabel("max‖x_i−x_c‖ / R*" if by_R else "max‖x_i−x_c‖ / floor (R* n/a)", fontsize=8)
+                off.append(f"{label} = {x:.3g} off-scale")
+        xlabel = "max‖x_i−x_c‖ / R*" if by_R else "max‖x_i−x_c‖ / floor (R* n/a)"
+        ax.set_xlabel("\n".join([xlabel, *off]), fontsize=8)
         ax.set_title(f"{alg}: strongest {r['strongest']}", fontsize=9)
         ax.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
