@@ -210,7 +210,7 @@ def _print_table(console: Console, payload: dict) -> None:
         title=f"Final step (k = {s['steps']}), mean ± std over {s['rounds']} rounds, {where}, initial states "
         f"{s['initial_states']}, Byzantine {s['byzantine']}"
     )
-    for col in ("alpha", "algorithm", "||xbar - x*||", "f(xbar) - f*", "diameter", "R*"):
+    for col in ("alpha", "algorithm", "||xbar - x*||", "f(xbar) - f*", "diameter", "R* (run's x_c)", "R* bound"):
         table.add_column(col, justify="left" if col == "algorithm" else "right")
     notes = {}
     for key, per_alg in payload["results"].items():
@@ -219,11 +219,20 @@ def _print_table(console: Console, payload: dict) -> None:
             if th["R_star"] is None:
                 notes[f"{alg}, alpha {key}"] = th["reason"]
             rstar = f"{th['R_star']:.4g}" if th["R_star"] is not None else "n/a*"
+            bound = f"{th['R_star_bound']:.4g}" if th["R_star_bound"] is not None else "n/a*"
             table.add_row(
-                key, alg, *(f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")), rstar
+                key,
+                alg,
+                *(f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")),
+                rstar,
+                bound,
             )
     ml = payload["min_local"]
-    table.add_row("", "min_local", f"{ml['dist']:.4f}", f"{ml['gap']:.4f}", "", "", style="dim")
+    table.add_row("", "min_local", f"{ml['dist']:.4f}", f"{ml['gap']:.4f}", "", "", "", style="dim")
     console.print(table)
+    console.print(
+        "R* (run's x_c): x_c = c*, or y\\[inf] estimated by the regular nodes' final mean y over the rounds (SDFD/SDMMFD);"
+        " R* bound: the a-priori figure from Lemma 'lem: radius-c''s r_c <= (sqrt(d) + 1) r*"
+    )
     for where, why in notes.items():
         console.print(f"* {where}: {why}")
