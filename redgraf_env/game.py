@@ -61,7 +61,9 @@ Termination: none. Truncation: after ``horizon`` agent steps.
 ## Instance
 By default the ``paper`` scenario drawn from ``instance_seed`` = 44, the instance of every figure in the README; an
 instance file (``instance``, see ``redgraf_env.instance``) or a fresh instance per episode (``fresh_instances``) instead.
-A seed (``reset(game, rng)``) changes x[0], the warm start, the averaging weights and, with ``fresh_instances``, the
+With ``fresh_instances``, ``instance_seeds = (lo, hi)`` draws their seeds from [lo, hi) only (train on one range,
+evaluate on another). A seed (``reset(game, rng)``) changes x[0], the warm start, the averaging weights and, with
+``fresh_instances``, the
 instances; never the fixed instance. The robustness the theory assumes is checked once, on the fixed instance (or the
 first of a fresh batch), as ``robustness_check`` says.
 
@@ -126,6 +128,7 @@ class EnvOptions:
     instance_seed: int = 44
     instance: str | None = None
     fresh_instances: bool = False
+    instance_seeds: tuple[int, int] | None = None  # fresh instances' seeds in [lo, hi) (default: any 31-bit seed)
     weights: str = "random"
     horizon: int = 100
     warm_start: int = 100
@@ -174,6 +177,21 @@ class EnvOptions:
         unknown = sorted(set(self.scenario_options) - known)
         if unknown:
             raise ConfigurationError(f"unknown scenario_options {unknown}; valid ones are {sorted(known)}")
+        if self.instance_seeds is not None:
+            seeds = tuple(self.instance_seeds)
+            if (
+                len(seeds) != 2
+                or not all(isinstance(v, numbers.Integral) for v in seeds)
+                or not 0 <= seeds[0] < seeds[1]
+            ):
+                raise ConfigurationError(
+                    f"option instance_seeds={self.instance_seeds!r} must be [lo, hi) with 0 <= lo < hi"
+                )
+            if not self.fresh_instances:
+                raise ConfigurationError(
+                    "option instance_seeds sets where fresh instances come from: it needs fresh_instances"
+                )
+            object.__setattr__(self, "instance_seeds", (int(seeds[0]), int(seeds[1])))
         infos = tuple(self.infos)
         bad = [k for k in infos if k not in INFO_KEYS]
         if bad:
@@ -371,8 +389,9 @@ def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -
 
 def fresh_scenario(game: Game, rng: np.random.Generator) -> Scenario:
     """A new instance from the game's recipe with exactly the game's number of Byzantine nodes."""
+    lo, hi = game.options.instance_seeds or (0, 2**31)
     for _ in range(100):
-        s = game.spec.build(int(rng.integers(2**31)))
+        s = game.spec.build(int(rng.integers(lo, hi)))
         if s.byzantine.sum() == game.n_agents:
             get_algorithm(game.options.algorithm).check(s)
             return s

@@ -582,3 +582,15 @@ def test_an_untrained_residual_policy_scores_as_its_base():
     learned = evaluate(sc, "cwtm", attack, 2, 60, seed=1).mean("max_dist")
     stealth = evaluate(sc, "cwtm", make_attack("stealth"), 2, 60, seed=1).mean("max_dist")
     assert abs(learned - stealth) <= 0.1 * stealth
+
+
+def test_fresh_instances_come_from_their_seed_range():
+    game, state = started(fresh_instances=True, instance_seeds=(1000, 1010))
+    seeds = {s.seed for s in state.inst.scenarios}
+    state = reset(game, rng(7), state)
+    seeds |= {s.seed for s in state.inst.scenarios}
+    assert seeds and all(1000 <= s < 1010 for s in seeds)
+    with pytest.raises(ConfigurationError, match="needs fresh_instances"):
+        EnvOptions(instance_seeds=(0, 10))
+    with pytest.raises(ConfigurationError, match="instance_seeds"):
+        EnvOptions(fresh_instances=True, instance_seeds=(5, 5))

@@ -1,0 +1,96 @@
+"""Does a learned attacker generalise to instances it never saw? Train with fresh instances drawn from one range of
+instance seeds, then score it against every hand-made attack on instances from a disjoint range.
+
+    .venv/bin/python scripts/generalisation.py --algorithm cwtm --train-seeds 1000,2000 --eval 0,1,2,3,5,6,7,8 \
+        --timesteps 50000 --out runs/generalisation_cwtm --json runs/generalisation_cwtm.json
+
+Evaluation: the stress test's quick protocol (4 episodes x 150 steps, evaluation seed 44) on each unseen instance;
+"best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i - x*||. Unseen instances whose
+Byzantine count differs from the training instances' are skipped (the policy has one input block per agent).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from redgraf_env.agents import ATTACKS, load, make_attack
+from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.train import train
+from rich.table import Table
+
+from redgraf_env.evaluation import evaluate
+from redgraf_env.scenario import make_scenario
+from redgraf_env.statistics import seed_statistics
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algorithm", default="cwtm")
+    parser.add_argument("--train-seeds", default="1000,2000", help="lo,hi: fresh training instances' seeds in [lo, hi)")
+    parser.add_argument("--eval", default="0,1,2,3,5,6,7,8", help="unseen instance seeds (outside the training range)")
+    parser.add_argument("--timesteps", type=int, default=50_000)
+    parser.add_argument("--base", default="stealth", help="the residual's base attack (fixed: instances vary)")
+    parser.add_argument("--out", type=Path, default=Path("runs/generalisation"))
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    console = make_console()
+    lo, hi = (int(v) for v in args.train_seeds.split(","))
+    unseen = [int(v) for v in args.eval.split(",")]
+    if any(lo <= s < hi for s in unseen):
+        raise SystemExit(f"evaluation seeds {unseen} overlap the training range [{lo}, {hi})")
+    train(
+        args.algorithm,
+        "ppo",
+        "paper",
+        args.timesteps,
+        out=args.out,
+        overwrite=True,
+        console=console,
+        overrides=[
+            "env.fresh_instances=true",
+            f"env.instance_seeds=[{lo}, {hi}]",
+            f"env.base_attack={args.base}",
+        ],
+    )
+    learned = load(args.out)
+    n_agents = make_scenario("paper", seed=lo).byzantine.sum()
+    rows = []
+    for s in unseen:
+        sc = make_scenario("paper", seed=s)
+        if sc.byzantine.sum() != n_agents:
+            console.print(f"instance {s}: {sc.byzantine.sum()} Byzantine nodes, not {n_agents}: skipped")
+            continue
+        hand = {n: evaluate(sc, args.algorithm, make_attack(n), 4, 150, 44).mean("max_dist") for n in ATTACKS}
+        best = max(hand, key=hand.get)
+        mine = evaluate(sc, args.algorithm, learned, 4, 150, 44).mean("max_dist")
+        rows.append(
+            {"instance": s, "learned": mine, "best_hand_made": best, "best": hand[best], "ratio": mine / hand[best]}
+        )
+    table = Table(
+        title=f"{args.algorithm}: learned on instances [{lo}, {hi}), scored on unseen ones (max_i ||x_i - x*||)"
+    )
+    for col in ("instance", "learned", "best hand-made", "learned / best"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(
+            str(r["instance"]), f"{r['learned']:.4g}", f"{r['best_hand_made']} {r['best']:.4g}", f"{r['ratio']:.2f}"
+        )
+    console.print(table)
+    ratios = [r["ratio"] for r in rows]
+    summary = {**seed_statistics(ratios), "min": float(np.min(ratios))} if ratios else None
+    if summary:
+        console.print(
+            f"learned / best hand-made over {len(ratios)} unseen instances: IQM {summary['iqm']:.2f} "
+            f"[{summary['ci'][0]:.2f}, {summary['ci'][1]:.2f}], min {summary['min']:.2f}"
+        )
+    write_json(
+        args.json, {"algorithm": args.algorithm, "train_seeds": [lo, hi], "instances": rows, "ratio": summary}, console
+    )
+
+
+if __name__ == "__main__":
+    main()
