@@ -85,6 +85,21 @@ def test_resume_after_sigkill(tmp_path):
     assert summary["timesteps"] >= 8192
     assert summary["resumed_from"] == int(ckpt.name.split("-")[1])
     assert killed_at - summary["resumed_from"] <= freq + 1024  # at most one interval (and one rollout) lost
+    # resume = uninterrupted: the same seed without the kill ends with the very same weights
+    whole = tmp_path / "whole"
+    assert main(train_args(whole, 8192, "--set", f"checkpoint_freq={freq}", "--set", "eval.freq=2048")) == 0
+    a, b = params(out / "final" / "model.zip"), params(whole / "final" / "model.zip")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_resuming_a_finished_run_equals_one_longer_run(tmp_path):
+    """A run stopped at its target and resumed to a larger one ends as the run that aimed there at once."""
+    every = ("--seed", "3", "--set", "checkpoint_freq=1024")
+    assert main(train_args(tmp_path / "a", 4096, *every)) == 0
+    assert main(train_args(tmp_path / "b", 2048, *every)) == 0
+    assert main(["train", "--resume", "--timesteps", "4096", "--out", str(tmp_path / "b"), "--no-progress"]) == 0
+    a, b = params(tmp_path / "a" / "final" / "model.zip"), params(tmp_path / "b" / "final" / "model.zip")
+    assert all(torch.equal(a[k], b[k]) for k in a)
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

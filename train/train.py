@@ -1,5 +1,10 @@
 """``redgraf train``: a Stable-Baselines3 attacker on the native AttackVecEnv, resumable after any crash.
 
+Resume = uninterrupted: checkpoints are taken at a rollout's start, after the previous update, with the game's states,
+SB3's last observation and the gSDE noise of that rollout, so a PPO run killed and resumed ends with the weights of the
+run that never stopped (a test checks it). Runs on fresh instances resume with new episodes (the batch's instances are
+not saved); SAC/TD3 resume with their replay buffer, not bit for bit.
+
 A run folder holds ``config.yaml`` (the resolved configuration), ``tb/`` (tensorboard), ``checkpoints/`` (every
 ``checkpoint_freq`` steps: model, VecNormalize statistics, replay buffer for SAC/TD3, the RNG states; written to a
 temporary folder with a ``checksums.json`` of its files, renamed, then published by atomically replacing
@@ -30,8 +35,8 @@ from rich.console import Console
 from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
-from redgraf_env.game import EnvOptions, scenario_of
-from redgraf_env.io import atomic_write, bad_file, to_json, write_checksums
+from redgraf_env.game import EnvOptions, GameState, scenario_of
+from redgraf_env.io import atomic_write, bad_file, npz_bytes, to_json, write_checksums
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -160,6 +165,50 @@ def _rng_files(model, env) -> tuple[str, bytes]:
     return to_json(meta), npz_bytes(**arrays)
 
 
+def _resume_arrays(model, env, drawn: bool) -> dict[str, np.ndarray]:
+    """What a run in the middle of training holds besides weights and RNGs (after an update): the game's states,
+    SB3's last observation and episode starts, and, when ``drawn`` (taken at a rollout's start, after SB3 drew that
+    rollout's gSDE noise), the exploration matrices that the resumed run's first rollout must put back."""
+    game = _base(env)._state
+    arrays = {
+        "x": game.sim.x,
+        "k": np.asarray(game.sim.k),
+        "t": game.t,
+        "last": game.last,
+        "last_obs": np.asarray(model._last_obs),
+        "last_episode_starts": np.asarray(model._last_episode_starts),
+    }
+    if game.sim.y is not None:
+        arrays["y"] = game.sim.y
+    if getattr(model, "_last_original_obs", None) is not None:
+        arrays["last_original_obs"] = np.asarray(model._last_original_obs)
+    arrays["drawn"] = np.asarray(drawn)
+    dist = getattr(model.policy, "action_dist", None)
+    if drawn and getattr(dist, "exploration_mat", None) is not None:
+        arrays["exploration_mat"] = dist.exploration_mat.detach().numpy()
+        arrays["exploration_matrices"] = dist.exploration_matrices.detach().numpy()
+    return arrays
+
+
+def _restore_run(folder: Path, model, env) -> dict[str, np.ndarray]:
+    """Put the game's states and SB3's last observation back (``_resume_arrays``); returns the arrays the first
+    rollout must restore after SB3 has drawn its noise (``RunCallback``)."""
+    from redgraf_env.io import load_npz
+    from redgraf_env.simulator import State
+
+    arrays = load_npz(folder / "resume.npz")
+    base = _base(env)
+    if base.game.base is None:  # fresh instances: the batch's instances are not saved, so SB3 starts new episodes
+        return {"drawn": np.asarray(False)}
+    sim = State(arrays["x"], arrays.get("y"), int(arrays["k"]))
+    base._state = GameState(base.game.base, sim, arrays["t"], arrays["last"])
+    model._last_obs = arrays["last_obs"]
+    model._last_episode_starts = arrays["last_episode_starts"]
+    if "last_original_obs" in arrays:
+        model._last_original_obs = arrays["last_original_obs"]
+    return arrays
+
+
 def _restore_rng(folder: Path, env) -> int:
     """Set the RNG states saved by ``_rng_files``; returns the step count."""
     import torch
@@ -180,7 +229,9 @@ def _restore_rng(folder: Path, env) -> int:
     return int(meta["num_timesteps"])
 
 
-def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False) -> None:
+def save_bundle(
+    folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False, drawn: bool = False
+) -> None:
     """Write model (+ VecNormalize statistics, + replay buffer, + RNG states) and their checksums into a fresh folder,
     then move it into place."""
     tmp = folder.with_name(f".{folder.name}.tmp")
@@ -195,6 +246,7 @@ def save_bundle(folder: Path, model, env, replay_buffer: bool = False, rng_state
         meta, arrays = _rng_files(model, env)
         atomic_write(tmp / "rng.json", meta)
         atomic_write(tmp / "rng.npz", arrays)
+        atomic_write(tmp / "resume.npz", npz_bytes(**_resume_arrays(model, env, drawn)))
     write_checksums(tmp)
     old = folder.with_name(f".{folder.name}.old")
     shutil.rmtree(old, ignore_errors=True)
@@ -208,11 +260,11 @@ CHECKPOINT = re.compile(r"step-\d{10}")
 """The name of a checkpoint folder under ``checkpoints/`` (``latest`` must name one: no path leaves the run)."""
 
 
-def save_checkpoint(root: Path, model, env, off_policy: bool) -> Path:
+def save_checkpoint(root: Path, model, env, off_policy: bool, drawn: bool = False) -> Path:
     ckpts = root / "checkpoints"
     ckpts.mkdir(parents=True, exist_ok=True)
     name = f"step-{model.num_timesteps:010d}"
-    save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True)
+    save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True, drawn=drawn)
     atomic_write(ckpts / "latest", name)
     for old in sorted(p for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name))[:-2]:
         shutil.rmtree(old, ignore_errors=True)  # the newest two stay: the fallback of a damaged latest one
@@ -247,7 +299,10 @@ def good_checkpoint(root: Path, console: Console | None = None) -> Path:
 
 
 def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None = None):
-    """Model and env restored from the newest intact checkpoint (``good_checkpoint``), with buffers and RNG states."""
+    """Model and env restored from the newest intact checkpoint (``good_checkpoint``), with buffers, RNG states, the
+    game's states and SB3's last observation: (model, env, step, what the first rollout restores)."""
+    from redgraf_env.io import load_npz
+
     folder = good_checkpoint(root, console)
     env = build_env(config)
     if hasattr(env, "obs_rms"):
@@ -255,7 +310,12 @@ def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None 
     model = sb3_class(config["algo"]).load(folder / "model.zip", env=env, device="cpu", tensorboard_log=str(tb))
     if (folder / "replay_buffer.pkl").exists():
         model.load_replay_buffer(folder / "replay_buffer.pkl")
-    return model, env, _restore_rng(folder, env)
+    start = _restore_rng(folder, env)
+    pending = _restore_run(folder, model, env)
+    if not bool(pending.pop("drawn")):
+        return model, env, start, None  # taken at the end of a run: the next rollout draws its noise as usual
+    pending["torch_rng"] = load_npz(folder / "rng.npz")["torch"]
+    return model, env, start, pending
 
 
 # --- the callback: checkpoints, evaluation, status -----------------------------------------------------------------
@@ -285,7 +345,7 @@ def _progress(console: Console, target: int):
     return ProgressCallback()
 
 
-def _callback(root: Path, config: dict, off_policy: bool):
+def _callback(root: Path, config: dict, off_policy: bool, pending: dict | None = None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     options = EnvOptions.from_config(config)
@@ -303,6 +363,24 @@ def _callback(root: Path, config: dict, off_policy: bool):
             t = self.model.num_timesteps
             self.next_ckpt = t + config["checkpoint_freq"]
             self.next_eval = t + ev["freq"] if t else 0  # a new run scores its initial policy first
+
+        def _on_rollout_start(self) -> None:
+            """Checkpoints are taken here, after the previous update: a resumed run continues exactly (its first
+            rollout puts back the torch RNG and gSDE noise the uninterrupted run had drawn at this point)."""
+            if pending:
+                import torch
+
+                torch.set_rng_state(torch.from_numpy(pending.pop("torch_rng")))
+                dist = getattr(self.model.policy, "action_dist", None)
+                if "exploration_mat" in pending and dist is not None:
+                    dist.exploration_mat = torch.from_numpy(pending.pop("exploration_mat"))
+                    dist.exploration_matrices = torch.from_numpy(pending.pop("exploration_matrices"))
+                pending.clear()
+            t = self.model.num_timesteps
+            if t >= self.next_ckpt:
+                while self.next_ckpt <= t:
+                    self.next_ckpt += config["checkpoint_freq"]
+                save_checkpoint(root, self.model, self.model.get_env(), off_policy, drawn=True)
 
         def evaluate(self) -> dict:
             env = self.model.get_env()  # evaluation runs inside the callback: the statistics do not move meanwhile
@@ -333,9 +411,6 @@ def _callback(root: Path, config: dict, off_policy: bool):
                     self.best = summary["max_dist"]["mean"]
                     save_bundle(root / "best", self.model, self.model.get_env())
                     atomic_write(root / "best" / "eval.json", to_json({"timesteps": t, **summary}))
-            if t >= self.next_ckpt:
-                self.next_ckpt += config["checkpoint_freq"]
-                save_checkpoint(root, self.model, self.model.get_env(), off_policy)
             return True
 
         def _on_rollout_end(self) -> None:
@@ -414,13 +489,13 @@ def train(
         atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     off_policy = config["algo"] in OFF_POLICY
     if resume:
-        model, env, start = load_checkpoint(out, config, tb, console)
+        model, env, start, pending = load_checkpoint(out, config, tb, console)
         console.print(f"resuming {out} from step {start:,}")
     else:
         env = build_env(config)
-        model, start = build_model(config, env, tb), 0
+        model, start, pending = build_model(config, env, tb), 0, None
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
-    callback = _callback(out, config, off_policy)
+    callback = _callback(out, config, off_policy, pending)
     if remaining == 0:
         console.print(
             f"{out} has already trained {model.num_timesteps:,} steps (target {config['timesteps']:,}): "
