@@ -122,6 +122,21 @@ def _check_outputs(args: argparse.Namespace) -> None:
             raise ConfigurationError(f"--{name} {folder} is a file; give a folder")
 
 
+OPTION_HELP = {
+    "algorithms": "filters, comma-separated",
+    "algorithm": "the filter attacked",
+    "budget": "episodes x steps per attack and training steps",
+    "out": "a fresh folder for the run's files",
+    "json_path": "also write the JSON payload here",
+    "weights": "averaging weights",
+    "scenario": "a named scenario",
+    "batch": "batch sizes, comma-separated",
+    "episodes": "networks per evaluation",
+    "steps": "steps per episode",
+}
+"""Help of the options that state no more than their name."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redgraf", description="REDGRAF Byzantine-resilient optimisation toolkit")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
@@ -129,10 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Section 6 experiment (Figure 3)")
-    rep.add_argument("--alpha", type=_floats, default=[0.02, 0.04], help="step sizes (default 0.02,0.04)")
-    rep.add_argument("--seed", type=_count(0), default=44, help="scenario seed (default 44)")
-    rep.add_argument("--rounds", type=_count(1), default=4, help="independent rounds, run as one batch (default 4)")
-    rep.add_argument("--steps", type=_count(1), default=300, help="steps per round (default 300)")
+    rep.add_argument("--alpha", type=_floats, default=[0.02, 0.04], help="step sizes")
+    rep.add_argument("--seed", type=_count(0), default=44, help="scenario seed")
+    rep.add_argument("--rounds", type=_count(1), default=4, help="independent rounds, run as one batch")
+    rep.add_argument("--steps", type=_count(1), default=300, help="steps per round")
     rep.add_argument("--algorithms", type=_names, default=["sdmmfd", "sdfd", "cwtm", "rvo"])
     rep.add_argument("--weights", choices=["random", "uniform"], default="random")
     rep.add_argument("--scenario", default="paper")
@@ -151,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     ben.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
     ben.add_argument("--batch", type=_ints, default=[1, 64, 1024])
     ben.add_argument("--weights", choices=["random", "uniform"], default="random")
-    ben.add_argument("--repeats", type=_count(1), default=7, help="timed repeats (default 7)")
+    ben.add_argument("--repeats", type=_count(1), default=7, help="timed repeats")
     ben.add_argument("--json", type=Path, default=None, dest="json_path")
     ben.add_argument("--env", action="store_true", help="benchmark the RL environments and PPO instead")
     ben.add_argument("--ppo-steps", type=_count(1), default=16_384, help="timed PPO steps per run (with --env)")
@@ -161,10 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     gra = sub.add_parser("graph", help="a scenario's graph: degrees, certified robustness, each algorithm's needs")
     gra.add_argument("--scenario", default="paper")
-    gra.add_argument("--seed", type=_count(0), default=44, help="scenario seed (default 44)")
-    gra.add_argument(
-        "--time-limit", type=_positive, default=120.0, help="seconds for the robustness MILP (default 120)"
-    )
+    gra.add_argument("--seed", type=_count(0), default=44, help="scenario seed")
+    gra.add_argument("--time-limit", type=_positive, default=120.0, help="seconds for the robustness MILP")
     gra.add_argument("--json", type=Path, default=None, dest="json_path")
     gra.add_argument("--plot", type=Path, default=None, help="PNG file for a render of the network")
     _instance(gra)
@@ -177,9 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated attack names; 'all' = every attack but 'whitebox' (e.g. all,whitebox)",
     )
     att.add_argument("--scenario", default="paper")
-    att.add_argument("--episodes", type=_count(1), default=16, help="evaluation episodes (default 16)")
-    att.add_argument("--steps", type=_count(1), default=300, help="steps per episode (default 300)")
-    att.add_argument("--seed", type=_count(0), default=44, help="instance and evaluation seed (default 44)")
+    att.add_argument("--episodes", type=_count(1), default=16, help="evaluation episodes")
+    att.add_argument("--steps", type=_count(1), default=300, help="steps per episode")
+    att.add_argument("--seed", type=_count(0), default=44, help="instance and evaluation seed")
     att.add_argument("--json", type=Path, default=None, dest="json_path")
     att.add_argument("--plot", type=Path, default=None, help="folder for attacks_<algorithm>.png")
     _instance(att)
@@ -189,16 +202,16 @@ def build_parser() -> argparse.ArgumentParser:
     tra.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS), help="the filter to attack")
     tra.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm")
     tra.add_argument("--scenario", default="paper")
-    tra.add_argument("--instance-seed", type=_count(0), default=44, help="seed of the scenario instance (default 44)")
+    tra.add_argument("--instance-seed", type=_count(0), default=44, help="seed of the scenario instance")
     tra.add_argument(
         "--timesteps",
         type=_count(1),
         default=None,
-        help="total training steps, a target counted from 0 (default 100000; --resume keeps the run's own)",
+        help="total training steps, a target counted from 0",
     )
     tra.add_argument("--n-envs", type=_count(1), default=None, help="networks per batch (default: the config's)")
     tra.add_argument("--mode", choices=["joint", "shared"], default=None)
-    tra.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
+    tra.add_argument("--seed", type=_count(0), default=0, help="training seed")
     tra.add_argument("--out", type=Path, default=Path("runs/train"))
     tra.add_argument("--config", type=Path, default=None, help="YAML merged over the algorithm's defaults")
     tra.add_argument(
@@ -216,13 +229,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario",
         type=_scenario_names,
         default=["paper", "tight"],
-        help="named scenarios, comma-separated (default paper,tight; see docs/stress_science.md)",
+        help="named scenarios, comma-separated",
     )
     st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
-    st.add_argument("--seed", type=_count(0), default=44, help="instance seed, also of the evaluation (default 44)")
-    st.add_argument(
-        "--seeds", type=_seeds, default=[0], help="training seeds of the learned attacker, e.g. 0,1,2,3,4 (default 0)"
-    )
+    st.add_argument("--seed", type=_count(0), default=44, help="instance seed, also of the evaluation")
+    st.add_argument("--seeds", type=_seeds, default=[0], help="training seeds of the learned attacker, e.g. 0,1,2,3,4")
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
     st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (about a minute per filter)")
@@ -234,17 +245,24 @@ def build_parser() -> argparse.ArgumentParser:
         "frontier", help="sweep the conditioning and step size: where is R* tight, where do attacks act?"
     )
     fr.add_argument("--kappa", type=_floats, default=[1.2, 2.0, 5.0, 20.0, 143.0], help="eigenvalue ranges [1, kappa]")
+    fr.add_argument("--alpha-fraction", type=_floats, default=[0.1, 1.0], help="step sizes as fractions of 1/L~")
     fr.add_argument(
-        "--alpha-fraction", type=_floats, default=[0.1, 1.0], help="step sizes as fractions of 1/L~ (default 0.1,1)"
+        "--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"], help="filters, comma-separated"
     )
-    fr.add_argument("--algorithms", type=_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
-    fr.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
+    fr.add_argument(
+        "--budget", choices=["quick", "standard", "full"], default="quick", help="episodes x steps per attack"
+    )
     fr.add_argument("--learned", action="store_true", help="also train a PPO attacker at every point (slow)")
-    fr.add_argument("--seed", type=_count(0), default=44, help="instance seed (default 44)")
-    fr.add_argument("--out", type=Path, default=Path("runs/frontier"))
-    fr.add_argument("--json", type=Path, default=None, dest="json_path")
+    fr.add_argument("--seed", type=_count(0), default=44, help="instance seed")
+    fr.add_argument("--out", type=Path, default=Path("runs/frontier"), help="a fresh folder for the run")
+    fr.add_argument("--json", type=Path, default=None, dest="json_path", help="also write the JSON payload here")
     fr.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a frontier run")
     _allow_weak_graph(fr)
+    for command in sub.choices.values():  # every option's default in --help
+        command.formatter_class = argparse.ArgumentDefaultsHelpFormatter
+        for action in command._actions:
+            if action.help is None and action.option_strings:
+                action.help = OPTION_HELP.get(action.dest, action.dest.replace("_", " "))
     return parser
 
 
