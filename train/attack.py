@@ -95,8 +95,8 @@ def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, to
     R = np.nanmean([ev.mean("R_star") for ev in order]) if order else np.nan
     C = np.nanmean([ev.mean("cap") for ev in order]) if order else np.nan
     for ax, key, label, lines in (
-        (axes[0], "max_dist", r"$\max_i \|x_i - x^*\|$", {"2R*": 2 * R}),
-        (axes[1], "max_dist_xc", r"$\max_i \|x_i - x_c\|$", {"R*": R, "C": C}),
+        (axes[0], "max_dist", r"$\max_i \|x_i - x^*\|$", {"2R* (mean over these runs)": 2 * R}),
+        (axes[1], "max_dist_xc", r"$\max_i \|x_i - x_c\|$", {"R* (mean over these runs)": R, "C": C}),
     ):
         curves = [ev.run.metrics[key].mean(axis=1) for ev in order]
         for idx, (ev, curve) in enumerate(zip(order, curves, strict=True)):
