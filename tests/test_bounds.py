@@ -3,6 +3,8 @@ paper's any-time bound and the cap's at every step (``theory``, ``evaluation``).
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from redgraf_env.agents import ATTACKS, make_attack
 
 from redgraf_env.evaluation import TOLERANCE, evaluate, verdict
@@ -18,9 +20,11 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("seed", [3, 4])
 @pytest.mark.parametrize(("algorithm", "options"), CASES)
+@settings(max_examples=3, deadline=None)
+@given(seed=st.integers(0, 10**6))
 def test_no_attack_breaks_the_cap_or_the_anytime_bound(algorithm, options, seed):
+    """A property over instances (graph, Byzantine set, quadratics drawn from ``seed``): every attack, every step."""
     sc = make_scenario("isotropic", seed=seed, n=16, F=1, graph_r=6, **options)
     th = analyse(sc, algorithm)
     assert th.cap is not None and th.R_star is not None
