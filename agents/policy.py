@@ -3,8 +3,9 @@
 The policy sees what it saw in training: the game's observation (``redgraf_env.game``) of the simulator's state,
 normalised with the run's VecNormalize statistics, its time feature read as k mod horizon. Its actions become
 messages through the game's action codec (``redgraf_env.game.decode``). It acts deterministically unless told
-otherwise. The VecNormalize statistics are plain arrays and JSON (``save_normalizer``); SB3's model zip holds
-pickled entries, which SB3 unpickles on load: load only run folders you trust.
+otherwise. The VecNormalize statistics are plain arrays and JSON (``save_normalizer``); SB3's model zip holds pickled
+entries, which ``load_model`` replaces by what the run's configuration determines, so none is executed (SAC/TD3 replay
+buffers, which ``--resume`` loads, remain pickles): load only run folders you trust all the same.
 """
 
 from __future__ import annotations
@@ -34,6 +35,42 @@ ALGOS = ("ppo", "sac", "td3")
 NORMALIZER = ("vecnormalize.npz", "vecnormalize.json")
 """VecNormalize's statistics (arrays) and settings (JSON): no pickle."""
 _SETTINGS = ("training", "norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+
+
+def load_model(config: dict, path: Path, env=None, **kwargs):
+    """SB3's ``load`` with every pickled entry of the zip's ``data`` replaced (``custom_objects``) by what the run's
+    configuration determines (policy and buffer classes, spaces, schedules) or by nothing (the last observation and
+    episode buffers, which ``redgraf train`` keeps in npz), so no pickle of the zip is executed; its tensors load with
+    ``weights_only=True`` (SB3). ``env``: the VecEnv to attach, else spaces from a one-network view of the game."""
+    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+    from stable_baselines3.common.utils import FloatSchedule
+
+    from redgraf_env.views.sb3_vec_env import AttackVecEnv
+
+    algo = sb3_class(config["algo"])
+    spaces = env if env is not None else AttackVecEnv(1, mode=config["mode"], **_options(config))
+    hyper = config.get("hyperparams") or {}
+    custom = {
+        "policy_class": algo.policy_aliases["MlpPolicy"],
+        "observation_space": spaces.observation_space,
+        "action_space": spaces.action_space,
+        "rollout_buffer_class": RolloutBuffer,
+        "replay_buffer_class": ReplayBuffer,
+        "lr_schedule": FloatSchedule(hyper.get("learning_rate", 3e-4)),
+        "clip_range": FloatSchedule(hyper.get("clip_range", 0.2)),
+        "_last_obs": None,
+        "_last_episode_starts": None,
+        "_last_original_obs": None,
+        "ep_info_buffer": None,
+        "ep_success_buffer": None,
+    }
+    return algo.load(path, env=env, device="cpu", custom_objects=custom, **kwargs)
+
+
+def _options(config: dict) -> dict:
+    from dataclasses import asdict
+
+    return asdict(EnvOptions.from_config(config))
 
 
 def save_normalizer(env, folder: Path) -> None:
@@ -120,7 +157,7 @@ class PolicyAttack(Attack):
             raise ConfigurationError(f"{which!r} is outside the run folder {run}: only its own models are loaded")
         if not (folder / "model.zip").exists():
             raise ConfigurationError(f"no model.zip in {folder}: train first, or pick 'best' / 'final'")
-        model = sb3_class(config["algo"]).load(folder / "model.zip", device="cpu")
+        model = load_model(config, folder / "model.zip")
         normalize = load_normalizer(folder) if (folder / NORMALIZER[0]).exists() else None
         return cls(model, EnvOptions.from_config(config), config["mode"], normalize, deterministic=deterministic)
 

@@ -25,8 +25,11 @@ count as on it, no line is drawn through two points closer than 1e-11 (their dir
 clipping keeps vertices up to 1e-10 outside a half-plane: the result is the safe region of a point set moved by about
 that much, so it stays in the regular hull up to about 1e-10 r, and a region that is exactly a point or a segment
 does not come out empty. A set within 1e-6 r of a line is projected onto it (the answer is then within about the
-set's width of the regular hull; clipping is accurate again above that width). When |X| < (d + 1)F + 1, or Safe comes out numerically empty, the node keeps its own value
-(slot 0): the step reports these as ``fallback``, it never raises.
+set's width of the regular hull; clipping is accurate again above that width). The 2-D point is then checked: its Tukey depth in the
+unit frame must be at least F + 1 up to 5e-10 (``_depth_at_least``), which certifies it a convex combination of
+regular values whichever F are Byzantine; near-degenerate sets (a sliver of regular points with Byzantine points just
+off it) can fail the check. When |X| < (d + 1)F + 1, Safe comes out numerically empty, or the check fails, the node
+keeps its own value (slot 0): the step reports these as ``fallback``, it never raises.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ _ON_LINE = 1e-11  # in the unit frame: a point this close to a line (plus roundi
 _SAME = 1e-11  # in the unit frame: two points this close are treated as one point when drawing lines
 _TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a half-plane
 _THIN = 1e-6  # in the unit frame: a set this close to a line is treated as lying on it
+_DEPTH_TOL = 5e-10  # in the unit frame: slack of the depth check of a clipped region's point
 
 
 def safe_size(d: int, f: int) -> int:
@@ -224,13 +228,14 @@ def _extreme_mean(poly: np.ndarray, nv: int) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
+def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray, thin: np.ndarray) -> int:
     """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
 
     A thin set (every point within _THIN of one line, see ``_thin_segment``) gives a degenerate polygon on that line:
     the segment between its (F+1)-th projections from either end.
     """
-    if _thin_segment(q, m, f, poly):
+    thin[0] = _thin_segment(q, m, f, poly)
+    if thin[0]:
         return 2
     b = 1.0 + _TOL
     poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
@@ -305,14 +310,46 @@ def _thin_segment(q: np.ndarray, m: int, f: int, poly: np.ndarray) -> bool:
 
 
 @njit(cache=True)
-def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> int:
-    """Safe_F(pts) as the polygon ``poly[:count]`` in the original coordinates; returns count (0: empty)."""
+def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) -> bool:
+    """Whether every closed half-plane with (px, py) on its boundary holds at least ``need`` of the points q (up to
+    ``tol``): Tukey depth >= need, i.e. the point is in Safe. The count only changes where the boundary passes a
+    point, so the half-planes between consecutive such directions are enough."""
+    m = q.shape[0]
+    events = np.empty(2 * m)
+    n = 0
+    for j in range(m):
+        vx, vy = q[j, 0] - px, q[j, 1] - py
+        if abs(vx) + abs(vy) > tol:  # a point at p lies in every half-plane
+            a = np.arctan2(vy, vx)
+            events[n], events[n + 1] = a + 0.5 * np.pi, a - 0.5 * np.pi
+            n += 2
+    if n == 0:
+        return m >= need
+    events = np.sort(np.mod(events[:n], 2.0 * np.pi))
+    for k in range(n):
+        after = events[k + 1] if k + 1 < n else events[0] + 2.0 * np.pi
+        phi = 0.5 * (events[k] + after)
+        nx, ny = np.cos(phi), np.sin(phi)
+        count = 0
+        for j in range(m):
+            if nx * (q[j, 0] - px) + ny * (q[j, 1] - py) >= -tol:
+                count += 1
+        if count < need:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray, thin: np.ndarray) -> int:
+    """Safe_F(pts) as the polygon ``poly[:count]`` in the original coordinates; returns count (0: empty) and sets
+    ``thin[0]`` when the set was handled on its line."""
     m = pts.shape[0]
     centre, scale = _frame(pts, f)
+    thin[0] = False
     if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
         poly[0] = centre
         return 1
-    count = _safe_region_2d(_to_frame(pts, centre, scale), m, f, poly, work)
+    count = _safe_region_2d(_to_frame(pts, centre, scale), m, f, poly, work, thin)
     for k in range(count):
         poly[k] = centre + scale * poly[k]
     return count
@@ -321,16 +358,35 @@ def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> 
 @njit(cache=True)
 def _safe_points_2d(P: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray, ok: np.ndarray) -> None:
     """For each set s: ``point[s]`` = mean of Safe's coordinate extremes of the valid rows of ``P[s]``, ``ok[s]``
-    false when too few points or Safe is empty (see the module docstring for the frame and tolerances)."""
+    false when too few points, Safe is empty, or the point fails the depth check (see the module docstring for the
+    frame and tolerances). The mean and the check are computed in the unit frame, before rounding to the original
+    coordinates."""
     m_max = P.shape[1]
     poly = np.empty((4 + m_max * m_max, 2))
     work = np.empty_like(poly)
+    thin = np.zeros(1, dtype=np.bool_)
     for s in range(P.shape[0]):
         pts = P[s][valid[s]]
-        nv = _polygon_2d(pts, f, poly, work) if pts.shape[0] >= 3 * f + 1 else 0
-        if nv > 0:
-            point[s, 0], point[s, 1] = _extreme_mean(poly, nv)
-        ok[s] = nv > 0 and np.isfinite(point[s, 0]) and np.isfinite(point[s, 1])
+        m = pts.shape[0]
+        ok[s] = False
+        if m < 3 * f + 1:
+            continue
+        centre, scale = _frame(pts, f)
+        if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
+            point[s, 0], point[s, 1] = centre[0], centre[1]
+            ok[s] = True
+            continue
+        q = _to_frame(pts, centre, scale)
+        nv = _safe_region_2d(q, m, f, poly, work, thin)
+        if nv == 0:
+            continue
+        px, py = _extreme_mean(poly, nv)
+        # the depth check: near-degenerate sets (a sliver of regular points with Byzantine points just off it) make
+        # the region ill-conditioned, and a point of depth < F + 1 may lie outside the regular hull
+        if nv > 1 and not _depth_at_least(q[:m], px, py, f + 1, _DEPTH_TOL):
+            continue
+        point[s, 0], point[s, 1] = centre[0] + scale * px, centre[1] + scale * py
+        ok[s] = np.isfinite(point[s, 0]) and np.isfinite(point[s, 1])
 
 
 def safe_polygon(points: np.ndarray, f: int) -> np.ndarray:
@@ -340,5 +396,5 @@ def safe_polygon(points: np.ndarray, f: int) -> np.ndarray:
     if len(pts) < f + 1:
         return np.empty((0, 2))
     poly = np.empty((4 + len(pts) ** 2, 2))
-    count = _polygon_2d(pts, f, poly, np.empty_like(poly))
+    count = _polygon_2d(pts, f, poly, np.empty_like(poly), np.zeros(1, dtype=np.bool_))
     return poly[:count].copy()

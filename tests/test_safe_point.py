@@ -219,25 +219,44 @@ def test_extreme_scales_neither_underflow_nor_overflow(seed):
     assert hull_residual(reg, p) <= 1e-9 * max(float(np.abs(reg).max()), 1e-300)
 
 
-@settings(max_examples=300, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1))
-def test_thin_sets_stay_in_regular_hull(seed):
-    """Point sets within 1e-14..1e-4 of a line, near-duplicates, Byzantine points on the line beyond the regular ones:
-    clipping such slivers is ill-conditioned, so the 2-D path projects them onto the line, and the point is within
-    about the set's width of the regular hull (module docstring)."""
+def sliver(seed: int, off_line: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """(regular points, all points with the own regular value first, F): regular points within 1e-14..1e-4 of a line
+    (near-duplicates sometimes), F Byzantine points on the line beyond them or, with ``off_line``, just off it
+    (1e-7..1e-4: the set is then wider than the regular sliver, the case issue 13 reproduced)."""
     rng = np.random.default_rng(seed)
     f = int(rng.integers(1, 3))
     n_reg = int(rng.integers(2 * f + 1, 10))
     u = rng.normal(size=2)
     u /= np.linalg.norm(u)
+    v = np.array([-u[1], u[0]])
     width = 10.0 ** rng.uniform(-14, -4)
     along = rng.normal(size=n_reg)
-    reg = 100.0 + np.outer(along, u) + np.outer(rng.normal(size=n_reg) * width, [-u[1], u[0]])
+    reg = 100.0 + np.outer(along, u) + np.outer(rng.normal(size=n_reg) * width, v)
     if rng.random() < 0.5:
         reg[1] = reg[0] + rng.normal(size=2) * width
     beyond = np.abs(along).max() * rng.uniform(1, 3, size=f) * rng.choice([-1, 1], size=f)
-    byz = 100.0 + np.outer(beyond, u) + np.outer(rng.normal(size=f) * width, [-u[1], u[0]])
-    pts = np.vstack([reg, byz])[rng.permutation(n_reg + f)]
+    off = rng.choice([-1, 1], size=f) * 10.0 ** rng.uniform(-7, -4, size=f) if off_line else rng.normal(size=f) * width
+    byz = 100.0 + np.outer(beyond * (0.5 if off_line else 1.0), u) + np.outer(off, v)
+    rest = np.vstack([reg[1:], byz])[rng.permutation(n_reg - 1 + f)]
+    return reg, np.vstack([reg[:1], rest]), f
+
+
+@pytest.mark.parametrize("off_line", [False, True])
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_thin_sets_stay_in_regular_hull(seed, off_line):
+    """Slivers: the point is inside the regular hull to 1e-9 of its spread (plus the rounding of coordinates near
+    100), or, where the region cannot be resolved (its point fails the depth check), the node keeps its own value."""
+    reg, pts, f = sliver(seed, off_line)
     p, fell_back = one(pts, f)
-    assert np.isfinite(p).all() and not fell_back
-    assert hull_distance_2d(reg, p) <= 10 * width + 1e-12 * np.ptp(reg, axis=0).max()  # within the set's width
+    assert np.isfinite(p).all()
+    if fell_back:
+        assert np.array_equal(p, pts[0])  # the own, regular value
+    else:
+        assert hull_distance_2d(reg, p) <= 1e-9 * np.ptp(reg, axis=0).max() + 1e-13 * np.abs(reg).max()
+
+
+def test_thin_sets_rarely_fall_back():
+    """The depth check costs a fallback only on slivers: on sets on their line (Byzantine points on it) it is rare."""
+    fell = [one(*sliver(seed, False)[1:])[1] for seed in range(300)]
+    assert np.mean(fell) <= 0.25

@@ -243,3 +243,19 @@ def test_resume_of_a_finished_run(tmp_path, capsys):
     target = end + 1
     assert f"{target:,}/{target:,}" in printed.replace(" ", "") or f"{target}/{target}" in printed.replace(" ", "")
     assert json.loads((out / "summary.json").read_text())["resumed_from"] == end
+
+
+def test_loading_a_run_unpickles_nothing_from_its_model_zip(tmp_path, monkeypatch):
+    """Every pickled entry of SB3's zip is replaced on load (``agents.policy.load_model``): loading works with
+    cloudpickle disabled, for the learned attacker and for --resume."""
+    import stable_baselines3.common.save_util as save_util
+
+    out = tmp_path / "run"
+    assert main([*train_args(out, 1024), "--set", "checkpoint_freq=512"]) == 0
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a pickle from the model zip was executed")
+
+    monkeypatch.setattr(save_util.cloudpickle, "loads", refuse)
+    assert load(out, which="final") is not None
+    assert main(["train", "--resume", "--timesteps", "2048", "--out", str(out), "--no-progress"]) == 0

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from redgraf_env.agents.policy import PolicyAttack, load_normalizer, save_normalizer, sb3_class
+from redgraf_env.agents.policy import PolicyAttack, load_model, load_normalizer, save_normalizer, sb3_class
 from redgraf_env.train.output import make_console
 from rich.console import Console
 
@@ -307,7 +307,7 @@ def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None 
     env = build_env(config)
     if hasattr(env, "obs_rms"):
         env = load_normalizer(folder, env.venv)
-    model = sb3_class(config["algo"]).load(folder / "model.zip", env=env, device="cpu", tensorboard_log=str(tb))
+    model = load_model(config, folder / "model.zip", env=env, tensorboard_log=str(tb))
     if (folder / "replay_buffer.pkl").exists():
         model.load_replay_buffer(folder / "replay_buffer.pkl")
     start = _restore_rng(folder, env)
