@@ -67,6 +67,15 @@ class ScenarioSpec:
             raise ConfigurationError(f"unknown function family {self.functions!r}; choose one of {FUNCTIONS}")
         if self.F < 1:
             raise ConfigurationError(f"F must be a positive integer (the F-local model), got {self.F}")
+        if self.d < 1 or self.n < 2:
+            raise ConfigurationError(
+                f"a scenario needs d >= 1 dimensions and n >= 2 nodes, got d = {self.d}, n = {self.n}"
+            )
+        if not self.init_low < self.init_high:
+            raise ConfigurationError(
+                f"initial states are drawn from U(init_low, init_high): need init_low < init_high, got "
+                f"{self.init_low} and {self.init_high}"
+            )
         if not self.alpha > 0:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
         if self.kappa != ISOTROPIC_KAPPA and self.functions != "isotropic":

@@ -59,3 +59,38 @@ def test_strict_atomic_json(tmp_path):
 
     with pytest.raises(ConfigurationError, match="is a file, not a folder"):
         check_writable(path / "inner.json", "--json")
+
+
+@pytest.mark.parametrize(
+    ("text", "set_", "match"),
+    [
+        ("a: [1\n", None, "not valid YAML"),
+        ("- 1\n", None, "must hold a mapping"),
+        (None, "bogus=1", r"unknown configuration keys \['bogus'\]"),
+        (None, "hyperparams.bogus=1", r"unknown configuration keys \['hyperparams.bogus'\]"),
+        (None, "eval.bogus=1", r"unknown configuration keys \['eval.bogus'\]"),
+    ],
+)
+def test_bad_configurations_are_explained(tmp_path, text, set_, match):
+    from redgraf_env.train.train import load_config
+
+    from redgraf_env.errors import ConfigurationError
+
+    config = None
+    if text is not None:
+        config = tmp_path / "c.yaml"
+        config.write_text(text)
+    with pytest.raises(ConfigurationError, match=match):
+        load_config("ppo", config, [set_] if set_ else [])
+    with pytest.raises(ConfigurationError, match="No such file"):
+        load_config("ppo", tmp_path / "missing.yaml")
+
+
+def test_bad_scenario_sizes_are_explained():
+    from redgraf_env.errors import ConfigurationError
+    from redgraf_env.scenario import make_scenario
+
+    with pytest.raises(ConfigurationError, match="d >= 1"):
+        make_scenario("paper", seed=1, d=0)
+    with pytest.raises(ConfigurationError, match="init_low < init_high"):
+        make_scenario("paper", seed=1, init_low=5.0, init_high=1.0)

@@ -52,16 +52,62 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
+def _read_yaml(path: Path, what: str) -> dict:
+    """A YAML mapping from ``path``; a missing file, bad YAML or a non-mapping is a ConfigurationError naming it."""
+    try:
+        value = yaml.safe_load(Path(path).read_text())
+    except OSError as err:
+        raise ConfigurationError(f"{what} {path}: {err.strerror or err}") from None
+    except yaml.YAMLError as err:
+        raise ConfigurationError(f"{what} {path} is not valid YAML: {str(err).splitlines()[0]}") from None
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigurationError(f"{what} {path} must hold a mapping of options, not a {type(value).__name__}")
+    return value
+
+
+RUN_KEYS = ("algorithm", "scenario", "seed", "instance_seed", "timesteps")
+"""Top-level configuration keys set from the command line beside the YAML's own."""
+EVAL_KEYS = ("freq", "episodes", "steps")
+
+
+def _check_keys(config: dict, defaults: dict) -> None:
+    """Unknown keys, at the top level, under ``eval`` and ``normalize`` and among the SB3 algorithm's arguments, are a
+    ConfigurationError naming them (``env`` is checked by EnvOptions)."""
+    import inspect
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    sections = {
+        "": (config, set(defaults) | set(RUN_KEYS)),
+        "eval.": (config.get("eval") or {}, set(EVAL_KEYS)),
+        "normalize.": (config.get("normalize") or {}, set(inspect.signature(VecNormalize).parameters) - {"venv"}),
+        "hyperparams.": (
+            config.get("hyperparams") or {},
+            set(inspect.signature(sb3_class(config["algo"])).parameters) - {"policy", "env"} | {"action_noise_std"},
+        ),
+    }
+    for prefix, (values, known) in sections.items():
+        if not isinstance(values, dict):
+            raise ConfigurationError(f"configuration key {prefix[:-1]!r} must be a mapping, got {values!r}")
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigurationError(
+                f"unknown configuration keys {[prefix + k for k in unknown]}; valid ones are {sorted(known)}"
+            )
+
+
 def load_config(algo: str, config_file: Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> dict:
-    """The algorithm's YAML defaults, merged with ``config_file`` and ``key.sub=value`` overrides (YAML values)."""
+    """The algorithm's YAML defaults, merged with ``config_file`` and ``key.sub=value`` overrides (YAML values);
+    unknown keys are refused (``_check_keys``)."""
     path = CONFIG_DIR / f"{algo}.yaml"
     if not path.exists():
         raise ConfigurationError(
             f"no configuration for {algo!r}; available: {sorted(p.stem for p in CONFIG_DIR.glob('*.yaml'))}"
         )
-    config = yaml.safe_load(path.read_text())
-    if config_file is not None:
-        config = _merge(config, yaml.safe_load(Path(config_file).read_text()) or {})
+    defaults = _read_yaml(path, "configuration")
+    config = _merge(defaults, _read_yaml(config_file, "--config")) if config_file is not None else dict(defaults)
     for item in overrides:
         if "=" not in item:
             raise ConfigurationError(f"overrides look like key.sub=value, got {item!r}")
@@ -70,7 +116,10 @@ def load_config(algo: str, config_file: Path | None = None, overrides: list[str]
         *parents, leaf = key.split(".")
         for p in parents:
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigurationError(f"override {item!r}: {p!r} is not a section")
         node[leaf] = _scalar(value)
+    _check_keys(config, defaults)
     return config
 
 
