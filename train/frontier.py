@@ -53,7 +53,9 @@ def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Pa
             ax.set_xlim(kappas[0] / 1.15, kappas[-1] * 1.15)
             ax.set_xticks(kappas, [f"{k:g}" for k in kappas])
             ax.minorticks_off()
-            if key != "over_floor":
+            if key != "over_floor" and any(
+                p["filters"][alg][key] is not None and p["filters"][alg][key] > 0 for p in points
+            ):
                 ax.set_yscale("log")
             if key == "over_floor":
                 ax.axhline(1.5, color="k", ls=":", lw=1, label="1.5x floor")
@@ -148,10 +150,10 @@ def frontier(
                 _fmt(f["attack_effect"]),
             )
     console.print(table)
-    frontier_figure(points, algorithms, out / "frontier.png")
-    atomic_write(out / "frontier.md", _markdown(points, algorithms, budget, seed))
     payload = {"budget": budget, "seed": seed, "learned": learned, "points": points}
-    atomic_write(out / "frontier.json", to_json(payload))
+    atomic_write(out / "frontier.json", to_json(payload))  # the results first: a figure cannot lose them
+    atomic_write(out / "frontier.md", _markdown(points, algorithms, budget, seed))
+    frontier_figure(points, algorithms, out / "frontier.png")
     console.print(f"wrote {out / 'frontier.md'}, {out / 'frontier.json'}, {out / 'frontier.png'}")
     write_json(json_path, payload, console)
     return payload
