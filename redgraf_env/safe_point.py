@@ -46,7 +46,7 @@ _ON_LINE = 1e-11  # in the unit frame: a point this close to a line (plus roundi
 _SAME = 1e-11  # in the unit frame: two points this close are treated as one point when drawing lines
 _TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a half-plane
 _THIN = 1e-6  # in the unit frame: a set this close to a line is treated as lying on it
-_DEPTH_TOL = 5e-10  # in the unit frame: slack of the depth check of a clipped region's point
+_DEPTH_TOL = 5e-10  # in the unit frame: slack of the depth check of the returned point
 
 
 def safe_size(d: int, f: int) -> int:
@@ -228,14 +228,13 @@ def _extreme_mean(poly: np.ndarray, nv: int) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray, thin: np.ndarray) -> int:
+def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
     """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
 
     A thin set (every point within _THIN of one line, see ``_thin_segment``) gives a degenerate polygon on that line:
     the segment between its (F+1)-th projections from either end.
     """
-    thin[0] = _thin_segment(q, m, f, poly)
-    if thin[0]:
+    if _thin_segment(q, m, f, poly):
         return 2
     b = 1.0 + _TOL
     poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
@@ -340,16 +339,23 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
 
 
 @njit(cache=True)
-def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray, thin: np.ndarray) -> int:
-    """Safe_F(pts) as the polygon ``poly[:count]`` in the original coordinates; returns count (0: empty) and sets
-    ``thin[0]`` when the set was handled on its line."""
-    m = pts.shape[0]
+def _frame_region(
+    pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray
+) -> tuple[np.ndarray, float, np.ndarray, int]:
+    """(centre, scale, q, count): the unit frame of ``pts``, the points in it and Safe_F as ``poly[:count]`` in it
+    (count 0: empty). At least |X| - F copies of one point (scale 0): Safe is that point, the frame's origin."""
     centre, scale = _frame(pts, f)
-    thin[0] = False
-    if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
-        poly[0] = centre
-        return 1
-    count = _safe_region_2d(_to_frame(pts, centre, scale), m, f, poly, work, thin)
+    if scale == 0.0:
+        poly[0, 0], poly[0, 1] = 0.0, 0.0
+        return centre, scale, pts, 1
+    q = _to_frame(pts, centre, scale)
+    return centre, scale, q, _safe_region_2d(q, pts.shape[0], f, poly, work)
+
+
+@njit(cache=True)
+def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> int:
+    """Safe_F(pts) as the polygon ``poly[:count]`` in the original coordinates; returns count (0: empty)."""
+    centre, scale, _, count = _frame_region(pts, f, poly, work)
     for k in range(count):
         poly[k] = centre + scale * poly[k]
     return count
@@ -364,26 +370,18 @@ def _safe_points_2d(P: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray,
     m_max = P.shape[1]
     poly = np.empty((4 + m_max * m_max, 2))
     work = np.empty_like(poly)
-    thin = np.zeros(1, dtype=np.bool_)
     for s in range(P.shape[0]):
         pts = P[s][valid[s]]
-        m = pts.shape[0]
         ok[s] = False
-        if m < 3 * f + 1:
+        if pts.shape[0] < 3 * f + 1:
             continue
-        centre, scale = _frame(pts, f)
-        if scale == 0.0:  # at least |X| - F copies of one point: Safe is that point
-            point[s, 0], point[s, 1] = centre[0], centre[1]
-            ok[s] = True
-            continue
-        q = _to_frame(pts, centre, scale)
-        nv = _safe_region_2d(q, m, f, poly, work, thin)
+        centre, scale, q, nv = _frame_region(pts, f, poly, work)
         if nv == 0:
             continue
         px, py = _extreme_mean(poly, nv)
         # the depth check: near-degenerate sets (a sliver of regular points with Byzantine points just off it) make
         # the region ill-conditioned, and a point of depth < F + 1 may lie outside the regular hull
-        if nv > 1 and not _depth_at_least(q[:m], px, py, f + 1, _DEPTH_TOL):
+        if nv > 1 and not _depth_at_least(q, px, py, f + 1, _DEPTH_TOL):
             continue
         point[s, 0], point[s, 1] = centre[0] + scale * px, centre[1] + scale * py
         ok[s] = np.isfinite(point[s, 0]) and np.isfinite(point[s, 1])
@@ -396,5 +394,5 @@ def safe_polygon(points: np.ndarray, f: int) -> np.ndarray:
     if len(pts) < f + 1:
         return np.empty((0, 2))
     poly = np.empty((4 + len(pts) ** 2, 2))
-    count = _polygon_2d(pts, f, poly, np.empty_like(poly), np.zeros(1, dtype=np.bool_))
+    count = _polygon_2d(pts, f, poly, np.empty_like(poly))
     return poly[:count].copy()
