@@ -6,8 +6,8 @@ An attack is run for ``episodes`` networks of one instance from the same initial
 
 One R* per episode, used everywhere: the theory's radius with the contraction centre x_c of the run (c* for CWTM and
 RVO; for SDFD/SDMMFD y[inf], estimated by the regular nodes' mean y at the episode's end):
-R* = radius_factor * r_c with r_c = max_R ||x_c - x_i*|| (``theory.radius_factor``); the quadratic cap C likewise
-(``theory.cap_factor``); NaN where they do not apply. The a-priori bounds (the Lemma's r_c bound, no run needed) are
+R* = radius_factor * r_c with r_c = max_R ||x_c - x_i*|| (``Theory.radius_factor``); the quadratic cap C likewise
+(``Theory.cap_factor``); NaN where they do not apply. The a-priori bounds (the Lemma's r_c bound, no run needed) are
 reported beside them under their own names (``R_star_bound``, ``cap_bound``). For CWTM and RVO (c[k] = 0) both
 any-time bounds (``theory.anytime_bound``) are checked at every step of every episode.
 """
@@ -22,7 +22,7 @@ from redgraf_env.rollout import Rollout, rollout, steady
 from redgraf_env.scenario import Scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, regular_max_dist
-from redgraf_env.theory import analyse, anytime_bound, cap_factor, radius_factor
+from redgraf_env.theory import analyse, anytime_bound
 
 METRICS = ("dist", "max_dist", "max_dist_xc", "diameter")
 TOLERANCE = 1e-9
@@ -69,11 +69,11 @@ class Evaluation:
 
 def bounds_per_episode(sim: Simulator, run: Rollout) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """R*, C (module docstring) and the any-time excesses of each episode of ``run``: (R*, C, anytime)."""
-    net, alg = sim.net, sim.algorithm.name
+    net = sim.net
     r_c = regular_max_dist(net.local_minimisers, sim.contraction_centre(run.final), net.regular)
-    R = np.array([radius_factor(s, alg, sim.alpha) for s in net.scenarios]) * r_c
-    C = np.array([cap_factor(s, alg, sim.alpha) for s in net.scenarios]) * r_c
-    theories = [analyse(s, alg, sim.alpha) for s in net.scenarios]
+    theories = [analyse(s, sim.algorithm.name, sim.alpha) for s in net.scenarios]
+    R = np.array([th.radius_factor for th in theories]) * r_c
+    C = np.array([th.cap_factor for th in theories]) * r_c
     anytime = {}
     if all(th.anytime for th in theories):  # c[k] = 0: x_c = c*, fixed, is the centre of every step's metric
         M = run.metrics["max_dist_xc"]
@@ -175,7 +175,7 @@ def verdict(results: dict[str, Evaluation], R_star_bound: float | None, cap_boun
         "cap": finite(C),
         "cap_bound": cap_bound,
         "floor": finite(floor),
-        "tightness": ratio(achieved, R),
+        "tightness": finite(best.tightness),
         "cap_tightness": ratio(achieved, C),
         "attack_effect": ratio(achieved - floor, C - floor),
         "over_floor": ratio(achieved, floor),

@@ -122,6 +122,17 @@ class Theory:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @property
+    def radius_factor(self) -> float:
+        """R* / r_c = sqrt(alpha L~) / (1 - beta sqrt(gamma)) where a reduction property holds, else NaN: R* for any
+        contraction centre x_c is this factor times r_c = max_R ||x_c - x_i*||."""
+        return math.nan if self.R_star is None else self.R_star / self.r_c
+
+    @property
+    def cap_factor(self) -> float:
+        """C / r_c = alpha L~ / (1 - q_C) where the quadratic cap applies, else NaN."""
+        return math.nan if self.cap is None else self.cap / self.r_c
+
 
 def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_inf: np.ndarray | None = None) -> Theory:
     """Compute and explain the theory's quantities.
@@ -226,13 +237,10 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
 
 
 def radius_factor(scenario: Scenario, algorithm: str, alpha: float | None = None) -> float:
-    """R* / r_c = sqrt(alpha L~) / (1 - beta sqrt(gamma)) where a reduction property holds, else NaN: R* for any
-    contraction centre x_c is this factor times r_c = max_R ||x_c - x_i*||."""
-    th = analyse(scenario, algorithm, alpha)
-    return math.nan if th.R_star is None else th.R_star / th.r_c
+    """``Theory.radius_factor`` of (scenario, algorithm, alpha)."""
+    return analyse(scenario, algorithm, alpha).radius_factor
 
 
 def cap_factor(scenario: Scenario, algorithm: str, alpha: float | None = None) -> float:
-    """C / r_c = alpha L~ / (1 - q_C) where the quadratic cap applies, else NaN (like ``radius_factor``)."""
-    th = analyse(scenario, algorithm, alpha)
-    return math.nan if th.cap is None else th.cap / th.r_c
+    """``Theory.cap_factor`` of (scenario, algorithm, alpha)."""
+    return analyse(scenario, algorithm, alpha).cap_factor
