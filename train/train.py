@@ -36,7 +36,8 @@ from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, GameState, scenario_of
-from redgraf_env.io import atomic_write, bad_file, npz_bytes, to_json, write_checksums
+from redgraf_env.io import atomic_write, bad_file, load_npz, npz_bytes, to_json, write_checksums
+from redgraf_env.simulator import State
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -198,8 +199,6 @@ def _rng_files(model, env) -> tuple[str, bytes]:
     PCG64 as JSON (integers as strings: PCG64's are 128-bit)."""
     import torch
 
-    from redgraf_env.io import npz_bytes, to_json
-
     kind, keys, pos, has_gauss, gauss = np.random.get_state()
     version, internal, gauss_next = random.getstate()
     game = _base(env).rng.bit_generator.state
@@ -242,9 +241,6 @@ def _resume_arrays(model, env, drawn: bool) -> dict[str, np.ndarray]:
 def _restore_run(folder: Path, model, env) -> dict[str, np.ndarray]:
     """Put the game's states and SB3's last observation back (``_resume_arrays``); returns the arrays the first
     rollout must restore after SB3 has drawn its noise (``RunCallback``)."""
-    from redgraf_env.io import load_npz
-    from redgraf_env.simulator import State
-
     arrays = load_npz(folder / "resume.npz")
     base = _base(env)
     if base.game.base is None:  # fresh instances: the batch's instances are not saved, so SB3 starts new episodes
@@ -261,8 +257,6 @@ def _restore_run(folder: Path, model, env) -> dict[str, np.ndarray]:
 def _restore_rng(folder: Path, env) -> int:
     """Set the RNG states saved by ``_rng_files``; returns the step count."""
     import torch
-
-    from redgraf_env.io import load_npz
 
     meta = json.loads((folder / "rng.json").read_text())
     arrays = load_npz(folder / "rng.npz")
@@ -281,8 +275,8 @@ def _restore_rng(folder: Path, env) -> int:
 def save_bundle(
     folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False, drawn: bool = False
 ) -> None:
-    """Write model (+ VecNormalize statistics, + replay buffer, + RNG states) and their checksums into a fresh folder,
-    then move it into place."""
+    """Write model (+ VecNormalize statistics, + replay buffer, + RNG states and the run's resume state) and their
+    checksums into a fresh folder, then move it into place."""
     tmp = folder.with_name(f".{folder.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -350,8 +344,6 @@ def good_checkpoint(root: Path, console: Console | None = None) -> Path:
 def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None = None):
     """Model and env restored from the newest intact checkpoint (``good_checkpoint``), with buffers, RNG states, the
     game's states and SB3's last observation: (model, env, step, what the first rollout restores)."""
-    from redgraf_env.io import load_npz
-
     folder = good_checkpoint(root, console)
     env = build_env(config)
     if hasattr(env, "obs_rms"):
