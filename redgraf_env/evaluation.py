@@ -104,12 +104,20 @@ def evaluate(
     record: bool = False,
     progress=None,
 ) -> Evaluation:
-    """Run ``attack`` (``attack(sim, state, rng) -> Messages``) on ``episodes`` copies of ``scenario``; x[0] comes from
-    ``seed`` alone, so every attack starts from the same states."""
+    """Run ``attack`` (``attack(sim, state, rng) -> Messages``) on ``episodes`` copies of ``scenario``. x[0] and the
+    averaging weights of every step come from ``seed`` alone (common random numbers), so attacks differ only by their
+    messages; the attack's own randomness comes from ``seed`` and its name."""
     sim = Simulator([scenario] * episodes, algorithm, weights=weights)
     start = sim.init(derive_rng(seed, "init", algorithm))
     run = rollout(
-        sim, attack, steps, derive_rng(seed, "attack", attack.name), state=start, record=record, progress=progress
+        sim,
+        attack,
+        steps,
+        derive_rng(seed, "attack", attack.name),
+        state=start,
+        record=record,
+        progress=progress,
+        weight_rng=derive_rng(seed, "weights", algorithm),
     )
     R, C, anytime = bounds_per_episode(sim, run)
     per = {key: steady(run.metrics[key]) for key in METRICS}

@@ -42,9 +42,13 @@ def rollout(
     state: State | None = None,
     record: bool = False,
     progress: Callable[[int], None] | None = None,
+    weight_rng: np.random.Generator | None = None,
 ) -> Rollout:
-    """Advance ``steps`` iterations from ``state`` (default: ``sim.init(rng)``), drawing everything from ``rng``.
-    An attack with a ``reset(sim, state, rng)`` method is reset first."""
+    """Advance ``steps`` iterations from ``state`` (default: ``sim.init(rng)``), drawing everything from ``rng``
+    except the averaging weights when ``weight_rng`` is given: a stream of their own, so that attacks evaluated with
+    the same ``weight_rng`` seed meet the same weights at every step (common random numbers; each step draws the same
+    number of weights whatever the messages). An attack with a ``reset(sim, state, rng)`` method is reset first."""
+    weight_rng = rng if weight_rng is None else weight_rng
     state = sim.init(rng) if state is None else state
     if hasattr(attack, "reset"):
         attack.reset(sim, state, rng)
@@ -59,7 +63,7 @@ def rollout(
     record_metrics(state)
     for _ in range(steps):
         messages = attack(sim, state, rng)
-        nxt, info = sim.step(state, messages, rng)
+        nxt, info = sim.step(state, messages, weight_rng)
         gamma.append(sim.contraction_factor(state, info["x_tilde"], sim.contraction_centre(state)))
         rejected.append(info["rejected"])
         clipped.append(info["clipped"])

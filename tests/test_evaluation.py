@@ -1,9 +1,21 @@
-"""The evaluation protocol's verdict on hand values."""
+"""The evaluation protocol: common random numbers, and the verdict on hand values."""
 
 import numpy as np
 import pytest
+from redgraf_env.agents import make_attack
 
-from redgraf_env.evaluation import Evaluation, strongest_attack, verdict, violations
+from redgraf_env.evaluation import Evaluation, evaluate, strongest_attack, verdict, violations
+
+
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd"])
+def test_attacks_meet_the_same_weights(paper44, algorithm):
+    """Common random numbers: the weights' stream does not depend on the attack, so the same messages under another
+    name give the same figures, and a different attack differs by its messages alone."""
+    attack, renamed = make_attack("stealth"), make_attack("stealth")
+    renamed.name = "stealth-copy"  # deterministic messages: only the name, and so the attack's own stream, differs
+    a = evaluate(paper44, algorithm, attack, 2, 30, seed=3)
+    b = evaluate(paper44, algorithm, renamed, 2, 30, seed=3)
+    np.testing.assert_array_equal(a.per_episode["max_dist"], b.per_episode["max_dist"])
 
 
 def ev(name, xc, x_star, R):
