@@ -34,21 +34,53 @@ maxima of 256 rows advance together in vector registers."""
 
 
 @njit(cache=True)
+def order_stats(block: np.ndarray, size: int, k: int, lower: bool, lo: np.ndarray, hi: np.ndarray) -> None:
+    """k-th smallest (only when ``lower``) and k-th largest of each column of ``block[:, :size]`` (M values per
+    column) into ``lo[:size]`` and ``hi[:size]``.
+
+    Each column streams its values through the sorted lists of its k smallest and largest (compare-exchange, no
+    branches); the columns advance together in vector registers. k <= M.
+    """
+    M = block.shape[0]
+    small, large = np.empty((k, size)), np.empty((k, size))
+    carry_small, carry_large = np.empty(size), np.empty(size)
+    small[:] = np.inf
+    large[:] = -np.inf
+    for j in range(M):
+        for b in range(size):  # level 0 reads the value itself, deeper levels what the level above passed on
+            v = block[j, b]
+            s = large[0, b]
+            large[0, b], carry_large[b] = max(s, v), min(s, v)
+            if lower:
+                s = small[0, b]
+                small[0, b], carry_small[b] = min(s, v), max(s, v)
+        for a in range(1, k):
+            for b in range(size):
+                s, c = large[a, b], carry_large[b]
+                large[a, b], carry_large[b] = max(s, c), min(s, c)
+                if lower:
+                    s, c = small[a, b], carry_small[b]
+                    small[a, b], carry_small[b] = min(s, c), max(s, c)
+    for b in range(size):
+        hi[b] = large[k - 1, b]
+        if lower:
+            lo[b] = small[k - 1, b]
+
+
+@njit(cache=True)
 def _cut_points(values: np.ndarray, V: np.ndarray, f: int, lower: bool) -> tuple[np.ndarray, np.ndarray]:
     """(F+1)-th smallest (only when ``lower``; else -inf) and largest value of each row of ``values`` (R, D, M),
     slots outside ``V`` (R, M) counted as copies of the own value (slot 0): (R * D,) each.
 
     Copies of the own value never move a cut across it, so this equals the order statistics of the valid values
-    wherever the cut matters; with F or fewer values the cuts reach the own value (all others removed). Each row
-    streams its values through the sorted lists of its F+1 smallest and largest (compare-exchange, no branches).
+    wherever the cut matters; with F or fewer values the cuts reach the own value (all others removed). Rows are
+    transposed in blocks of ``_BLOCK`` for ``order_stats``.
     """
     R, D, M = values.shape
     k = min(f, M - 1) + 1
     n = R * D
     rows = values.reshape(n, M)
     block = np.empty((M, _BLOCK + 8))  # + 8: a stride off a multiple of 4 KiB, no cache-set aliasing
-    small, large = np.empty((k, _BLOCK)), np.empty((k, _BLOCK))
-    carry_small, carry_large = np.empty(_BLOCK), np.empty(_BLOCK)
     lo, hi = np.full(n, -np.inf), np.empty(n)
     for start in range(0, n, _BLOCK):
         size = min(_BLOCK, n - start)
@@ -56,26 +88,7 @@ def _cut_points(values: np.ndarray, V: np.ndarray, f: int, lower: bool) -> tuple
             i = start + b
             for j in range(M):
                 block[j, b] = rows[i, j] if V[i // D, j] else rows[i, 0]
-        small[:, :size] = np.inf
-        large[:, :size] = -np.inf
-        for j in range(M):
-            for b in range(size):  # level 0 reads the value itself, deeper levels what the level above passed on
-                v = block[j, b]
-                s = large[0, b]
-                large[0, b], carry_large[b] = max(s, v), min(s, v)
-                if lower:
-                    s = small[0, b]
-                    small[0, b], carry_small[b] = min(s, v), max(s, v)
-            for a in range(1, k):
-                for b in range(size):
-                    s, c = large[a, b], carry_large[b]
-                    large[a, b], carry_large[b] = max(s, c), min(s, c)
-                    if lower:
-                        s, c = small[a, b], carry_small[b]
-                        small[a, b], carry_small[b] = min(s, c), max(s, c)
-        if lower:
-            lo[start : start + size] = small[k - 1, :size]
-        hi[start : start + size] = large[k - 1, :size]
+        order_stats(block, size, k, lower, lo[start : start + size], hi[start : start + size])
     return lo, hi
 
 
@@ -110,11 +123,11 @@ def _distances(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
+@njit(cache=True)
 def _weighted_mean(X: np.ndarray, keep: np.ndarray, w: np.ndarray) -> np.ndarray:
     """sum_j w x_j / sum_j w over the kept slots of rows X (R, D, M); ``keep`` is (R, 1 or D, M) and ``w`` broadcasts
-    against it (any axis of length 1). Sums are reassociated (vectorised): the last bits depend on the CPU's vector
-    width, not on the run."""
+    against it (any axis of length 1). Sums run over j in order (no reassociation), so every CPU gives the same bits
+    and the fused step (``redgraf_env.fused``) reproduces them."""
     R, D, M = X.shape
     coord_keep = keep.shape[1] > 1
     rw, lw, jw = w.shape[0] > 1, w.shape[1] > 1, w.shape[2] > 1
@@ -201,18 +214,31 @@ def random_weights(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarr
     32-bit uniforms (k + 1) / 2^32, two from each 64-bit draw of the bit generator: half the cost of ``rng.random``,
     the same seed gives the same weights. Bit generators with 32-bit output use ``1 - rng.random(shape)``.
     """
-    if not isinstance(rng.bit_generator, _64_BIT_GENERATORS):
-        return 1.0 - rng.random(shape)
     n = math.prod(shape)
-    return _unit_interval(rng.bit_generator.random_raw((n + 1) // 2), n).reshape(shape)
+    raw = weight_words(rng, n)
+    return 1.0 - rng.random(shape) if raw is None else _unit_interval(raw, n).reshape(shape)
+
+
+def weight_words(rng: np.random.Generator, n: int) -> np.ndarray | None:
+    """The (n + 1) // 2 raw 64-bit words that hold the next n weights (``uniform_at``); None for bit generators with
+    32-bit output."""
+    if not isinstance(rng.bit_generator, _64_BIT_GENERATORS):
+        return None
+    return rng.bit_generator.random_raw((n + 1) // 2)
+
+
+@njit(cache=True)
+def uniform_at(raw: np.ndarray, i: int) -> float:
+    """Weight i of the stream ``raw`` of 64-bit words: its low (even i) or high (odd i) 32 bits k as (k + 1) / 2^32."""
+    word = raw[i >> 1]
+    half = (word >> np.uint64(32)) if i & 1 else (word & np.uint64(0xFFFFFFFF))
+    return (half + 1.0) * 2.0**-32
 
 
 @njit(cache=True)
 def _unit_interval(raw: np.ndarray, n: int) -> np.ndarray:
-    """The low and high 32 bits k of each word of ``raw`` as (k + 1) / 2^32, n values."""
+    """The first n weights of the stream ``raw`` (``uniform_at``)."""
     out = np.empty(n)
     for i in range(n):
-        word = raw[i // 2]
-        half = (word >> np.uint64(32)) if i % 2 else (word & np.uint64(0xFFFFFFFF))
-        out[i] = (half + 1.0) * 2.0**-32
+        out[i] = uniform_at(raw, i)
     return out

@@ -27,6 +27,7 @@ from numba import njit
 
 from redgraf_env.algorithms import Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.fused import MODES, fused_step, slot_sources
 from redgraf_env.scenario import Scenario
 
 MESSAGE_LIMIT = 1e15
@@ -247,6 +248,7 @@ class Simulator:
         weights: str = "random",
         alpha: float | None = None,
         pad_in_degree: int | None = None,
+        fused: bool = True,
     ) -> None:
         scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
         self.algorithm = get_algorithm(algorithm) if isinstance(algorithm, str) else algorithm
@@ -259,6 +261,14 @@ class Simulator:
         if not self.alpha > 0:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
         self.net = Network.stack(scenarios, pad_in_degree)
+        self.fused = fused and self.algorithm.name in MODES
+        """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD) rather than the
+        composition of the standard operations, which it equals bit for bit."""
+
+    @cached_property
+    def _sources(self) -> tuple[np.ndarray, np.ndarray]:
+        """What each slot reads in the fused step when no message is discarded (``fused.slot_sources``)."""
+        return slot_sources(self.net, self.net.slot_valid)
 
     @property
     def has_y(self) -> bool:
@@ -300,11 +310,9 @@ class Simulator:
             raise ConfigurationError("random averaging weights need an rng: pass step(..., rng=generator)")
         return rng
 
-    def _received(
-        self, values: np.ndarray, messages: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step II: received multisets (B, N, d, M), honest slots from ``values``, Byzantine slots from the sanitised
-        ``messages``; also the mask of discarded slots (B, N, K) and the rejected / clipped counts per network."""
+    def _sanitised(self, messages: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The hostile-message rule on one channel's (B, N, K, d) messages: the clean messages, the mask of discarded
+        slots (B, N, K) and the rejected / clipped counts per network."""
         net = self.net
         if np.shape(messages) != (net.batch, net.n, net.max_in_degree, net.d):
             raise ConfigurationError(
@@ -313,7 +321,7 @@ class Simulator:
             )
         clean, bad, n_clipped = sanitize(messages, net.byzantine_slot[..., 1:], net.byzantine_slot_index)
         rejected = bad.sum(axis=(1, 2)) if bad.any() else np.zeros(net.batch, dtype=int)
-        return net.receive(np.where(net.regular[..., None], values, 0.0), clean), bad, rejected, n_clipped
+        return clean, bad, rejected, n_clipped
 
     def step(
         self, state: State, messages: Messages, rng: np.random.Generator | None = None
@@ -322,28 +330,35 @@ class Simulator:
         and per-network counts ``rejected`` (discarded non-finite messages), ``clipped`` and ``fallback`` (RVO nodes
         whose safe region was empty, so they kept their own value)."""
         net = self.net
-        X, bad, rejected, clipped = self._received(state.x, messages.x)
-        Y = None
+        mx, bad, rejected, clipped = self._sanitised(messages.x)
+        my = None
         if self.has_y:
             if messages.y is None:
                 raise ConfigurationError(f"{self.algorithm.name} has a y channel: Messages.y is required")
-            Y, bad_y, rej_y, clip_y = self._received(state.y, messages.y)
+            my, bad_y, rej_y, clip_y = self._sanitised(messages.y)
             bad, rejected, clipped = bad | bad_y, rejected + rej_y, clipped + clip_y
         V = net.slot_valid
         if rejected.any():  # a discarded message empties its slot (in both channels)
             V = V.copy()
             V[..., 1:] &= ~bad
-        x_tilde, y_tilde, fallback = self.algorithm.filt(X, Y, V, net.F, self._weights(rng))
-        reg = net.regular[..., None]
-        x_next = np.where(reg, x_tilde - self.alpha * net.gradient(x_tilde), np.nan)
-        y_next = np.where(reg, y_tilde, np.nan) if self.has_y else None
+        w = self._weights(rng)
+        fused = None
+        if self.fused:
+            sources = self._sources if V is net.slot_valid else slot_sources(net, V)
+            fused = fused_step(self.algorithm.name, net, sources, state.x, state.y, mx, my, self.alpha, w)
+        fallback = None
+        if fused is not None:
+            x_next, x_tilde, y_next = fused
+        else:
+            reg = net.regular[..., None]
+            X = net.receive(np.where(reg, state.x, 0.0), mx)
+            Y = net.receive(np.where(reg, state.y, 0.0), my) if self.has_y else None
+            x_tilde, y_tilde, fallback = self.algorithm.filt(X, Y, V, net.F, w)
+            x_next = np.where(reg, x_tilde - self.alpha * net.gradient(x_tilde), np.nan)
+            x_tilde = np.where(reg, x_tilde, np.nan)
+            y_next = np.where(reg, y_tilde, np.nan) if self.has_y else None
         n_fallback = np.zeros(net.batch, dtype=int) if fallback is None else (fallback & net.regular).sum(axis=1)
-        info = {
-            "x_tilde": np.where(reg, x_tilde, np.nan),
-            "rejected": rejected,
-            "clipped": clipped,
-            "fallback": n_fallback,
-        }
+        info = {"x_tilde": x_tilde, "rejected": rejected, "clipped": clipped, "fallback": n_fallback}
         return State(x_next, y_next, state.k + 1), info
 
     # --- metrics over regular nodes -------------------------------------------------------------------------------

@@ -74,7 +74,8 @@ def test_rvo_stays_in_regular_hull(x, msgs, copy_mask):
     msgs = crafted(x, msgs, copy_mask)
     sim, state, _, info = run_step("rvo", x, x, msgs, None, "random")
     reg = state.x[0, REGULAR]
-    X, bad, _, _ = sim._received(state.x, msgs)
+    clean, bad, _, _ = sim._sanitised(msgs)
+    X = sim.net.receive(np.where(sim.net.regular[..., None], state.x, 0.0), clean)
     V = sim.net.slot_valid.copy()
     V[..., 1:] &= ~bad
     _, fell_back = safe_point(V, X, SCENARIO.F)
