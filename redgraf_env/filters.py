@@ -34,19 +34,18 @@ maxima of 256 rows advance together in vector registers."""
 
 
 @njit(cache=True)
-def order_stats(block: np.ndarray, size: int, k: int, lower: bool, lo: np.ndarray, hi: np.ndarray) -> None:
-    """k-th smallest (only when ``lower``) and k-th largest of each column of ``block[:, :size]`` (M values per
+def order_stats(block: np.ndarray, m: int, size: int, k: int, lower: bool, lo: np.ndarray, hi: np.ndarray) -> None:
+    """k-th smallest (only when ``lower``) and k-th largest of each column of ``block[:m, :size]`` (m values per
     column) into ``lo[:size]`` and ``hi[:size]``.
 
     Each column streams its values through the sorted lists of its k smallest and largest (compare-exchange, no
-    branches); the columns advance together in vector registers. k <= M.
+    branches); the columns advance together in vector registers. k <= m.
     """
-    M = block.shape[0]
     small, large = np.empty((k, size)), np.empty((k, size))
     carry_small, carry_large = np.empty(size), np.empty(size)
     small[:] = np.inf
     large[:] = -np.inf
-    for j in range(M):
+    for j in range(m):
         for b in range(size):  # level 0 reads the value itself, deeper levels what the level above passed on
             v = block[j, b]
             s = large[0, b]
@@ -88,7 +87,7 @@ def _cut_points(values: np.ndarray, V: np.ndarray, f: int, lower: bool) -> tuple
             i = start + b
             for j in range(M):
                 block[j, b] = rows[i, j] if V[i // D, j] else rows[i, 0]
-        order_stats(block, size, k, lower, lo[start : start + size], hi[start : start + size])
+        order_stats(block, M, size, k, lower, lo[start : start + size], hi[start : start + size])
     return lo, hi
 
 
@@ -205,40 +204,51 @@ def cw_average(Vcw: np.ndarray, X: np.ndarray, w: Weights = None) -> np.ndarray:
     return _average(Vcw, X, w)
 
 
-_64_BIT_GENERATORS = (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64)
+_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+_MIX1, _MIX2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+LOW32 = np.uint64(0xFFFFFFFF)
+
+
+def weight_key(rng: np.random.Generator) -> np.uint64:
+    """One 64-bit draw of ``rng``: the key of a stream of weights (``uniform_at``)."""
+    return rng.integers(0, 2**64, dtype=np.uint64)
 
 
 def random_weights(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
-    """Unnormalised random averaging weights u ~ U(0, 1], one per entry of ``shape``.
-
-    32-bit uniforms (k + 1) / 2^32, two from each 64-bit draw of the bit generator: half the cost of ``rng.random``,
-    the same seed gives the same weights. Bit generators with 32-bit output use ``1 - rng.random(shape)``.
-    """
-    n = math.prod(shape)
-    raw = weight_words(rng, n)
-    return 1.0 - rng.random(shape) if raw is None else _unit_interval(raw, n).reshape(shape)
-
-
-def weight_words(rng: np.random.Generator, n: int) -> np.ndarray | None:
-    """The (n + 1) // 2 raw 64-bit words that hold the next n weights (``uniform_at``); None for bit generators with
-    32-bit output."""
-    if not isinstance(rng.bit_generator, _64_BIT_GENERATORS):
-        return None
-    return rng.bit_generator.random_raw((n + 1) // 2)
+    """Unnormalised random averaging weights u ~ U(0, 1], one per entry of ``shape``: the stream ``uniform_at``
+    keyed by one draw of ``rng``, so the same seed gives the same weights and the fused step draws them in place."""
+    return _unit_interval(weight_key(rng), math.prod(shape)).reshape(shape)
 
 
 @njit(cache=True)
-def uniform_at(raw: np.ndarray, i: int) -> float:
-    """Weight i of the stream ``raw`` of 64-bit words: its low (even i) or high (odd i) 32 bits k as (k + 1) / 2^32."""
-    word = raw[i >> 1]
-    half = (word >> np.uint64(32)) if i & 1 else (word & np.uint64(0xFFFFFFFF))
-    return (half + 1.0) * 2.0**-32
+def splitmix(key: np.uint64, c: np.uint64) -> np.uint64:
+    """Output c of SplitMix64 (Steele, Lea and Flood 2014) seeded with ``key``: a counter-based generator, any output
+    computed from (key, c) alone."""
+    z = key + (c + np.uint64(1)) * _GAMMA
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    return z ^ (z >> np.uint64(31))
 
 
 @njit(cache=True)
-def _unit_interval(raw: np.ndarray, n: int) -> np.ndarray:
-    """The first n weights of the stream ``raw`` (``uniform_at``)."""
+def unit32(bits: np.uint64) -> float:
+    """32 random bits k as the weight (k + 1) / 2^32 in (0, 1]."""
+    return (np.int64(bits) + 1.0) * 2.0**-32
+
+
+@njit(cache=True)
+def uniform_at(key: np.uint64, i: int) -> float:
+    """Weight i of the stream keyed by ``key``: the low (even i) or high (odd i) 32 bits of ``splitmix`` output i // 2,
+    as ``unit32``. A kernel computes the weights it needs in any order; a batch of networks costs one draw of the
+    step's rng."""
+    z = splitmix(key, np.uint64(i >> 1))
+    return unit32((z >> np.uint64(32)) if i & 1 else (z & LOW32))
+
+
+@njit(cache=True)
+def _unit_interval(key: np.uint64, n: int) -> np.ndarray:
+    """The first n weights of the stream keyed by ``key`` (``uniform_at``)."""
     out = np.empty(n)
     for i in range(n):
-        out[i] = uniform_at(raw, i)
+        out[i] = uniform_at(key, i)
     return out

@@ -3,89 +3,116 @@
 ``algorithms.py`` composes the standard operations of ``filters.py`` over full-batch arrays: that is the readable
 reference, and ``Simulator(..., fused=False)`` runs it. ``fused_step`` computes the same step ``BLOCK`` receivers at
 a time: it gathers what each receives (Step II; the hostile-message rule is applied before) into a block-local array,
-runs the algorithm's filters with the same order statistics (``filters.order_stats``), takes the averaging weights
-from the same raw words in the same order (``filters.uniform_at``), sums in the same order and takes the gradient step
-(Step IV). It returns the reference's numbers bit for bit (``tests/test_fused.py``) and allocates nothing of batch
-size but its outputs and the weight words.
+runs the algorithm's filters with the same order statistics (``filters.order_stats``), computes each averaging weight
+from the same counter-based stream (``filters.uniform_at``, keyed by the same draws of the step's rng), sums in the
+same order and takes the gradient step (Step IV). It returns the reference's numbers bit for bit
+(``tests/test_fused.py``) and allocates nothing of batch size but its outputs.
 
-What each slot reads is an offset into the flattened states or messages (``slot_sources``: a slot outside V reads the
-receiver's own value, a copy that never moves a cut and carries no weight). A block is ``T[l, j, r]``: coordinate l
-of what receiver r of the block holds in slot j (slot 0 its own value), and ``keep[j, r]``: the slots a filter keeps.
-Byzantine receivers are computed on zeros and come out NaN, as in the reference.
+Receivers are visited node-major (node i of every network, then node i + 1), so a block's receivers mostly share one
+in-degree and the loops over slots stop at the block's widest receiver instead of the padded M. What each slot reads
+is an offset into the flattened states or messages (``slot_sources``; a slot outside V reads the receiver's own
+value, a copy that never moves a cut and carries no weight). A block is ``T[l, j, r]``: coordinate l of what receiver
+r of the block holds in slot j (slot 0 its own value); ``keep[j, r]`` marks the slots a filter keeps. Byzantine
+receivers are computed on zeros and come out NaN, as in the reference.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from redgraf_env.filters import order_stats, uniform_at, weight_words
+from redgraf_env.filters import LOW32, order_stats, splitmix, uniform_at, unit32, weight_key
 
 BLOCK = 64
-"""Receivers per block: a block of the paper's instances (M = 36 slots, d = 2) is 37 KB, inside the L1 cache."""
+"""Receivers per block: a block of the paper's instances (M = 36 slots, d = 2) is 41 KB, inside the L1 cache."""
 
 DGD, CWTM, SDFD, SDMMFD = range(4)
 MODES = {"dgd": DGD, "cwtm": CWTM, "sdfd": SDFD, "sdmmfd": SDMMFD}
 """The algorithms with a fused step (RVO's safe point is not fused)."""
 
 
-def slot_sources(net, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """What each slot of each receiver reads, as (M, B N) arrays over (slot, row = b N + i): the offset of the value
-    in the flattened (B, N, d) states, or ~offset in the flattened (B, N, K, d) messages for a Byzantine slot (a slot
-    outside ``V`` reads the receiver's own state); and ``V`` itself in the same layout."""
+class Sources(NamedTuple):
+    """What the slots read, over (slot, receiver) with receivers node-major: ``src`` (M, B N) offsets into the flat
+    (B, N, d) states, or ~offset into the flat (B, N, K, d) messages for a Byzantine slot; ``V`` (M, B N) the usable
+    slots; ``row`` (B N,) each receiver's row b N + i; ``width`` (B N,) its last real slot + 1."""
+
+    src: np.ndarray
+    V: np.ndarray
+    row: np.ndarray
+    width: np.ndarray
+
+
+def slot_sources(net, V: np.ndarray) -> Sources:
+    """``Sources`` of a ``Network`` whose usable slots are ``V`` (B, N, M) (a slot outside V reads the own state)."""
     B, N, M = V.shape
     d, K = net.d, M - 1
     row = np.arange(B)[:, None, None] * N + np.arange(N)[None, :, None]
     state = (row - np.arange(N)[None, :, None] + net.in_neighbours) * d
     message = ~((row * K + np.maximum(np.arange(M) - 1, 0)) * d)
     src = np.where(V, np.where(net.byzantine_slot, message, state), row * d)
-    return np.ascontiguousarray(src.reshape(B * N, M).T), np.ascontiguousarray(V.reshape(B * N, M).T)
+    width = M - np.argmax(net.slot_valid[..., ::-1], axis=-1)
+
+    def node_major(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.swapaxes(a, 0, 1).reshape(B * N, *a.shape[2:]).T)
+
+    return Sources(node_major(src), node_major(V), node_major(row[..., 0]), node_major(width))
 
 
 @njit(cache=True)
-def _gather(values, messages, src, start, size, T):
-    """Step II for the receivers ``start .. start + size``: T[l, j, r] read from the flat ``values`` and
-    ``messages`` at the offsets ``src`` (``slot_sources``)."""
+def _gather(values, messages, src, start, size, m, T):
+    """Step II for the receivers ``start .. start + size``: T[l, j, r] for j < m, read from the flat ``values`` and
+    ``messages`` at the offsets ``src``."""
     for l in range(T.shape[0]):
-        for j in range(T.shape[1]):
+        for j in range(m):
             for r in range(size):
                 q = src[j, start + r]
                 T[l, j, r] = values[q + l] if q >= 0 else messages[~q + l]
 
 
 @njit(cache=True)
-def _own_copies(T, mask, size, out):
+def _own_copies(T, mask, size, m, out):
     """out[l, j, r] = T[l, j, r] on the slots of ``mask`` (M, BLOCK), else the own value T[l, 0, r]."""
     for l in range(T.shape[0]):
-        for j in range(T.shape[1]):
+        for j in range(m):
             for r in range(size):
                 out[l, j, r] = T[l, j, r] if mask[j, r] else T[l, 0, r]
 
 
 @njit(cache=True)
-def _trim(S, mask, f, size, keep, lo, hi):
+def _trim(S, mask, f, size, m, keep, lo, hi):
     """``cw_mm_filt`` on one coordinate: keep[j, r] &= mask and min(q_m, own) <= S[j, r] <= max(q_M, own), q_m and
-    q_M the (F+1)-th smallest and largest of S (M, BLOCK), whose slots outside ``mask`` hold the own value."""
-    order_stats(S, size, min(f, S.shape[0] - 1) + 1, True, lo, hi)
-    for j in range(S.shape[0]):
+    q_M the (F+1)-th smallest and largest of S[:m] (M, BLOCK), whose slots outside ``mask`` hold the own value."""
+    order_stats(S, m, size, min(f, m - 1) + 1, True, lo, hi)
+    for j in range(m):
         for r in range(size):
             v, own = S[j, r], S[0, r]
             keep[j, r] &= (v <= max(hi[r], own)) & (v >= min(lo[r], own)) & mask[j, r]
 
 
 @njit(cache=True)
-def _weights(raw, random, base, stride, size, M, w):
-    """w[j, r] = weight ``base + r * stride + j`` of the stream ``raw`` (``uniform_at``), or 1 when not ``random``."""
-    for r in range(size):
-        for j in range(M):
-            w[j, r] = uniform_at(raw, base + r * stride + j) if random else 1.0
+def _weights(key, random, rows, M, stride, offset, size, m, w):
+    """w[j, r] = weight (rows[r] stride + offset) M + j of the stream ``key`` (``uniform_at``), the index the
+    reference's (R, stride, M) weight array gives it; 1 when not ``random``."""
+    if not random:
+        w[:m, :size] = 1.0
+    elif M % 2:
+        for j in range(m):
+            for r in range(size):
+                w[j, r] = uniform_at(key, (rows[r] * stride + offset) * M + j)
+    else:  # every row starts on a word: the two halves of each splitmix output fill two slots
+        for j in range(0, m, 2):
+            for r in range(size):
+                z = splitmix(key, np.uint64(((rows[r] * stride + offset) * M + j) >> 1))
+                w[j, r], w[j + 1, r] = unit32(z & LOW32), unit32(z >> np.uint64(32))
 
 
 @njit(cache=True, error_model="numpy")
-def _mean(Tl, keep, w, size, out):
+def _mean(Tl, keep, w, size, m, out):
     """out[r] = sum_j w x / sum_j w over the kept slots, summed in the order of j (as ``filters._weighted_mean``)."""
     num, den = np.zeros(size), np.zeros(size)
-    for j in range(Tl.shape[0]):
+    for j in range(m):
         for r in range(size):
             u = w[j, r] if keep[j, r] else 0.0
             num[r] += u * Tl[j, r]
@@ -95,40 +122,39 @@ def _mean(Tl, keep, w, size, out):
 
 
 @njit(cache=True)
-def _cw_average(T, V, f, raw, random, start, size, keep, w, lo, hi, out):
+def _cw_average(T, V, f, key, random, rows, M, size, m, keep, w, lo, hi, out):
     """CWTM of a block (``cw_average(cw_mm_filt(V, X, F), X)``) into out[l, r]; weights per (row, l, j)."""
-    d, M = T.shape[0], T.shape[1]
+    d = T.shape[0]
     for l in range(d):
-        keep[:, :size] = True
-        _trim(T[l], V, f, size, keep, lo, hi)
-        _weights(raw, random, (start * d + l) * M, d * M, size, M, w)
-        _mean(T[l], keep, w, size, out[l])
+        keep[:m, :size] = True
+        _trim(T[l], V, f, size, m, keep, lo, hi)
+        _weights(key, random, rows, M, d, l, size, m, w)
+        _mean(T[l], keep, w, size, m, out[l])
 
 
 @njit(cache=True)
-def _distance_keep(T, TY, V, f, size, dist, keep, lo, hi):
+def _distance_keep(T, TY, V, f, size, m, dist, keep, lo, hi):
     """``dist_filt``: keep[j, r] = V and ||x_j - y_r|| <= max(q_M, ||x_r - y_r||), q_M the (F+1)-th largest distance,
     y_r the receiver's own auxiliary vector (slots outside V hold the own value, so the own distance)."""
-    d, M = T.shape[0], T.shape[1]
-    dist[:, :size] = 0.0
-    for l in range(d):
-        for j in range(M):
+    dist[:m, :size] = 0.0
+    for l in range(T.shape[0]):
+        for j in range(m):
             for r in range(size):
                 t = T[l, j, r] - TY[l, 0, r]
                 dist[j, r] += t * t
-    for j in range(M):
+    for j in range(m):
         for r in range(size):
             dist[j, r] = np.sqrt(dist[j, r])
-    order_stats(dist, size, min(f, M - 1) + 1, False, lo, hi)
-    for j in range(M):
+    order_stats(dist, m, size, min(f, m - 1) + 1, False, lo, hi)
+    for j in range(m):
         for r in range(size):
             keep[j, r] = V[j, r] & (dist[j, r] <= max(hi[r], dist[0, r]))
 
 
 @njit(cache=True)
-def _step(mode, x, y, mx, my, src, V, regular, Q, bvec, f, alpha, raw_x, raw_y, random, x_next, x_tilde, y_next):
-    """The fused step over rows (b N + i): flat x, y, mx, my; src, V (M, B N); regular (B N,), Q (B N, d, d), bvec
-    and the outputs (B N, d)."""
+def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, keys, random, x_next, x_tilde, y_next):
+    """The fused step over receivers in ``Sources`` order: flat x, y, mx, my; regular (B N,), Q (B N, d, d), bvec
+    and the outputs (B N, d) indexed by row b N + i; ``keys`` the x and y weight streams' keys."""
     n, d = x_next.shape
     M = src.shape[0]
     W = BLOCK + 8  # a row stride off a multiple of 4 KiB: no cache-set aliasing between slots
@@ -139,35 +165,36 @@ def _step(mode, x, y, mx, my, src, V, regular, Q, bvec, f, alpha, raw_x, raw_y, 
     xt, yt = np.empty((d, W)), np.empty((d, W))
     for start in range(0, n, BLOCK):
         size = min(BLOCK, n - start)
-        Vb = V[:, start : start + size]
-        _gather(x, mx, src, start, size, T)
+        m = width[start : start + size].max()
+        Vb, rb = V[:, start : start + size], rows[start : start + size]
+        _gather(x, mx, src, start, size, m, T)
         if mode == CWTM:
-            _cw_average(T, Vb, f, raw_x, random, start, size, keep, w, lo, hi, xt)
+            _cw_average(T, Vb, f, keys[0], random, rb, M, size, m, keep, w, lo, hi, xt)
         else:
             if mode == DGD:
-                keep[:, :size] = Vb
+                keep[:m, :size] = Vb[:m]
             else:
-                _gather(y, my, src, start, size, TY)
-                _distance_keep(T, TY, Vb, f, size, dist, keep, lo, hi)
+                _gather(y, my, src, start, size, m, TY)
+                _distance_keep(T, TY, Vb, f, size, m, dist, keep, lo, hi)
                 if mode == SDMMFD:  # full_mm_filt on the survivors: extreme in any coordinate removes the state
-                    _own_copies(T, keep, size, S)
-                    survivors[:, :size] = keep[:, :size]
+                    _own_copies(T, keep, size, m, S)
+                    survivors[:m, :size] = keep[:m, :size]
                     for l in range(d):
-                        _trim(S[l], survivors, f, size, keep, lo, hi)
-            _weights(raw_x, random, start * M, M, size, M, w)
+                        _trim(S[l], survivors, f, size, m, keep, lo, hi)
+            _weights(keys[0], random, rb, M, 1, 0, size, m, w)
             for l in range(d):
-                _mean(T[l], keep, w, size, xt[l])
+                _mean(T[l], keep, w, size, m, xt[l])
             if mode != DGD:
-                _cw_average(TY, Vb, f, raw_y, random, start, size, keep, w, lo, hi, yt)
+                _cw_average(TY, Vb, f, keys[1], random, rb, M, size, m, keep, w, lo, hi, yt)
         for r in range(size):  # Step IV: x_i[k+1] = x~_i - alpha grad f_i(x~_i); y_i[k+1] = y~_i
-            row = start + r
+            row = rb[r]
             for l in range(d):
                 if not regular[row]:
                     x_next[row, l] = x_tilde[row, l] = y_next[row, l] = np.nan
                     continue
                 g = 0.0
-                for m in range(d):
-                    g += Q[row, l, m] * xt[m, r]
+                for c in range(d):
+                    g += Q[row, l, c] * xt[c, r]
                 x_tilde[row, l] = xt[l, r]
                 x_next[row, l] = xt[l, r] - alpha * (g + bvec[row, l])
                 if mode >= SDFD:
@@ -177,28 +204,23 @@ def _step(mode, x, y, mx, my, src, V, regular, Q, bvec, f, alpha, raw_x, raw_y, 
 def fused_step(
     algorithm: str,
     net,
-    sources: tuple[np.ndarray, np.ndarray],
+    sources: Sources,
     x: np.ndarray,
     y: np.ndarray | None,
     mx: np.ndarray,
     my: np.ndarray | None,
     alpha: float,
     rng: np.random.Generator | None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Steps II-IV of ``algorithm`` (a key of ``MODES``) on a ``Network``: ``sources`` from ``slot_sources``, states
     x, y (B, N, d), sanitised messages mx, my (B, N, K, d), random weights from ``rng`` (None: uniform). Returns
-    (x[k+1], x~[k], y[k+1]), Byzantine rows NaN; None when ``rng``'s bit generator has 32-bit output (the reference
-    path draws those weights)."""
+    (x[k+1], x~[k], y[k+1]), Byzantine rows NaN."""
     mode = MODES[algorithm]
     B, N, d = x.shape
-    M = sources[0].shape[0]
     has_y = mode >= SDFD
-    raw_x = raw_y = np.empty(0, np.uint64)
-    if rng is not None:
-        raw_x = weight_words(rng, B * N * (d if mode == CWTM else 1) * M)
-        if raw_x is None:
-            return None
-        raw_y = weight_words(rng, B * N * d * M) if has_y else raw_x
+    keys = np.zeros(2, np.uint64)
+    if rng is not None:  # the reference draws one key per average: x first, then y
+        keys[: 1 + has_y] = [weight_key(rng) for _ in range(1 + has_y)]
     reg = net.regular[..., None]
 
     def flat(values: np.ndarray) -> np.ndarray:
@@ -206,11 +228,11 @@ def fused_step(
 
     x_next, x_tilde = np.empty((B * N, d)), np.empty((B * N, d))
     y_next = np.empty((B * N, d)) if has_y else x_next
-    y_in, my_in = (flat(y), my) if has_y else (x.reshape(-1), mx)
+    x_in, mx_in = flat(x), np.ascontiguousarray(mx).reshape(-1)
+    y_in, my_in = (flat(y), np.ascontiguousarray(my).reshape(-1)) if has_y else (x_in, mx_in)
     _step(
-        mode, flat(x), y_in, np.ascontiguousarray(mx).reshape(-1), np.ascontiguousarray(my_in).reshape(-1), *sources,
-        net.regular.reshape(-1), net.Q.reshape(B * N, d, d), net.b.reshape(B * N, d), net.F, alpha, raw_x, raw_y,
-        rng is not None, x_next, x_tilde, y_next,
+        mode, x_in, y_in, mx_in, my_in, *sources, net.regular.reshape(-1), net.Q.reshape(B * N, d, d),
+        net.b.reshape(B * N, d), net.F, alpha, keys, rng is not None, x_next, x_tilde, y_next,
     )  # fmt: skip
     shape = (B, N, d)
     return x_next.reshape(shape), x_tilde.reshape(shape), (y_next.reshape(shape) if has_y else None)

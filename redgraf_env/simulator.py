@@ -27,7 +27,7 @@ from numba import njit
 
 from redgraf_env.algorithms import Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.fused import MODES, fused_step, slot_sources
+from redgraf_env.fused import MODES, Sources, fused_step, slot_sources
 from redgraf_env.scenario import Scenario
 
 MESSAGE_LIMIT = 1e15
@@ -266,7 +266,7 @@ class Simulator:
         composition of the standard operations, which it equals bit for bit."""
 
     @cached_property
-    def _sources(self) -> tuple[np.ndarray, np.ndarray]:
+    def _sources(self) -> Sources:
         """What each slot reads in the fused step when no message is discarded (``fused.slot_sources``)."""
         return slot_sources(self.net, self.net.slot_valid)
 
@@ -342,13 +342,12 @@ class Simulator:
             V = V.copy()
             V[..., 1:] &= ~bad
         w = self._weights(rng)
-        fused = None
+        fallback = None
         if self.fused:
             sources = self._sources if V is net.slot_valid else slot_sources(net, V)
-            fused = fused_step(self.algorithm.name, net, sources, state.x, state.y, mx, my, self.alpha, w)
-        fallback = None
-        if fused is not None:
-            x_next, x_tilde, y_next = fused
+            x_next, x_tilde, y_next = fused_step(
+                self.algorithm.name, net, sources, state.x, state.y, mx, my, self.alpha, w
+            )
         else:
             reg = net.regular[..., None]
             X = net.receive(np.where(reg, state.x, 0.0), mx)

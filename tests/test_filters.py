@@ -5,7 +5,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from redgraf_env.filters import cw_average, cw_mm_filt, dist_filt, full_average, full_mm_filt, random_weights
+from redgraf_env.filters import (
+    cw_average,
+    cw_mm_filt,
+    dist_filt,
+    full_average,
+    full_mm_filt,
+    random_weights,
+    splitmix,
+    uniform_at,
+)
 
 
 def one_d(*values):
@@ -139,7 +148,29 @@ def test_random_weights_in_unit_interval_and_seeded():
     assert w.shape == (1000, 3) and (w > 0).all() and (w <= 1).all()
     assert abs(w.mean() - 0.5) < 0.03 and np.unique(w).size == w.size
     assert np.array_equal(w, random_weights(np.random.default_rng(7), (1000, 3)))
-    odd = random_weights(np.random.default_rng(7), (7,))  # odd counts use half of the last 64-bit draw
+    odd = random_weights(np.random.default_rng(7), (7,))  # a prefix of the same stream: half of the last output
     assert np.array_equal(odd, w.ravel()[:7])
-    mt = random_weights(np.random.Generator(np.random.MT19937(7)), (5, 2))  # 32-bit bit generator: rng.random
+    mt = random_weights(np.random.Generator(np.random.MT19937(7)), (5, 2))  # any bit generator gives the key
     assert mt.shape == (5, 2) and (mt > 0).all() and (mt <= 1).all()
+    rng = np.random.default_rng(7)
+    random_weights(rng, (1000, 3))  # one draw of the rng, whatever the count
+    assert (
+        rng.integers(0, 2**64, dtype=np.uint64)
+        == np.random.default_rng(7).integers(0, 2**64, dtype=np.uint64, size=2)[1]
+    )
+
+
+def test_weight_stream_is_splitmix64():
+    """uniform_at against an independent SplitMix64 in Python integers, and its published first output."""
+    assert int(splitmix(np.uint64(0), np.uint64(0))) == 0xE220A8397B1DCDAF
+
+    def reference(key: int, c: int) -> int:
+        z = (key + (c + 1) * 0x9E3779B97F4A7C15) % 2**64
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) % 2**64
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) % 2**64
+        return z ^ (z >> 31)
+
+    key = 0x0123456789ABCDEF
+    for i in (0, 1, 2, 3, 1001, 2**40 + 1):
+        z = reference(key, i // 2)
+        assert uniform_at(np.uint64(key), i) == (((z >> 32) if i % 2 else z & 0xFFFFFFFF) + 1) / 2**32

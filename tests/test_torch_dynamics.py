@@ -34,7 +34,7 @@ def as_t(a):
 @pytest.mark.parametrize("algorithm", ["dgd", "cwtm", "sdfd", "sdmmfd"])
 @pytest.mark.parametrize("hostile", [False, True])
 def test_torch_step_equals_the_simulator(paper44, algorithm, hostile, monkeypatch):
-    sim = Simulator([paper44] * 3, algorithm)
+    sim = Simulator([paper44] * 3, algorithm, fused=False)  # the reference draws through random_weights (recorded)
     rng = np.random.default_rng(4)
     state = sim.init(rng)
     for _ in range(3):
