@@ -240,30 +240,35 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
     poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
     poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
     nv = 4
+    qx, qy = q[:m, 0].copy(), q[:m, 1].copy()
+    DX, DY, span = np.empty((m, m)), np.empty((m, m)), np.empty((m, m))  # q_j - q_b and its 1-norm, row b
+    for k in range(m):
+        for j in range(m):
+            DX[k, j], DY[k, j] = qx[j] - qx[k], qy[j] - qy[k]
+            span[k, j] = abs(DX[k, j]) + abs(DY[k, j])
     for a in range(m):
         for c in range(a + 1, m):
-            tx, ty = q[c, 0] - q[a, 0], q[c, 1] - q[a, 1]
-            length = np.hypot(tx, ty)
+            tx, ty = qx[c] - qx[a], qy[c] - qy[a]
+            length = np.sqrt(tx * tx + ty * ty)  # no overflow or underflow: |q| <= _FAR, and closer pairs are skipped
             if length <= _SAME:  # (near-)duplicates: the line through them is noise, and skipping it only enlarges
                 continue
-            nx, ny = -ty / length, tx / length
-            base = a if abs(q[a, 0]) + abs(q[a, 1]) <= abs(q[c, 0]) + abs(q[c, 1]) else c
+            base = a if abs(qx[a]) + abs(qy[a]) <= abs(qx[c]) + abs(qy[c]) else c
+            bx, by = qx[base], qy[base]
+            # sides of the line by the cross product t x (q_j - q_base) = length (n . (q_j - q_base)): exactly 0 for
+            # j = a and j = c; the tolerance is snapping plus the rounding of the product, scaled by the length
+            on_line, rounding = _ON_LINE * length, 4e-16 * length
             pos, neg = 0, 0
-            for j in range(m):
-                if j == a or j == c:  # noqa: SIM109 (numba compiles this form)
-                    continue
-                dx, dy = q[j, 0] - q[base, 0], q[j, 1] - q[base, 1]
-                s = nx * dx + ny * dy
-                tol = _ON_LINE + 4e-16 * (abs(dx) + abs(dy))  # snapping plus the rounding of s
-                if s > tol:
-                    pos += 1
-                elif s < -tol:
-                    neg += 1
-                if pos > f and neg > f:  # no constraint from this line
-                    break
-            offset = nx * q[base, 0] + ny * q[base, 1]
+            for j in range(m):  # every point, no early exit: the loop vectorises, which is faster than stopping
+                side = tx * DY[base, j] - ty * DX[base, j]
+                tol = on_line + rounding * span[base, j]
+                pos += side > tol
+                neg += side < -tol
+            if pos > f and neg > f:  # no constraint from this line
+                continue
+            nx, ny = -ty / length, tx / length
+            offset = nx * bx + ny * by
             # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base
-            offset_err = 8e-16 * (abs(q[base, 0]) + abs(q[base, 1]) + 1.0)
+            offset_err = 8e-16 * (abs(bx) + abs(by) + 1.0)
             if pos <= f:
                 nv = _clip(poly, nv, nx, ny, offset + offset_err, work)
             if neg <= f and nv > 0:
