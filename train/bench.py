@@ -6,10 +6,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from redgraf_env.train import baseline
 from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
+from rich.progress import Progress
 from rich.table import Table
 
+from redgraf_env.fused import MODES
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
@@ -18,22 +21,44 @@ REFERENCE_MS = {"sdmmfd": 5.6, "sdfd": 4.7, "cwtm": 2.0, "rvo": 267.0}
 """The reference code's time per iteration of one N = 40 network (REFERENCE 1: numba column; RVO pure Python)."""
 
 
-def time_step(sim: Simulator, rng: np.random.Generator, repeats: int, min_time: float) -> float:
-    """Median over ``repeats`` of the mean time of one ``step`` (each repeat runs at least ``min_time`` seconds)."""
-    state = sim.init(rng)
-    messages = random_messages(sim, state, rng)
-    sim.step(state, messages, rng)  # warm-up
+def _seconds(step, repeats: int, min_time: float) -> list[float]:
+    """Mean time of one ``step()`` in each of ``repeats`` runs of at least ``min_time`` seconds (after a warm-up)."""
+    step()
     samples = []
     for _ in range(repeats):
         n, start = 0, time.perf_counter()
         while True:
-            sim.step(state, messages, rng)
+            step()
             n += 1
             elapsed = time.perf_counter() - start
             if elapsed >= min_time:
                 break
         samples.append(elapsed / n)
-    return float(np.median(samples))
+    return samples
+
+
+def time_step(sim: Simulator, rng: np.random.Generator, repeats: int, min_time: float) -> float:
+    """Median over ``repeats`` of the mean time of one ``step`` (each repeat runs at least ``min_time`` seconds)."""
+    state = sim.init(rng)
+    messages = random_messages(sim, state, rng)
+    return float(np.median(_seconds(lambda: sim.step(state, messages, rng), repeats, min_time)))
+
+
+def _contenders(scenario, alg: str, batch: int, weights: str, rng: np.random.Generator) -> dict:
+    """The step of ``alg`` three ways on the same state and messages: the default (fused where there is a fused
+    kernel), the composition of the standard operations (``fused=False``), and the plain numpy baseline
+    (``train/baseline.py``; CWTM's for RVO, which has none)."""
+    sim = Simulator([scenario] * batch, alg, weights=weights)
+    ref = Simulator([scenario] * batch, alg, weights=weights, fused=False)
+    plain = Simulator([scenario] * batch, alg if alg in MODES else "cwtm", weights=weights)
+    state, plain_state = sim.init(rng), plain.init(rng)
+    msgs, plain_msgs = random_messages(sim, state, rng), random_messages(plain, plain_state, rng)
+    random = rng if weights == "random" else None
+    return {
+        "default": lambda: sim.step(state, msgs, rng),
+        "composition": lambda: ref.step(state, msgs, rng),
+        "numpy": lambda: baseline.step(plain, plain_state, plain_msgs.x, plain_msgs.y, random),
+    }
 
 
 def bench(
@@ -46,6 +71,8 @@ def bench(
     json_path: Path | None = None,
     console: Console | None = None,
 ) -> dict:
+    """Env-steps/s of ``Simulator.step`` and, measured alternately in the same run, its ratio to the composition of
+    the standard operations and to the plain numpy baseline."""
     import torch
 
     torch.set_num_threads(1)
@@ -53,28 +80,47 @@ def bench(
     scenario = make_scenario("paper", seed=44)
     rows = []
     table = Table(title=f"Simulator.step on the paper scenario (N = 40, d = 2), {weights} weights, median of {repeats}")
-    for col in ("algorithm", "batch", "ms / step", "env-steps/s", "x reference (numba)"):
+    for col in ("algorithm", "batch", "ms / step", "env-steps/s", "x numpy", "x composition", "x reference code"):
         table.add_column(col, justify="right")
-    for alg in algorithms:
-        for batch in batches:
-            sim = Simulator([scenario] * batch, alg, weights=weights)
-            seconds = time_step(sim, derive_rng(seed, alg, batch), repeats, min_time)
-            rate = batch / seconds
-            ratio = rate * REFERENCE_MS[alg] / 1e3 if alg in REFERENCE_MS else None
-            rows.append(
-                {
-                    "algorithm": alg,
-                    "batch": batch,
-                    "env_steps_per_s": rate,
-                    "ms_per_step": seconds * 1e3,
-                    "ratio_to_reference": ratio,
-                }
-            )
-            table.add_row(
-                alg, str(batch), f"{seconds * 1e3:.3f}", f"{rate:,.0f}", "-" if ratio is None else f"{ratio:.0f}x"
-            )
+    with Progress(console=console, transient=True) as progress:
+        task = progress.add_task("timing", total=len(algorithms) * len(batches))
+        for alg in algorithms:
+            for batch in batches:
+                steps = _contenders(scenario, alg, batch, weights, derive_rng(seed, alg, batch))
+                samples = {name: [] for name in steps}
+                for _ in range(repeats):  # alternated, so every contender sees the same machine state
+                    for name, step in steps.items():
+                        samples[name] += _seconds(step, 1, min_time)
+                seconds = {name: float(np.median(v)) for name, v in samples.items()}
+                rate = batch / seconds["default"]
+                ratio = rate * REFERENCE_MS[alg] / 1e3 if alg in REFERENCE_MS else None
+                rows.append(
+                    {
+                        "algorithm": alg,
+                        "batch": batch,
+                        "env_steps_per_s": rate,
+                        "ms_per_step": seconds["default"] * 1e3,
+                        "composition_env_steps_per_s": batch / seconds["composition"],
+                        "numpy_env_steps_per_s": batch / seconds["numpy"],
+                        "numpy_baseline": alg if alg in MODES else "cwtm",
+                        "ratio_to_numpy": seconds["numpy"] / seconds["default"],
+                        "ratio_to_composition": seconds["composition"] / seconds["default"],
+                        "ratio_to_reference": ratio,
+                    }
+                )
+                r = rows[-1]
+                table.add_row(
+                    alg,
+                    str(batch),
+                    f"{seconds['default'] * 1e3:.3f}",
+                    f"{rate:,.0f}",
+                    f"{r['ratio_to_numpy']:.1f}x" + ("" if alg in MODES else " (of CWTM's)"),
+                    f"{r['ratio_to_composition']:.2f}x",
+                    "-" if ratio is None else f"{ratio:.0f}x",
+                )
+                progress.advance(task)
     console.print(table)
-    payload = {"weights": weights, "results": rows}
+    payload = {"weights": weights, "repeats": repeats, "results": rows}
     write_json(json_path, payload, console)
     return payload
 
