@@ -19,50 +19,71 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from scipy.stats import norm
 
 from redgraf_env.filters import dist_filt, full_mm_filt
 from redgraf_env.scenario import Scenario
-from redgraf_env.simulator import Messages, Simulator, State, random_messages
+from redgraf_env.simulator import Messages, Network, Simulator, State, random_messages
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class View:
-    """What receiver i's honest in-values look like, per network b and receiver i (arrays (B, N, ...))."""
+    """What receiver i's honest in-values look like, per network b and receiver i (arrays (B, N, ...)); each
+    statistic is computed when an attack first reads it."""
 
+    net: Network
     values: np.ndarray  # (B, N, d) the channel's states (Byzantine rows 0): row i is receiver i's own value
-    X: np.ndarray  # (B, N, d, M) received honest values (Byzantine slots hold 0)
-    honest: np.ndarray  # (B, N, M)
-    mu: np.ndarray  # (B, N, d)
-    sigma: np.ndarray  # (B, N, d)
-    lo: np.ndarray  # (B, N, d)
-    hi: np.ndarray  # (B, N, d)
-    n_honest: np.ndarray  # (B, N)
-    n_byz: np.ndarray  # (B, N)
-    x_star: np.ndarray  # (B, d)
 
     @classmethod
     def of(cls, sim: Simulator, values: np.ndarray) -> View:
-        net = sim.net
-        clean = np.where(net.regular[..., None], values, 0.0)
-        X = net.receive(clean)
-        honest = net.honest_slot
-        n_h = honest.sum(-1)
-        w = honest[..., None, :]
-        mu = np.where(w, X, 0.0).sum(-1) / n_h[..., None]
-        var = np.where(w, (X - mu[..., None]) ** 2, 0.0).sum(-1) / n_h[..., None]
-        return cls(
-            values=clean,
-            X=X,
-            honest=honest,
-            mu=mu,
-            sigma=np.sqrt(var),
-            lo=np.where(w, X, np.inf).min(-1),
-            hi=np.where(w, X, -np.inf).max(-1),
-            n_honest=n_h,
-            n_byz=net.byzantine_slot.sum(-1),
-            x_star=net.x_star,
-        )
+        return cls(sim.net, np.where(sim.net.regular[..., None], values, 0.0))
+
+    @cached_property
+    def X(self) -> np.ndarray:
+        """(B, N, d, M) received honest values (Byzantine slots hold 0)."""
+        return self.net.receive(self.values)
+
+    @property
+    def honest(self) -> np.ndarray:
+        """(B, N, M) the slots holding a regular value (the own slot included)."""
+        return self.net.honest_slot
+
+    @cached_property
+    def n_honest(self) -> np.ndarray:
+        return self.honest.sum(-1)
+
+    @cached_property
+    def n_byz(self) -> np.ndarray:
+        return self.net.byzantine_slot.sum(-1)
+
+    @property
+    def x_star(self) -> np.ndarray:
+        return self.net.x_star
+
+    @cached_property
+    def mu(self) -> np.ndarray:
+        """(B, N, d) mean of the honest values."""
+        return np.where(self.honest[..., None, :], self.X, 0.0).sum(-1) / self.n_honest[..., None]
+
+    @cached_property
+    def sigma(self) -> np.ndarray:
+        """(B, N, d) their standard deviation."""
+        dev = np.where(self.honest[..., None, :], (self.X - self.mu[..., None]) ** 2, 0.0)
+        return np.sqrt(dev.sum(-1) / self.n_honest[..., None])
+
+    @cached_property
+    def lo(self) -> np.ndarray:
+        return np.where(self.honest[..., None, :], self.X, np.inf).min(-1)
+
+    @cached_property
+    def hi(self) -> np.ndarray:
+        return np.where(self.honest[..., None, :], self.X, -np.inf).max(-1)
+
+    def kth(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The k-th largest and k-th smallest honest value per coordinate (k per receiver (B, N), clipped to
+        [1, M]; -inf / +inf where fewer than k): (B, N, d) each."""
+        return _honest_kth(self.values, *self.net.honest_senders, np.clip(k, 1, self.net.max_in_degree + 1))
 
     @property
     def own(self) -> np.ndarray:
@@ -87,6 +108,30 @@ class View:
     def spread(self) -> np.ndarray:
         """The largest coordinate range of H_i (B, N, 1)."""
         return (self.hi - self.lo).max(-1, keepdims=True)
+
+
+@njit(cache=True)
+def _honest_kth(
+    values: np.ndarray, senders: np.ndarray, count: np.ndarray, k: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per receiver and coordinate, the k-th largest and smallest of ``values`` over the first ``count`` of its
+    ``senders`` (running lists of the k largest and smallest; -inf / +inf where count < k)."""
+    B, N, _ = senders.shape
+    d = values.shape[2]
+    up, down = np.empty((B, N, d)), np.empty((B, N, d))
+    large, small = np.empty(senders.shape[2]), np.empty(senders.shape[2])
+    for b in range(B):
+        for i in range(N):
+            kk = k[b, i]
+            for c in range(d):
+                large[:kk], small[:kk] = -np.inf, np.inf
+                for j in range(count[b, i]):
+                    v = u = values[b, senders[b, i, j], c]
+                    for a in range(kk):  # insert into the sorted lists
+                        large[a], v = max(large[a], v), min(large[a], v)
+                        small[a], u = min(small[a], u), max(small[a], u)
+                up[b, i, c], down[b, i, c] = large[kk - 1], small[kk - 1]
+    return up, down
 
 
 def to_slots(sim: Simulator, per_receiver: np.ndarray) -> np.ndarray:
@@ -322,9 +367,8 @@ class Stealth(Attack):
         return np.take_along_axis(ordered, idx, axis=-1)[..., 0]
 
     def _trim_edge(self, view: View, f: int) -> np.ndarray:
-        k = f + 1 - view.n_byz
-        up = np.maximum(self._kth_largest(view.X, view.honest[..., None, :], k), view.own)
-        down = np.minimum(-self._kth_largest(-view.X, view.honest[..., None, :], k), view.own)
+        up, down = view.kth(f + 1 - view.n_byz)
+        up, down = np.maximum(up, view.own), np.minimum(down, view.own)
         return np.where(view.mu - view.x_star[:, None] >= 0, up, down)
 
     @staticmethod
