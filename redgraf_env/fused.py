@@ -81,14 +81,22 @@ def _own_copies(T, mask, size, m, out):
 
 
 @njit(cache=True)
-def _trim(S, mask, f, size, m, keep, lo, hi):
-    """``cw_mm_filt`` on one coordinate: keep[j, r] &= mask and min(q_m, own) <= S[j, r] <= max(q_M, own), q_m and
-    q_M the (F+1)-th smallest and largest of S[:m] (M, BLOCK), whose slots outside ``mask`` hold the own value."""
+def _cuts(S, f, size, m, lo, hi):
+    """The W-MSR bounds of one coordinate: lo[r] = min(q_m, own), hi[r] = max(q_M, own), q_m and q_M the (F+1)-th
+    smallest and largest of S[:m] (M, BLOCK), whose slots outside the filter's V hold the own value."""
     order_stats(S, m, size, min(f, m - 1) + 1, True, lo, hi)
+    for r in range(size):
+        lo[r], hi[r] = min(lo[r], S[0, r]), max(hi[r], S[0, r])
+
+
+@njit(cache=True)
+def _trim(S, mask, f, size, m, keep, lo, hi):
+    """``cw_mm_filt`` on one coordinate: keep[j, r] &= mask and lo[r] <= S[j, r] <= hi[r] (``_cuts``)."""
+    _cuts(S, f, size, m, lo, hi)
     for j in range(m):
         for r in range(size):
-            v, own = S[j, r], S[0, r]
-            keep[j, r] &= (v <= max(hi[r], own)) & (v >= min(lo[r], own)) & mask[j, r]
+            v = S[j, r]
+            keep[j, r] &= (v <= hi[r]) & (v >= lo[r]) & mask[j, r]
 
 
 @njit(cache=True)
@@ -109,27 +117,28 @@ def _weights(key, random, rows, M, stride, offset, size, m, w):
 
 
 @njit(cache=True, error_model="numpy")
-def _mean(Tl, keep, w, size, m, out):
-    """out[r] = sum_j w x / sum_j w over the kept slots, summed in the order of j (as ``filters._weighted_mean``)."""
+def _mean(Tl, keep, lo, hi, w, size, m, out):
+    """out[r] = sum_j w x / sum_j w over the slots j with keep[j, r] and lo[r] <= x <= hi[r], summed in the order of j
+    (as ``filters._weighted_mean``)."""
     num, den = np.zeros(size), np.zeros(size)
     for j in range(m):
         for r in range(size):
-            u = w[j, r] if keep[j, r] else 0.0
-            num[r] += u * Tl[j, r]
+            v = Tl[j, r]
+            u = w[j, r] if keep[j, r] & (v <= hi[r]) & (v >= lo[r]) else 0.0
+            num[r] += u * v
             den[r] += u
     for r in range(size):
         out[r] = num[r] / den[r]
 
 
 @njit(cache=True)
-def _cw_average(T, V, f, key, random, rows, M, size, m, keep, w, lo, hi, out):
+def _cw_average(T, V, f, key, random, rows, M, size, m, w, lo, hi, out):
     """CWTM of a block (``cw_average(cw_mm_filt(V, X, F), X)``) into out[l, r]; weights per (row, l, j)."""
     d = T.shape[0]
     for l in range(d):
-        keep[:m, :size] = True
-        _trim(T[l], V, f, size, m, keep, lo, hi)
+        _cuts(T[l], f, size, m, lo, hi)
         _weights(key, random, rows, M, d, l, size, m, w)
-        _mean(T[l], keep, w, size, m, out[l])
+        _mean(T[l], V, lo, hi, w, size, m, out[l])
 
 
 @njit(cache=True)
@@ -169,7 +178,7 @@ def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, k
         Vb, rb = V[:, start : start + size], rows[start : start + size]
         _gather(x, mx, src, start, size, m, T)
         if mode == CWTM:
-            _cw_average(T, Vb, f, keys[0], random, rb, M, size, m, keep, w, lo, hi, xt)
+            _cw_average(T, Vb, f, keys[0], random, rb, M, size, m, w, lo, hi, xt)
         else:
             if mode == DGD:
                 keep[:m, :size] = Vb[:m]
@@ -182,10 +191,11 @@ def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, k
                     for l in range(d):
                         _trim(S[l], survivors, f, size, m, keep, lo, hi)
             _weights(keys[0], random, rb, M, 1, 0, size, m, w)
+            lo[:size], hi[:size] = -np.inf, np.inf
             for l in range(d):
-                _mean(T[l], keep, w, size, m, xt[l])
+                _mean(T[l], keep, lo, hi, w, size, m, xt[l])
             if mode != DGD:
-                _cw_average(TY, Vb, f, keys[1], random, rb, M, size, m, keep, w, lo, hi, yt)
+                _cw_average(TY, Vb, f, keys[1], random, rb, M, size, m, w, lo, hi, yt)
         for r in range(size):  # Step IV: x_i[k+1] = x~_i - alpha grad f_i(x~_i); y_i[k+1] = y~_i
             row = rb[r]
             for l in range(d):
