@@ -373,12 +373,10 @@ class Simulator:
         max_dist max_i ||x_i - x*||, max_dist_xc max_i ||x_i - x_c||."""
         net = self.net
         xbar = _regular_mean(state.x, net.regular)
-        pair = np.linalg.norm(state.x[:, :, None] - state.x[:, None, :], axis=-1)
-        both = net.regular[:, :, None] & net.regular[:, None, :]
         return {
             "dist": np.linalg.norm(xbar - net.x_star, axis=-1),
             "gap": net.average_value(xbar) - net.f_star,
-            "diameter": np.where(both, pair, -np.inf).max(axis=(1, 2)),
+            "diameter": _diameter(np.asarray(state.x, dtype=float), net.regular),
             "max_dist": regular_max_dist(state.x, net.x_star, net.regular),
             "max_dist_xc": regular_max_dist(state.x, x_c, net.regular),
         }
@@ -407,6 +405,24 @@ def _regular_dists(x: np.ndarray, centre: np.ndarray, regular: np.ndarray) -> np
                     t = x[b, i, c] - centre[b, c]
                     s += t * t
                 out[b, i] = np.sqrt(s)
+    return out
+
+
+@njit(cache=True)
+def _diameter(x: np.ndarray, regular: np.ndarray) -> np.ndarray:
+    """max over pairs of regular nodes of ||x_i - x_j|| per network: x (B, N, d) -> (B,)."""
+    B, N, d = x.shape
+    out = np.full(B, -np.inf)
+    for b in range(B):
+        for i in range(N):
+            if regular[b, i]:
+                for j in range(N):
+                    if regular[b, j]:
+                        s = 0.0
+                        for c in range(d):
+                            t = x[b, i, c] - x[b, j, c]
+                            s += t * t
+                        out[b] = max(out[b], np.sqrt(s))
     return out
 
 
