@@ -62,23 +62,26 @@ class View:
         return self.net.x_star
 
     @cached_property
+    def _moments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return _honest_moments(self.values, self.net.in_neighbours, self.honest, self.n_honest)
+
+    @property
     def mu(self) -> np.ndarray:
         """(B, N, d) mean of the honest values."""
-        return np.where(self.honest[..., None, :], self.X, 0.0).sum(-1) / self.n_honest[..., None]
+        return self._moments[0]
 
-    @cached_property
+    @property
     def sigma(self) -> np.ndarray:
         """(B, N, d) their standard deviation."""
-        dev = np.where(self.honest[..., None, :], (self.X - self.mu[..., None]) ** 2, 0.0)
-        return np.sqrt(dev.sum(-1) / self.n_honest[..., None])
+        return self._moments[1]
 
-    @cached_property
+    @property
     def lo(self) -> np.ndarray:
-        return np.where(self.honest[..., None, :], self.X, np.inf).min(-1)
+        return self._moments[2]
 
-    @cached_property
+    @property
     def hi(self) -> np.ndarray:
-        return np.where(self.honest[..., None, :], self.X, -np.inf).max(-1)
+        return self._moments[3]
 
     def kth(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The k-th largest and k-th smallest honest value per coordinate (k per receiver (B, N), clipped to
@@ -108,6 +111,57 @@ class View:
     def spread(self) -> np.ndarray:
         """The largest coordinate range of H_i (B, N, 1)."""
         return (self.hi - self.lo).max(-1, keepdims=True)
+
+
+@njit(cache=True)
+def _pairwise_sum(a: np.ndarray, n: int) -> float:
+    """sum of a[:n] in numpy's order for a contiguous row (pairwise: eight accumulators up to 128 values, halves
+    above), so the compiled moments equal ``np.sum`` bit for bit."""
+    if n > 128:
+        half = n // 2 - (n // 2) % 8
+        return _pairwise_sum(a[:half], half) + _pairwise_sum(a[half:], n - half)
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    r = a[:8].copy()
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            r[j] += a[i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for j in range(i, n):
+        res += a[j]
+    return res
+
+
+@njit(cache=True)
+def _honest_moments(
+    values: np.ndarray, nbr: np.ndarray, honest: np.ndarray, n_h: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per receiver and coordinate, mean, standard deviation, min and max of the honest values it receives (slot
+    order, non-honest slots counted as 0 in the sums, as ``np.where(honest, X, 0).sum(-1)``): (B, N, d) each."""
+    B, N, M = nbr.shape
+    d = values.shape[2]
+    mu, sigma, lo, hi = np.empty((B, N, d)), np.empty((B, N, d)), np.empty((B, N, d)), np.empty((B, N, d))
+    row, dev = np.empty(M), np.empty(M)
+    for b in range(B):
+        for i in range(N):
+            for c in range(d):
+                low, high = np.inf, -np.inf
+                for j in range(M):
+                    v = values[b, nbr[b, i, j], c] if honest[b, i, j] else 0.0
+                    row[j] = v
+                    if honest[b, i, j]:
+                        low, high = min(low, v), max(high, v)
+                m = _pairwise_sum(row, M) / n_h[b, i]
+                for j in range(M):
+                    dev[j] = (row[j] - m) * (row[j] - m) if honest[b, i, j] else 0.0
+                mu[b, i, c], sigma[b, i, c] = m, np.sqrt(_pairwise_sum(dev, M) / n_h[b, i])
+                lo[b, i, c], hi[b, i, c] = low, high
+    return mu, sigma, lo, hi
 
 
 @njit(cache=True)

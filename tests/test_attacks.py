@@ -227,3 +227,19 @@ def test_cem_finds_a_stronger_push_than_its_start(paper44):
         return steady(rollout(sim, attack, 60, np.random.default_rng(2), state=start).metrics["max_dist"]).mean()
 
     assert score(Directional(cem.theta)) > 1.2 * score(Directional((0.0, 0.0, 0.0)))
+
+
+@pytest.mark.parametrize("n", [40, 140])
+def test_view_moments_equal_numpy_bit_for_bit(n):
+    """View's compiled moments are numpy's expressions exactly (sums in numpy's pairwise order, 140 > 128 slots too)."""
+    sc = make_scenario("paper", seed=3, n=n, F=2, graph="complete" if n > 40 else "paper", byzantine=(0, 5))
+    sim = Simulator([sc] * 2, "cwtm")
+    values = np.random.default_rng(0).normal(size=(2, n, 2)) * 10.0
+    view = View.of(sim, values)
+    w = view.honest[..., None, :]
+    mu = np.where(w, view.X, 0.0).sum(-1) / view.n_honest[..., None]
+    sigma = np.sqrt(np.where(w, (view.X - mu[..., None]) ** 2, 0.0).sum(-1) / view.n_honest[..., None])
+    np.testing.assert_array_equal(view.mu, mu)
+    np.testing.assert_array_equal(view.sigma, sigma)
+    np.testing.assert_array_equal(view.lo, np.where(w, view.X, np.inf).min(-1))
+    np.testing.assert_array_equal(view.hi, np.where(w, view.X, -np.inf).max(-1))
