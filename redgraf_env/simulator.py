@@ -25,7 +25,7 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
-from redgraf_env.algorithms import Algorithm, get_algorithm
+from redgraf_env.algorithms import ALGORITHMS, Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.fused import MODES, Sources, fused_step, slot_sources
 from redgraf_env.scenario import Scenario
@@ -261,9 +261,11 @@ class Simulator:
         if not self.alpha > 0:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
         self.net = Network.stack(scenarios, pad_in_degree)
-        self.fused = fused and self.algorithm.name in MODES
+        registered = ALGORITHMS.get(self.algorithm.name)
+        self.fused = fused and self.algorithm.name in MODES and self.algorithm.filt is registered.filt
         """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD) rather than the
-        composition of the standard operations, which it equals bit for bit."""
+        composition of the standard operations, which it equals bit for bit. An ``Algorithm`` with a filter of its
+        own (``dataclasses.replace(ALGORITHMS["sdmmfd"], filt=...)``) always runs its filter."""
 
     @cached_property
     def _sources(self) -> Sources:

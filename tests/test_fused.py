@@ -80,3 +80,21 @@ def test_numpy_baseline_equals_the_simulator(paper44, algorithm):
     np.testing.assert_allclose(x[reg], nxt.x[reg], rtol=1e-12, atol=1e-12)
     if sim.has_y:
         np.testing.assert_allclose(y[reg], nxt.y[reg], rtol=1e-12, atol=1e-12)
+
+
+def test_an_algorithm_with_its_own_filter_is_not_fused(paper44):
+    """A variant of a registered algorithm (same name, another filt) runs its own filter, never the fused kernel."""
+    import dataclasses
+
+    from redgraf_env.algorithms import ALGORITHMS, Filtered
+
+    def keep_own(X, Y, V, f, w):
+        return Filtered(X[..., 0], Y[..., 0] if Y is not None else None)
+
+    variant = dataclasses.replace(ALGORITHMS["cwtm"], filt=keep_own)
+    sim = Simulator([paper44], variant)
+    assert not sim.fused and Simulator([paper44], "cwtm").fused
+    rng = np.random.default_rng(0)
+    state = sim.init(rng)
+    _, info = sim.step(state, random_messages(sim, state, rng), rng)
+    np.testing.assert_array_equal(info["x_tilde"][0, paper44.regular], state.x[0, paper44.regular])
