@@ -144,8 +144,12 @@ class Network:
         return _gather(np.asarray(values, dtype=float), np.asarray(messages, dtype=float), self._gather_index)
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        """grad f_i(x_i) = Q_i x_i + b_i for every node, x of shape (B, N, d)."""
-        return np.einsum("...ij,...j->...i", self.Q, x) + self.b  # einsum: batched tiny matmuls are slow
+        """grad f_i(x_i) = Q_i x_i + b_i for every node, x of shape (B, N, d); the products summed over j in order
+        (as the fused step does, so the two agree bit for bit in every dimension)."""
+        g = self.Q[..., 0] * x[..., None, 0]
+        for j in range(1, x.shape[-1]):
+            g = g + self.Q[..., j] * x[..., None, j]
+        return g + self.b
 
     def average_value(self, xbar: np.ndarray) -> np.ndarray:
         """f(xbar_b) for each network, xbar of shape (B, d)."""

@@ -98,3 +98,15 @@ def test_an_algorithm_with_its_own_filter_is_not_fused(paper44):
     state = sim.init(rng)
     _, info = sim.step(state, random_messages(sim, state, rng), rng)
     np.testing.assert_array_equal(info["x_tilde"][0, paper44.regular], state.x[0, paper44.regular])
+
+
+@pytest.mark.parametrize("d", [1, 3])
+@pytest.mark.parametrize("algorithm", FUSED)
+def test_fused_equals_reference_in_other_dimensions(algorithm, d):
+    """The gradient's products and the distances' squares are summed in coordinate order on both paths."""
+    sc = make_scenario("paper", seed=3, n=30, F=1, d=d, graph="complete", byzantine=(0,))
+    fused, ref = both([sc] * 3, algorithm)
+    rng = np.random.default_rng(1)
+    state = ref.init(rng)
+    for k in range(3):
+        state, _ = assert_same_step(fused, ref, state, random_messages(ref, state, rng), seed=k)
