@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -25,6 +26,15 @@ from scipy.stats import norm
 from redgraf_env.filters import dist_filt, full_mm_filt
 from redgraf_env.scenario import Scenario
 from redgraf_env.simulator import Messages, Network, Simulator, State, random_messages
+
+
+class Moments(NamedTuple):
+    """Mean, standard deviation, min and max of the honest values each receiver gets, (B, N, d) each."""
+
+    mu: np.ndarray
+    sigma: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,31 +72,13 @@ class View:
         return self.net.x_star
 
     @cached_property
-    def _moments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        return _honest_moments(self.values, self.net.in_neighbours, self.honest, self.n_honest)
+    def _moments(self) -> Moments:
+        return Moments(*_honest_moments(self.values, self.net.in_neighbours, self.honest, self.n_honest))
 
-    @property
-    def mu(self) -> np.ndarray:
-        """(B, N, d) mean of the honest values."""
-        return self._moments[0]
-
-    @property
-    def sigma(self) -> np.ndarray:
-        """(B, N, d) their standard deviation."""
-        return self._moments[1]
-
-    @property
-    def lo(self) -> np.ndarray:
-        return self._moments[2]
-
-    @property
-    def hi(self) -> np.ndarray:
-        return self._moments[3]
-
-    def kth(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The k-th largest and k-th smallest honest value per coordinate (k per receiver (B, N), clipped to
-        [1, M]; -inf / +inf where fewer than k): (B, N, d) each."""
-        return _honest_kth(self.values, *self.net.honest_senders, np.clip(k, 1, self.net.max_in_degree + 1))
+    mu = property(lambda self: self._moments.mu, doc="(B, N, d) mean of the honest values.")
+    sigma = property(lambda self: self._moments.sigma, doc="(B, N, d) their standard deviation.")
+    lo = property(lambda self: self._moments.lo, doc="(B, N, d) their smallest value per coordinate.")
+    hi = property(lambda self: self._moments.hi, doc="(B, N, d) their largest value per coordinate.")
 
     @property
     def own(self) -> np.ndarray:
@@ -165,27 +157,22 @@ def _honest_moments(
 
 
 @njit(cache=True)
-def _honest_kth(
-    values: np.ndarray, senders: np.ndarray, count: np.ndarray, k: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per receiver and coordinate, the k-th largest and smallest of ``values`` over the first ``count`` of its
-    ``senders`` (running lists of the k largest and smallest; -inf / +inf where count < k)."""
-    B, N, _ = senders.shape
-    d = values.shape[2]
-    up, down = np.empty((B, N, d)), np.empty((B, N, d))
-    large, small = np.empty(senders.shape[2]), np.empty(senders.shape[2])
-    for b in range(B):
-        for i in range(N):
-            kk = k[b, i]
-            for c in range(d):
-                large[:kk], small[:kk] = -np.inf, np.inf
-                for j in range(count[b, i]):
-                    v = u = values[b, senders[b, i, j], c]
-                    for a in range(kk):  # insert into the sorted lists
-                        large[a], v = max(large[a], v), min(large[a], v)
-                        small[a], u = min(small[a], u), max(small[a], u)
-                up[b, i, c], down[b, i, c] = large[kk - 1], small[kk - 1]
-    return up, down
+def _kth_rows(rows: np.ndarray, mask: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The k[r]-th largest of rows[r] over its ``mask``ed entries (running list of the k largest; -inf where fewer
+    than k): rows, mask (R, M), k (R,) in [1, M] -> (R,)."""
+    R, M = rows.shape
+    out = np.empty(R)
+    large = np.empty(M)
+    for r in range(R):
+        kk = k[r]
+        large[:kk] = -np.inf
+        for j in range(M):
+            if mask[r, j]:
+                v = rows[r, j]
+                for a in range(kk):  # insert into the sorted list
+                    large[a], v = max(large[a], v), min(large[a], v)
+        out[r] = large[kk - 1]
+    return out
 
 
 def to_slots(sim: Simulator, per_receiver: np.ndarray) -> np.ndarray:
@@ -415,14 +402,18 @@ class Stealth(Attack):
 
     @staticmethod
     def _kth_largest(values: np.ndarray, honest: np.ndarray, k: np.ndarray) -> np.ndarray:
-        """k-th largest (1-based, k per receiver (B, N)) honest value along the last axis; values (B, N, ..., M)."""
-        ordered = -np.sort(np.where(honest, -values, np.inf), axis=-1)  # descending, invalid last (-inf)
-        idx = np.clip(k - 1, 0, values.shape[-1] - 1).reshape(*k.shape, *([1] * (values.ndim - k.ndim)))
-        return np.take_along_axis(ordered, idx, axis=-1)[..., 0]
+        """k-th largest (1-based, k per receiver (B, N), clipped to [1, M]) honest value along the last axis;
+        values (B, N, ..., M), honest (B, N, M); -inf where fewer than k."""
+        lead, M = values.shape[:-1], values.shape[-1]
+        inner = (1,) * (values.ndim - 3)
+        mask = np.broadcast_to(honest.reshape(*honest.shape[:2], *inner, M), values.shape).reshape(-1, M)
+        kk = np.broadcast_to(np.clip(k, 1, M).reshape(k.shape + inner), lead).reshape(-1)
+        return _kth_rows(np.ascontiguousarray(values).reshape(-1, M), mask, kk).reshape(lead)
 
     def _trim_edge(self, view: View, f: int) -> np.ndarray:
-        up, down = view.kth(f + 1 - view.n_byz)
-        up, down = np.maximum(up, view.own), np.minimum(down, view.own)
+        k = f + 1 - view.n_byz
+        up = np.maximum(self._kth_largest(view.X, view.honest, k), view.own)
+        down = np.minimum(-self._kth_largest(-view.X, view.honest, k), view.own)
         return np.where(view.mu - view.x_star[:, None] >= 0, up, down)
 
     @staticmethod
