@@ -47,11 +47,8 @@ class Sources(NamedTuple):
 def slot_sources(net, V: np.ndarray) -> Sources:
     """``Sources`` of a ``Network`` whose usable slots are ``V`` (B, N, M) (a slot outside V reads the own state)."""
     B, N, M = V.shape
-    d, K = net.d, M - 1
     row = np.arange(B)[:, None, None] * N + np.arange(N)[None, :, None]
-    state = (row - np.arange(N)[None, :, None] + net.in_neighbours) * d
-    message = ~((row * K + np.maximum(np.arange(M) - 1, 0)) * d)
-    src = np.where(V, np.where(net.byzantine_slot, message, state), row * d)
+    src = np.where(V, net.slot_offsets, row * net.d)
     width = M - np.argmax(net.slot_valid[..., ::-1], axis=-1)
 
     def node_major(a: np.ndarray) -> np.ndarray:

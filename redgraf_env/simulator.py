@@ -123,17 +123,21 @@ class Network:
         return np.flatnonzero(self.byzantine_slot[..., 1:])
 
     @cached_property
-    def _gather_index(self) -> np.ndarray:
-        """(B, N, d, M) flat indices of the received multisets: honest slots index the sender's state in (B, N, d)
-        states, Byzantine slots ~(index) of the message sent to that slot in (B, N, K, d) messages."""
+    def slot_offsets(self) -> np.ndarray:
+        """(B, N, M) where each slot's value starts: (b N + sender) d in the flat (B, N, d) states, or, for a
+        Byzantine slot k + 1, ~(((b N + i) K + k) d) in the flat (B, N, K, d) messages."""
         b, n, d, k = self.batch, self.n, self.d, self.max_in_degree
-        coord = np.arange(d)[None, None, :, None]
-        state_rows = np.arange(b)[:, None, None] * n + self.in_neighbours  # (B, N, M)
-        from_state = state_rows[:, :, None, :] * d + coord
-        slot = np.maximum(np.arange(k + 1) - 1, 0)[None, None, :]
-        message_rows = (np.arange(b)[:, None, None] * n + np.arange(n)[None, :, None]) * k + slot
-        from_message = ~(message_rows[:, :, None, :] * d + coord)
-        return np.where(self.byzantine_slot[:, :, None, :], from_message, from_state)
+        rows = np.arange(b)[:, None, None] * n
+        from_state = (rows + self.in_neighbours) * d
+        from_message = ~(((rows + np.arange(n)[None, :, None]) * k + np.maximum(np.arange(k + 1) - 1, 0)) * d)
+        return np.where(self.byzantine_slot, from_message, from_state)
+
+    @cached_property
+    def _gather_index(self) -> np.ndarray:
+        """(B, N, d, M) flat indices of the received multisets (``slot_offsets`` plus the coordinate)."""
+        off = self.slot_offsets[:, :, None, :]
+        coord = np.arange(self.d)[None, None, :, None]
+        return np.where(off >= 0, off + coord, ~(~off + coord))
 
     def receive(self, values: np.ndarray, messages: np.ndarray | None = None) -> np.ndarray:
         """Step II: (B, N, d) states and (B, N, K, d) Byzantine messages -> (B, N, d, M) received multisets
