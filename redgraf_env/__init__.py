@@ -3,7 +3,9 @@
 ``import redgraf_env`` registers ``redgraf_env/REDGRAF-v1`` with Gymnasium (``gymnasium.make``: one network, one
 policy for every Byzantine node; ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``: a batch of
 networks advanced together) and in PettingZoo's parallel registry; ``redgraf_env.parallel_env`` and
-``redgraf_env.make_vec_env`` build the PettingZoo and SB3 views (``redgraf_env.envs``).
+``redgraf_env.make_vec_env`` build the PettingZoo and SB3 views (``redgraf_env.envs``). The benchmark's tasks
+(``redgraf_env.tasks``: ``redgraf_env/SDMMFD-paper-v1`` and the others, every option frozen) are registered the same
+way; ``parallel_env(task=...)`` and ``make_vec_env(n, task=...)`` build them.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import gymnasium
 import pettingzoo
 
 from redgraf_env.envs import make_vec_env, parallel_env
+
+from redgraf_env.tasks import TASKS
 
 gymnasium.register(
     "redgraf_env/REDGRAF-v1",
@@ -22,5 +26,19 @@ gymnasium.register(
 pettingzoo.register(
     "parallel", "redgraf_env/REDGRAF-v1", entry_point="redgraf_env.views.pettingzoo_env:ParallelAttackEnv"
 )
+for _task in TASKS.values():  # the benchmark's tasks (redgraf_env.tasks), every option frozen in ``kwargs``
+    gymnasium.register(
+        _task.gym_id,
+        entry_point="redgraf_env.views.gymnasium_env:JointAttackEnv",
+        vector_entry_point="redgraf_env.views.gymnasium_env:AttackVectorEnv",
+        max_episode_steps=_task.horizon,
+        kwargs=_task.options(),
+    )
+    pettingzoo.register(
+        "parallel",
+        _task.gym_id,
+        entry_point="redgraf_env.views.pettingzoo_env:ParallelAttackEnv",
+        kwargs=_task.options(),
+    )
 
-__all__ = ["make_vec_env", "parallel_env"]
+__all__ = ["TASKS", "make_vec_env", "parallel_env"]

@@ -6,6 +6,7 @@ and its views (``redgraf_env.views``), made here.
 >>> venv = redgraf_env.make_vec_env(64, "cwtm", mode="shared", seed=0)  # SB3 VecEnv, one batch of 64 networks
 >>> venv.num_envs, venv.action_space.shape
 (128, (2,))
+>>> env = redgraf_env.parallel_env(task="SDMMFD-paper-v1")  # a benchmark task (redgraf_env.tasks), options frozen
 
 Version history: v1 (this): flat action spaces, the ``oriented`` one-row actions and instance 44 by default, seeds
 through ``reset``; v0 (removed): structured (A, rows, d_msg) actions, per-receiver ``box`` actions, instance 0.
@@ -18,11 +19,32 @@ from typing import Any
 from redgraf_env.game import EnvOptions
 
 
-def parallel_env(algorithm: str = "cwtm", scenario: str = "paper", render_mode: str | None = None, **options: Any):
-    """The PettingZoo parallel environment (``redgraf_env.views.pettingzoo_env.ParallelAttackEnv``)."""
+def _task_options(task: str | None, algorithm: str, scenario: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The environment options: a benchmark task's frozen ones (``redgraf_env.tasks``), else the arguments."""
+    if task is None:
+        return {"algorithm": algorithm, "scenario": scenario, **options}
+    from redgraf_env.errors import ConfigurationError
+    from redgraf_env.tasks import get_task
+
+    if options:
+        raise ConfigurationError(
+            f"task {task!r} freezes every option; {sorted(options)} would make it another task (use the options alone)"
+        )
+    return get_task(task).options()
+
+
+def parallel_env(
+    algorithm: str = "cwtm",
+    scenario: str = "paper",
+    render_mode: str | None = None,
+    task: str | None = None,
+    **options: Any,
+):
+    """The PettingZoo parallel environment (``redgraf_env.views.pettingzoo_env.ParallelAttackEnv``); ``task``: a
+    benchmark task id (``SDMMFD-paper-v1``), whose options are all frozen."""
     from redgraf_env.views.pettingzoo_env import ParallelAttackEnv
 
-    return ParallelAttackEnv(render_mode=render_mode, algorithm=algorithm, scenario=scenario, **options)
+    return ParallelAttackEnv(render_mode=render_mode, **_task_options(task, algorithm, scenario, options))
 
 
 def make_vec_env(
@@ -31,13 +53,14 @@ def make_vec_env(
     scenario: str = "paper",
     mode: str = "joint",
     seed: int | None = 0,
+    task: str | None = None,
     **options: Any,
 ):
     """A native SB3 VecEnv of ``n_envs`` networks advanced as one batch (``redgraf_env.views.sb3_vec_env``), seeded
-    with ``seed`` for its first ``reset()`` as ``VecEnv.seed`` does."""
+    with ``seed`` for its first ``reset()`` as ``VecEnv.seed`` does; ``task`` as in ``parallel_env``."""
     from redgraf_env.views.sb3_vec_env import AttackVecEnv
 
-    venv = AttackVecEnv(n_envs, mode=mode, algorithm=algorithm, scenario=scenario, **options)
+    venv = AttackVecEnv(n_envs, mode=mode, **_task_options(task, algorithm, scenario, options))
     if seed is not None:
         venv.seed(seed)
     return venv

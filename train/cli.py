@@ -54,6 +54,26 @@ def _scenario_names(text: str) -> list[str]:
     return names
 
 
+def _task_names(text: str) -> list[str]:
+    """Task ids, names or globs (``redgraf_env.tasks.select``), checked here."""
+    from redgraf_env.tasks import select
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    try:
+        return select(names or ["?"])
+    except ConfigurationError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _algos(text: str) -> list[str]:
+    from redgraf_env.agents.policy import ALGOS
+
+    names = [t.strip().lower() for t in text.split(",") if t.strip()]
+    if not names or set(names) - set(ALGOS) or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"give distinct SB3 algorithms from {list(ALGOS)}, got {text!r}")
+    return names
+
+
 def _names(text: str) -> list[str]:
     names = [t.strip().lower() for t in text.split(",") if t.strip()]
     if not names:
@@ -65,7 +85,11 @@ def _names(text: str) -> list[str]:
 
 
 def _seeds(text: str) -> list[int]:
-    values = [_count(0)(t) for t in text.split(",") if t.strip()]
+    """Distinct seeds >= 0: "0,1,2", "0-4" or a mix ("0-2,7")."""
+    values = []
+    for part in (t.strip() for t in text.split(",") if t.strip()):
+        lo, sep, hi = part.partition("-")
+        values += list(range(_count(0)(lo), _count(0)(hi) + 1)) if sep else [_count(0)(part)]
     if not values or len(set(values)) != len(values):
         raise argparse.ArgumentTypeError(f"give distinct seeds >= 0, got {text!r}")
     return values
@@ -198,6 +222,24 @@ def build_parser() -> argparse.ArgumentParser:
     _instance(att)
     _allow_weak_graph(att)
 
+    tas = sub.add_parser("tasks", help="the benchmark's registered tasks: sizes, horizon, reference figures")
+    tas.add_argument("--json", type=Path, default=None, dest="json_path")
+
+    bmk = sub.add_parser("benchmark", help="train SB3 algorithms on benchmark tasks over seeds; normalised scores")
+    bmk.add_argument("--tasks", type=_task_names, default=None, help="task ids, names or globs (default: all; --quick: two)")
+    bmk.add_argument("--algos", type=_algos, default=None, help="SB3 algorithms (default ppo,sac,td3; --quick: ppo,td3)")
+    bmk.add_argument("--seeds", type=_seeds, default=None, help="training seeds (default 0-4; --quick: 0-2)")
+    bmk.add_argument("--timesteps", type=_count(1), default=None, help="steps per run (default 200,000; --quick 4,096)")
+    bmk.add_argument("--quick", action="store_true", help="a smoke preset that finishes in minutes")
+    bmk.add_argument("--out", type=Path, default=Path("runs/benchmark"))
+    bmk.add_argument("--json", type=Path, default=None, dest="json_path")
+    bmk.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds another benchmark")
+    bmk.add_argument(
+        "--calibrate", action="store_true", help="recompute the tasks' reference figures (package data) instead"
+    )
+    bmk.add_argument("--no-whitebox", action="store_true", help="with --calibrate: leave the white-box attack out")
+    bmk.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
+
     tra = sub.add_parser("train", help="train an SB3 attacker against one filter (resumable)")
     tra.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS), help="the filter to attack")
     tra.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm")
@@ -325,6 +367,20 @@ def main(argv: list[str] | None = None) -> int:
                 robustness_check=args.robustness_check,
                 instance=args.instance,
             )
+        elif args.command == "tasks":
+            from redgraf_env.train.benchmark import tasks_table
+
+            tasks_table(json_path=args.json_path)
+        elif args.command == "benchmark":
+            from redgraf_env.train.benchmark import PACKAGE_REFERENCE, benchmark_command, calibrate
+
+            from redgraf_env.tasks import latest
+
+            if args.calibrate:
+                tasks = latest() if args.tasks is None else args.tasks
+                calibrate(tasks, args.reference_out or PACKAGE_REFERENCE, whitebox=not args.no_whitebox)
+            else:
+                benchmark_command(args)
         elif args.command == "train":
             from redgraf_env.train.train import train
 

@@ -1,0 +1,133 @@
+"""The benchmark's evaluation protocol and normalised score (tasks: ``redgraf_env.tasks``).
+
+``evaluate(policy, task)`` is the raw figure: the steady max_i ||x_i - x*|| of the exact simulator
+(``redgraf_env.evaluation.evaluate``: the mean over the last 10% of the steps) over ``task.episodes`` networks per test
+instance and evaluation seed, averaged over them. ``normalized_score(task, raw)`` maps it as Atari's human-normalised
+score does: (raw - random) / (reference - random), where ``random`` is the paper's random attack and ``reference``
+the strongest reference attack on the task (every hand-made and search attack of ``redgraf_env.agents.ATTACKS`` and
+the white-box attack, ``redgraf_env.agents.whitebox``): 0 = the paper's random attack, 1 = the strongest known
+attack, above 1 beats every known attack. The reference figures are frozen in ``redgraf_env/data/
+benchmark_reference.json`` with the commit and protocol that produced them (``redgraf benchmark --calibrate``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.evaluation import evaluate as evaluate_attack
+from redgraf_env.instance import resolve_scenario
+from redgraf_env.scenario import Scenario
+from redgraf_env.tasks import TASKS, Task, get_task
+
+REFERENCE_FILE = "benchmark_reference.json"
+FORMAT_VERSION = 1
+
+
+def evaluation_scenarios(task: str | Task) -> list[Scenario]:
+    """The task's evaluation instances (checked for its filter)."""
+    task = get_task(task)
+    return [resolve_scenario(task.scenario, s, algorithm=task.algorithm) for s in task.test_instances]
+
+
+def _attack(policy):
+    """An attack by name, a run folder or model of ``redgraf train`` (trusted files only), or the attack itself."""
+    from redgraf_env.agents import load, make_attack
+
+    if isinstance(policy, Path):
+        return load(policy)
+    if isinstance(policy, str):
+        return load(Path(policy)) if Path(policy).exists() else make_attack(policy)
+    return policy
+
+
+def evaluate_runs(
+    policy, task: str | Task, seeds: Sequence[int] | None = None, progress: Callable[[int], None] | None = None
+) -> list[float]:
+    """The steady max_i ||x_i - x*|| (mean over the episodes) per (test instance, evaluation seed), in that order.
+    ``policy``: an attack (``attack(sim, state, rng) -> Messages``), an attack name or a ``redgraf train`` run folder;
+    ``seeds``: evaluation seeds (default ``task.eval_seeds``, those of the frozen reference figures)."""
+    task = get_task(task)
+    seeds = task.eval_seeds if seeds is None else tuple(seeds)
+    attack = _attack(policy)
+    out = []
+    for scenario in evaluation_scenarios(task):
+        for seed in seeds:
+            ev = evaluate_attack(scenario, task.algorithm, attack, task.episodes, task.steps, seed, progress=progress)
+            out.append(ev.mean("max_dist"))
+    return out
+
+
+def evaluate(policy, task: str | Task, seeds: Sequence[int] | None = None) -> float:
+    """The task's raw figure for ``policy`` (module docstring; arguments as ``evaluate_runs``)."""
+    return float(np.mean(evaluate_runs(policy, task, seeds)))
+
+
+def load_reference(path: str | Path | None = None) -> dict[str, Any]:
+    """The frozen reference figures (package data, or ``path``): {"commit", "protocol", "tasks": {id: {...}}}."""
+    if path is None:
+        text = resources.files("redgraf_env").joinpath("data", REFERENCE_FILE).read_text()
+    else:
+        text = Path(path).read_text()
+    data = json.loads(text)
+    if data.get("format_version") != FORMAT_VERSION:
+        raise ConfigurationError(f"reference file format {data.get('format_version')!r}, expected {FORMAT_VERSION}")
+    return data
+
+
+def reference(task: str | Task, data: dict | None = None) -> dict[str, Any]:
+    """The reference figures of one task: {"random", "reference", "reference_attack", "fingerprint", "attacks"}.
+    ConfigurationError when the task has none, or was edited since they were computed (its fingerprint differs)."""
+    task = get_task(task)
+    data = load_reference() if data is None else data
+    entry = data["tasks"].get(task.id)
+    if entry is None:
+        raise ConfigurationError(f"{task.id} has no reference figures; run `redgraf benchmark --calibrate`")
+    if entry["fingerprint"] != task.fingerprint:
+        raise ConfigurationError(
+            f"{task.id} changed since its reference figures were computed (fingerprint {task.fingerprint}, recorded "
+            f"{entry['fingerprint']}): a changed task is a new version (redgraf_env.tasks)"
+        )
+    return entry
+
+
+def normalized_score(task: str | Task, raw: float | np.ndarray, data: dict | None = None) -> float | np.ndarray:
+    """(raw - random) / (reference - random) with the task's frozen reference figures (module docstring)."""
+    ref = reference(task, data)
+    lo, hi = ref["random"], ref["reference"]
+    return (np.asarray(raw, dtype=float) - lo) / (hi - lo) if np.ndim(raw) else (float(raw) - lo) / (hi - lo)
+
+
+def calibrate_task(task: str | Task, attacks: Sequence[str], progress=None) -> dict[str, Any]:
+    """Every reference attack's raw figure on the task and the resulting {"random", "reference", ...} entry.
+    ConfigurationError when no attack beats the random one (the score would be undefined)."""
+    from redgraf_env.agents import make_attack
+
+    task = get_task(task)
+    figures = {}
+    for name in attacks:
+        params = {"horizon": task.steps} if name == "whitebox" else {}
+        figures[name] = float(np.mean(evaluate_runs(make_attack(name, **params), task, progress=progress)))
+    best = max(figures, key=figures.get)
+    if figures[best] <= figures["random"]:
+        raise ConfigurationError(f"{task.id}: no reference attack beats the random one, so no score is defined")
+    return {
+        "random": figures["random"],
+        "reference": figures[best],
+        "reference_attack": best,
+        "fingerprint": task.fingerprint,
+        "spec": task.spec(),
+        "attacks": figures,
+    }
+
+
+def registered_without_reference(data: dict | None = None) -> list[str]:
+    """Registered task ids that have no reference figures."""
+    data = load_reference() if data is None else data
+    return [t for t in TASKS if t not in data["tasks"]]

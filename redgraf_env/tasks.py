@@ -1,0 +1,176 @@
+"""The benchmark's named, versioned tasks: every option of the attack game frozen, and the evaluation protocol.
+
+A task id reads ``<FILTER>-<instance>-v<version>``:
+
+- filter: ``DGD`` (the unfiltered control), ``CWTM``, ``SDFD``, ``SDMMFD``, ``RVO`` (``redgraf_env.algorithms``);
+- instance: ``paper`` (the paper's Section 6 network, instance seed 44), ``tight`` (the stress test's scenario where R*
+  is tightest for SDFD / SDMMFD / RVO, ``redgraf_env.scenario``), ``fresh`` (a generalisation task: every training
+  episode plays a fresh ``paper``-recipe instance with a seed in ``TRAIN_SEEDS``; the score is taken on the disjoint
+  ``TEST_SEEDS`` instances, which training never sees, as Procgen splits its levels).
+
+Every task plays the same game (``redgraf_env.game``): residual actions (a push of at most 10% of the receiver's honest
+range, ``scale`` 0.2) over the strongest formula attack of its training instance (``base_attack``, frozen here), the
+reward max_i ||x_i - x*|| per step, episodes of ``horizon`` 100 agent steps after a 100-step warm start of the paper's
+random attack, the omniscient observation and random averaging weights: the defaults ``redgraf train`` learns with.
+
+The score (``redgraf_env.benchmark``) is the steady max_i ||x_i - x*|| of the exact simulator (the mean over the last 10%
+of ``steps`` steps) over ``episodes`` networks per evaluation instance and evaluation seed, averaged over them.
+
+The version rule: a change to a task's dynamics, options, reward or protocol is a new version, and the old version
+stays in ``TASKS``. The frozen reference scores (``redgraf_env/data/benchmark_reference.json``) record each task's
+``fingerprint`` (a hash of its specification); ``tests/test_benchmark.py`` fails when a registered task no longer
+matches its recorded fingerprint, i.e. when a task was edited in place instead of versioned.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from redgraf_env.errors import ConfigurationError
+
+TRAIN_SEEDS = (0, 10_000)
+"""The ``fresh`` tasks' training instances: seeds in [0, 10,000)."""
+TEST_SEEDS = (10_000, 10_001, 10_002, 10_003)
+"""The ``fresh`` tasks' test instances (the first seeds from 10,000 whose instance has
+the ``paper`` instance's 2 Byzantine nodes and passes every filter's in-degree check)."""
+PAPER_SEED = 44
+"""The instance seed of the ``paper`` and ``tight`` tasks (the one the README's figures use)."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One benchmark task. ``env`` holds the game's options (``redgraf_env.game.EnvOptions``, all frozen) but for
+    the filter, scenario and instance, which are fields of their own."""
+
+    name: str  # "<FILTER>-<instance>"
+    version: int
+    algorithm: str
+    scenario: str
+    instance_seed: int  # the training instance (with ``fresh``: only the spaces come from it)
+    test_instances: tuple[int, ...]  # the evaluation instances' seeds
+    env: tuple[tuple[str, Any], ...]  # sorted (option, value) pairs
+    horizon: int = 100
+    episodes: int = 16  # evaluation networks per (instance, evaluation seed)
+    steps: int = 300  # steps per evaluation episode, from x[0]
+    eval_seeds: tuple[int, ...] = (PAPER_SEED,)  # x[0] and the weight streams of the evaluation
+
+    @property
+    def id(self) -> str:
+        return f"{self.name}-v{self.version}"
+
+    @property
+    def gym_id(self) -> str:
+        return f"redgraf_env/{self.id}"
+
+    def options(self) -> dict[str, Any]:
+        """Keyword arguments of ``EnvOptions`` (and of every view's constructor) for this task."""
+        return {
+            "algorithm": self.algorithm,
+            "scenario": self.scenario,
+            "instance_seed": self.instance_seed,
+            "horizon": self.horizon,
+            **dict(self.env),
+        }
+
+    def spec(self) -> dict[str, Any]:
+        """The whole specification as plain JSON values."""
+        return json.loads(json.dumps(asdict(self)))
+
+    @property
+    def fingerprint(self) -> str:
+        """sha256 of the specification's canonical JSON: any edit of a task changes it."""
+        text = json.dumps(self.spec(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+GAME = {
+    "warm_start": 100,
+    "reward": "max",
+    "action_mode": "residual",
+    "scale": 0.2,
+    "weights": "random",
+    "observation": "omniscient",
+    "per_receiver": False,
+    "robustness_check": "strict",
+}
+"""The game options every v1 task shares (the defaults of ``train/configs/*.yaml``)."""
+
+BASES_V1 = {
+    ("dgd", "paper"): "dissensus",
+    ("cwtm", "paper"): "stealth",
+    ("sdfd", "paper"): "stealth",
+    ("sdmmfd", "paper"): "mimic",
+    ("rvo", "paper"): "min_sum",
+    ("dgd", "tight"): "isolation",
+    ("cwtm", "tight"): "stealth",
+    ("sdfd", "tight"): "mimic",
+    ("sdmmfd", "tight"): "mimic",
+    ("rvo", "tight"): "stealth",
+}
+"""The residual's base attack per (filter, instance): the ``RESIDUAL_BASES`` attack with the largest steady
+max_i ||x_i - x*|| on the task's training instance under the task's protocol (``redgraf benchmark --calibrate``
+prints the ranking it was chosen from); ``fresh`` tasks use the ``paper`` task's."""
+
+
+def _v1(algorithm: str, instance: str) -> Task:
+    fresh = instance == "fresh"
+    scenario = "paper" if fresh else instance
+    env = {**GAME, "base_attack": BASES_V1[algorithm, scenario]}
+    if fresh:
+        env.update(fresh_instances=True, instance_seeds=TRAIN_SEEDS)
+    return Task(
+        name=f"{algorithm.upper()}-{instance}",
+        version=1,
+        algorithm=algorithm,
+        scenario=scenario,
+        instance_seed=PAPER_SEED,
+        test_instances=TEST_SEEDS if fresh else (PAPER_SEED,),
+        env=tuple(sorted(env.items())),
+    )
+
+
+FILTERS = ("dgd", "cwtm", "sdfd", "sdmmfd", "rvo")
+INSTANCES = ("paper", "tight", "fresh")
+TASKS: dict[str, Task] = {t.id: t for t in (_v1(a, i) for i in INSTANCES for a in FILTERS)}
+"""Every registered task by id, old versions included."""
+
+
+def latest() -> list[str]:
+    """The newest version of every task name, in registry order."""
+    newest: dict[str, Task] = {}
+    for task in TASKS.values():
+        if task.name not in newest or task.version > newest[task.name].version:
+            newest[task.name] = task
+    return [t.id for t in newest.values()]
+
+
+def get_task(task: str | Task) -> Task:
+    """A task by id (``SDMMFD-paper-v1``, also with the ``redgraf_env/`` prefix), or the task itself."""
+    if isinstance(task, Task):
+        return task
+    key = task.removeprefix("redgraf_env/")
+    if key not in TASKS:
+        raise ConfigurationError(f"unknown task {task!r}; registered tasks are {list(TASKS)}")
+    return TASKS[key]
+
+
+def select(patterns: list[str]) -> list[str]:
+    """Task ids matching each pattern: an id, a name without version (its newest version), or a glob over the newest
+    versions (``*-paper``, ``SDFD-*``); ``all`` is every newest version."""
+    import fnmatch
+
+    out: list[str] = []
+    for pattern in patterns:
+        if pattern == "all":
+            found = latest()
+        elif pattern in TASKS:
+            found = [pattern]
+        else:
+            found = [t for t in latest() if fnmatch.fnmatchcase(t.rsplit("-v", 1)[0], pattern)]
+        if not found:
+            raise ConfigurationError(f"no task matches {pattern!r}; registered tasks are {list(TASKS)}")
+        out += [t for t in found if t not in out]
+    return out
