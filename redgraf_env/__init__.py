@@ -14,7 +14,6 @@ import gymnasium
 import pettingzoo
 
 from redgraf_env.envs import make_vec_env, parallel_env
-
 from redgraf_env.tasks import TASKS
 
 gymnasium.register(

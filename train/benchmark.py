@@ -8,7 +8,6 @@ import datetime
 import subprocess
 from pathlib import Path
 
-import numpy as np
 from redgraf_env.agents import ATTACKS
 from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
