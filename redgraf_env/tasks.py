@@ -33,7 +33,7 @@ from redgraf_env.errors import ConfigurationError
 
 TRAIN_SEEDS = (0, 10_000)
 """The ``fresh`` tasks' training instances: seeds in [0, 10,000)."""
-TEST_SEEDS = (10_000, 10_001, 10_002, 10_003)
+TEST_SEEDS = (10_000, 10_001)
 """The ``fresh`` tasks' test instances (the first seeds from 10,000 whose instance has
 the ``paper`` instance's 2 Byzantine nodes and passes every filter's in-degree check)."""
 PAPER_SEED = 44

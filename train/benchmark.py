@@ -5,9 +5,12 @@ tasks (``redgraf_env.tasks``, ``redgraf_env.benchmark``)."""
 from __future__ import annotations
 
 import datetime
+import json
 import subprocess
+import time
 from pathlib import Path
 
+import numpy as np
 from redgraf_env.agents import ATTACKS
 from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
@@ -49,7 +52,9 @@ def calibrate(
             task = get_task(tid)
             steps = len(attacks) * task.steps * len(task.test_instances) * len(task.eval_seeds)
             row = bar.add_task(tid, total=steps)
-            entries[tid] = entry = bm.calibrate_task(task, attacks, progress=lambda n, row=row: bar.advance(row, n))
+            start = time.perf_counter()
+            entry = bm.calibrate_task(task, attacks, progress=lambda n, row=row: bar.advance(row, n))
+            entries[tid] = {**entry, "commit": _commit(), "seconds": round(time.perf_counter() - start, 1)}
             bar.remove_task(row)
             bar.advance(overall)
             figures = entry["attacks"]
@@ -57,9 +62,16 @@ def calibrate(
             frozen = dict(task.env)["base_attack"]
             note = "" if base == frozen else f" [yellow](the task's base is {frozen}, {figures[frozen]:.4g})[/]"
             console.print(
-                f"{tid}: random {entry['random']:.4g}, reference {entry['reference']:.4g} ({entry['reference_attack']}); "
+                f"{tid} ({entries[tid]['seconds']:.0f} s): random {entry['random']:.4g}, reference {entry['reference']:.4g} ({entry['reference_attack']}); "
                 f"strongest residual base {base} {figures[base]:.4g}{note}"
             )
+            _write_reference(out, attacks, entries)
+    console.print(f"wrote {out}")
+    return bm.load_reference(out)
+
+
+def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
+    """The reference file with ``entries`` (registered tasks only, in registry order), written atomically."""
     payload = {
         "format_version": bm.FORMAT_VERSION,
         "commit": _commit(),
@@ -67,11 +79,9 @@ def calibrate(
         "protocol": "redgraf_env.benchmark: steady max_i ||x_i - x*|| (mean of the last 10% of steps), mean over "
         "each task's episodes, test instances and evaluation seeds",
         "attacks": attacks,
-        "tasks": {t: entries[t] for t in sorted(entries, key=list(TASKS).index) if t in TASKS},
+        "tasks": {t: entries[t] for t in TASKS if t in entries},
     }
     atomic_write(out, to_json(payload))
-    console.print(f"wrote {out}")
-    return payload
 
 
 def tasks_table(console: Console | None = None, json_path: Path | None = None) -> list[dict]:
@@ -83,7 +93,18 @@ def tasks_table(console: Console | None = None, json_path: Path | None = None) -
         data = {"tasks": {}}
     rows = []
     table = Table(title="redgraf_env tasks: score = steady max_i ||x_i - x*||, normalised (0 = random, 1 = reference)")
-    for col in ("id", "filter", "instances", "agents", "obs (agent / joint)", "act / agent", "horizon", "random", "reference", "by"):
+    for col in (
+        "id",
+        "filter",
+        "instances",
+        "agents",
+        "obs (agent / joint)",
+        "act / agent",
+        "horizon",
+        "random",
+        "reference",
+        "by",
+    ):
         table.add_column(col, justify="right" if col not in ("id", "filter", "by") else "left", no_wrap=True)
     for tid, task in TASKS.items():
         game = make_game(EnvOptions(**task.options()), 1)
@@ -121,3 +142,220 @@ def tasks_table(console: Console | None = None, json_path: Path | None = None) -
     write_json(json_path, {"tasks": rows}, console)
     return rows
 
+
+QUICK = {"tasks": ["CWTM-paper-v1", "SDMMFD-paper-v1"], "algos": ["ppo", "td3"], "seeds": [0, 1, 2], "timesteps": 4096}
+STANDARD = {"tasks": None, "algos": ["ppo", "sac", "td3"], "seeds": [0, 1, 2, 3, 4], "timesteps": 200_000}
+"""The presets: ``--quick`` (a smoke run of minutes) and the standard one (``tasks`` None: every newest task)."""
+MANIFEST = "benchmark.json"
+
+
+def _open_folder(out: Path, manifest: dict, overwrite: bool) -> None:
+    """A fresh folder, or one holding this very benchmark (its finished runs are reused, unfinished ones resumed);
+    another benchmark's folder is refused unless ``overwrite``, which deletes it first."""
+    import shutil
+
+    path = out / MANIFEST
+    if out.exists() and any(out.iterdir()):
+        same = path.exists() and json.loads(path.read_text()) == manifest
+        if not same:
+            if not overwrite:
+                held = "another benchmark" if path.exists() else "other files"
+                raise ConfigurationError(f"{out} holds {held}: give a fresh --out, or --overwrite to replace it")
+            shutil.rmtree(out)
+    atomic_write(path, to_json(manifest))
+
+
+def _run(task: str, algo: str, seed: int, timesteps: int, folder: Path, console: Console) -> dict:
+    """Train one run (resumed when interrupted) and score its best model on the task; the score is kept in the run
+    folder so that a re-run of the benchmark reuses it."""
+    from redgraf_env.train.train import train
+
+    score_file = folder / "score.json"
+    if score_file.exists():
+        return json.loads(score_file.read_text())
+    resume = (folder / "config.yaml").exists()
+    train(
+        algo=algo,
+        timesteps=timesteps,
+        seed=seed,
+        out=folder,
+        task=task,
+        resume=resume,
+        progress_bar=False,
+        console=console,
+        overrides=[] if resume else [f"eval.freq={min(10_000, max(timesteps // 4, 1))}"],
+    )
+    runs = bm.evaluate_runs(folder, task)
+    raw = float(np.mean(runs))
+    score = {"task": task, "algo": algo, "seed": seed, "raw": raw, "per_evaluation": runs}
+    score["normalized"] = float(bm.normalized_score(task, raw))
+    atomic_write(score_file, to_json(score))
+    return score
+
+
+def benchmark(
+    tasks: list[str],
+    algos: list[str],
+    seeds: list[int],
+    timesteps: int,
+    out: Path,
+    json_path: Path | None = None,
+    overwrite: bool = False,
+    console: Console | None = None,
+) -> dict:
+    """Train every (task, algorithm, seed), score it, and report the IQM and optimality gap of the normalised scores
+    with 95% stratified-bootstrap CIs per algorithm, the probability of improvement, performance profiles, a markdown
+    table (``report.md``) and the JSON payload (``results.json``, and ``json_path``)."""
+    import torch
+
+    from redgraf_env.statistics import aggregate_scores, improvement
+
+    torch.set_num_threads(1)
+    console = console or make_console()
+    reference = bm.load_reference()
+    refs = {t: bm.reference(t, reference) for t in tasks}  # explained errors before any training
+    manifest = {"tasks": tasks, "algos": algos, "seeds": seeds, "timesteps": timesteps}
+    _open_folder(out, manifest, overwrite)
+    scores = {}
+    with Progress(console=console) as bar:
+        total = bar.add_task("benchmark", total=len(tasks) * len(algos) * len(seeds))
+        for task in tasks:
+            for algo in algos:
+                for seed in seeds:
+                    bar.update(total, description=f"{task} {algo} seed {seed}")
+                    folder = out / "runs" / task / algo / f"seed-{seed}"
+                    scores[task, algo, seed] = _run(task, algo, seed, timesteps, folder, console)
+                    bar.advance(total)
+    matrices = {a: np.array([[scores[t, a, s]["normalized"] for t in tasks] for s in seeds]) for a in algos}
+    raw = {a: [[scores[t, a, s]["raw"] for t in tasks] for s in seeds] for a in algos}
+    aggregate = aggregate_scores(matrices)
+    for a in algos:
+        aggregate[a]["raw"] = raw[a]
+    payload = {
+        "tasks": tasks,
+        "algos": aggregate,
+        "reference": {t: {k: refs[t][k] for k in ("random", "reference", "reference_attack")} for t in tasks},
+        "probability_of_improvement": improvement(matrices),
+        "seeds": seeds,
+        "timesteps": timesteps,
+        "commit": _commit(),
+        "reference_commit": reference["commit"],
+    }
+    atomic_write(out / "results.json", to_json(payload))
+    atomic_write(out / "report.md", report_markdown(payload))
+    benchmark_figures(payload, matrices, out)
+    console.print(_table(payload))
+    write_json(json_path, payload, console)
+    console.print(f"report, figures and results in {out}")
+    return payload
+
+
+def _ci(value: float, ci: list[float]) -> str:
+    return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
+
+
+def report_markdown(payload: dict) -> str:
+    """The benchmark's results as a markdown table: per algorithm the IQM and optimality gap with their CIs, and the
+    mean normalised score per task."""
+    tasks, algos = payload["tasks"], payload["algos"]
+    lines = [
+        f"# Benchmark: {len(tasks)} tasks, seeds {payload['seeds']}, {payload['timesteps']:,} steps per run",
+        "",
+        "Normalised score (raw - random) / (reference - random) of steady max_i ||x_i - x*|| (0 = the paper's random "
+        "attack, 1 = the strongest reference attack); IQM and optimality gap over all runs and tasks with 95% "
+        "stratified-bootstrap CIs (rliable).",
+        "",
+        "| algo | IQM [95% CI] | optimality gap [95% CI] | " + " | ".join(tasks) + " |",
+        "|---|---|---|" + "---|" * len(tasks),
+    ]
+    for name, a in algos.items():
+        cells = " | ".join(f"{v:.3f}" for v in a["per_task_mean"])
+        lines.append(
+            f"| {name} | {_ci(a['iqm'], a['ci'])} | {_ci(a['optimality_gap'], a['optimality_gap_ci'])} | {cells} |"
+        )
+    lines += ["", "| task | random | reference | reference attack |", "|---|---|---|---|"]
+    for t, r in payload["reference"].items():
+        lines.append(f"| {t} | {r['random']:.4g} | {r['reference']:.4g} | {r['reference_attack']} |")
+    pi = payload["probability_of_improvement"]
+    if pi:
+        lines += ["", "| P(X > Y) | [95% CI] |", "|---|---|"]
+        lines += [f"| {k.replace(',', ' > ')} | {_ci(v['p'], v['ci'])} |" for k, v in pi.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _table(payload: dict) -> Table:
+    table = Table(title="benchmark: normalised scores (0 = random attack, 1 = strongest reference attack)")
+    for col in ("algo", "IQM [95% CI]", "optimality gap [95% CI]", *payload["tasks"]):
+        table.add_column(col, justify="right", no_wrap=True)
+    for name, a in payload["algos"].items():
+        table.add_row(
+            name,
+            _ci(a["iqm"], a["ci"]),
+            _ci(a["optimality_gap"], a["optimality_gap_ci"]),
+            *(f"{v:.3f}" for v in a["per_task_mean"]),
+        )
+    return table
+
+
+def benchmark_figures(payload: dict, matrices: dict[str, np.ndarray], out: Path) -> list[Path]:
+    """``intervals.png`` (IQM and optimality gap with CIs), ``profiles.png`` (performance profiles with bands) and,
+    with two algorithms or more, ``improvement.png`` (probability of improvement), through rliable's plot_utils."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import plot_utils
+
+    from redgraf_env.statistics import performance_profile
+
+    algos = list(matrices)
+    paths = []
+    points = {a: np.array([payload["algos"][a]["iqm"], payload["algos"][a]["optimality_gap"]]) for a in algos}
+    cis = {a: np.array([payload["algos"][a]["ci"], payload["algos"][a]["optimality_gap_ci"]]).T for a in algos}
+    fig, _ = plot_utils.plot_interval_estimates(points, cis, ["IQM", "Optimality gap"], algorithms=algos)
+    paths.append(_save(fig, out / "intervals.png"))
+    top = max(1.5, max(float(m.max()) for m in matrices.values()))
+    taus = np.linspace(min(0.0, min(float(m.min()) for m in matrices.values())), top, 61)
+    profiles, bands = performance_profile(matrices, taus)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=bands, ax=ax)
+    ax.axvline(1.0, color="k", lw=0.8, ls="--")
+    ax.legend(algos, loc="upper right")
+    ax.set_title("performance profiles (1 = strongest reference attack)")
+    paths.append(_save(fig, out / "profiles.png"))
+    pi = payload["probability_of_improvement"]
+    if pi:
+        fig = plot_utils.plot_probability_of_improvement(
+            {k: v["p"] for k, v in pi.items()}, {k: np.array(v["ci"]) for k, v in pi.items()}
+        )
+        paths.append(_save(fig if hasattr(fig, "savefig") else fig.figure, out / "improvement.png"))
+    return paths
+
+
+def _save(fig, path: Path) -> Path:
+    """Write the figure as PNG atomically and close it."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write(path, buf.getvalue())
+
+
+def benchmark_command(args) -> dict:
+    """``redgraf benchmark`` without ``--calibrate``: the preset (``--quick`` or the standard one) under the given
+    options."""
+    from redgraf_env.tasks import latest
+
+    preset = QUICK if args.quick else STANDARD
+    return benchmark(
+        args.tasks or preset["tasks"] or latest(),
+        args.algos or preset["algos"],
+        args.seeds or preset["seeds"],
+        args.timesteps or preset["timesteps"],
+        args.out,
+        args.json_path,
+        args.overwrite,
+    )

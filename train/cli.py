@@ -226,8 +226,12 @@ def build_parser() -> argparse.ArgumentParser:
     tas.add_argument("--json", type=Path, default=None, dest="json_path")
 
     bmk = sub.add_parser("benchmark", help="train SB3 algorithms on benchmark tasks over seeds; normalised scores")
-    bmk.add_argument("--tasks", type=_task_names, default=None, help="task ids, names or globs (default: all; --quick: two)")
-    bmk.add_argument("--algos", type=_algos, default=None, help="SB3 algorithms (default ppo,sac,td3; --quick: ppo,td3)")
+    bmk.add_argument(
+        "--tasks", type=_task_names, default=None, help="task ids, names or globs (default: all; --quick: two)"
+    )
+    bmk.add_argument(
+        "--algos", type=_algos, default=None, help="SB3 algorithms (default ppo,sac,td3; --quick: ppo,td3)"
+    )
     bmk.add_argument("--seeds", type=_seeds, default=None, help="training seeds (default 0-4; --quick: 0-2)")
     bmk.add_argument("--timesteps", type=_count(1), default=None, help="steps per run (default 200,000; --quick 4,096)")
     bmk.add_argument("--quick", action="store_true", help="a smoke preset that finishes in minutes")
@@ -253,6 +257,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tra.add_argument("--n-envs", type=_count(1), default=None, help="networks per batch (default: the config's)")
     tra.add_argument("--mode", choices=["joint", "shared"], default=None)
+    tra.add_argument(
+        "--task",
+        default=None,
+        help="a benchmark task id (redgraf tasks): replaces --algorithm, --scenario, the instance",
+    )
     tra.add_argument("--seed", type=_count(0), default=0, help="training seed")
     tra.add_argument("--out", type=Path, default=Path("runs/train"))
     tra.add_argument("--config", type=Path, default=None, help="YAML merged over the algorithm's defaults")
@@ -401,6 +410,7 @@ def main(argv: list[str] | None = None) -> int:
                 instance=args.instance,
                 robustness_check=args.robustness_check,
                 overwrite=args.overwrite,
+                task=args.task,
             )
         elif args.command == "stress":
             from redgraf_env.train.stress import stress

@@ -38,6 +38,7 @@ from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, GameState, scenario_of
 from redgraf_env.io import atomic_write, bad_file, load_npz, npz_bytes, to_json, write_checksums
 from redgraf_env.simulator import State
+from redgraf_env.tasks import get_task
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -68,7 +69,7 @@ def _read_yaml(path: Path, what: str) -> dict:
     return value
 
 
-RUN_KEYS = ("algorithm", "scenario", "seed", "instance_seed", "timesteps")
+RUN_KEYS = ("algorithm", "scenario", "seed", "instance_seed", "timesteps", "task")
 """Top-level configuration keys set from the command line beside the YAML's own."""
 EVAL_KEYS = ("freq", "episodes", "steps")
 
@@ -481,6 +482,7 @@ def train(
     instance: Path | None = None,
     robustness_check: str = "strict",
     overwrite: bool = False,
+    task: str | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
 
@@ -490,7 +492,10 @@ def train(
 
     ``instance``: an instance file (``redgraf_env.instance``) in place of ``scenario`` and ``instance_seed``; it is
     recorded as the environment option ``env.instance`` (an absolute path). ``robustness_check`` is recorded as
-    ``env.robustness_check`` (``--allow-weak-graph``: "warn")."""
+    ``env.robustness_check`` (``--allow-weak-graph``: "warn").
+
+    ``task``: a benchmark task id (``redgraf_env.tasks``) in place of ``algorithm``, ``scenario``, ``instance_seed``
+    and the configuration's ``env`` section, which it freezes (recorded as ``task`` and ``env``)."""
     import torch
 
     torch.set_num_threads(1)
@@ -523,6 +528,15 @@ def train(
         if instance is not None:
             config["env"]["instance"] = str(Path(instance).resolve())
         config["env"]["robustness_check"] = robustness_check
+        if task is not None:
+            frozen = get_task(task)
+            if instance is not None or (overrides and any(o.startswith("env.") for o in overrides)):
+                raise ConfigurationError(
+                    f"task {frozen.id} freezes the environment: drop --instance and env.* settings"
+                )
+            options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
+            config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
+            config["env"] = options
         if config["env"].get("base_attack") == "auto":
             config["env"]["base_attack"] = choose_base(config, console)
         scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
