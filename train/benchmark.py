@@ -312,21 +312,27 @@ def benchmark_figures(payload: dict, matrices: dict[str, np.ndarray], out: Path)
     paths = []
     points = {a: np.array([payload["algos"][a]["iqm"], payload["algos"][a]["optimality_gap"]]) for a in algos}
     cis = {a: np.array([payload["algos"][a]["ci"], payload["algos"][a]["optimality_gap_ci"]]).T for a in algos}
-    fig, _ = plot_utils.plot_interval_estimates(points, cis, ["IQM", "Optimality gap"], algorithms=algos)
+    fig, _ = plot_utils.plot_interval_estimates(
+        points, cis, ["IQM", "Optimality gap"], algorithms=algos, row_height=0.6, xlabel_y_coordinate=-0.6 / len(algos)
+    )
     paths.append(_save(fig, out / "intervals.png"))
     top = max(1.5, max(float(m.max()) for m in matrices.values()))
     taus = np.linspace(min(0.0, min(float(m.min()) for m in matrices.values())), top, 61)
     profiles, bands = performance_profile(matrices, taus)
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=bands, ax=ax)
+    ax.legend(ax.get_lines()[: len(algos)], algos, loc="upper right")
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
-    ax.legend(algos, loc="upper right")
     ax.set_title("performance profiles (1 = strongest reference attack)")
     paths.append(_save(fig, out / "profiles.png"))
-    pi = payload["probability_of_improvement"]
-    if pi:
+    pairs = {
+        f"{x},{y}": payload["probability_of_improvement"][f"{x},{y}"]
+        for i, x in enumerate(algos)
+        for y in algos[i + 1 :]
+    }
+    if pairs:
         fig = plot_utils.plot_probability_of_improvement(
-            {k: v["p"] for k, v in pi.items()}, {k: np.array(v["ci"]) for k, v in pi.items()}
+            {k: v["p"] for k, v in pairs.items()}, {k: np.array(v["ci"]) for k, v in pairs.items()}
         )
         paths.append(_save(fig if hasattr(fig, "savefig") else fig.figure, out / "improvement.png"))
     return paths

@@ -1,0 +1,161 @@
+"""The benchmark: task registry and its version rule, the normalised score, the frozen reference figures, the rliable
+statistics on hand-computed values, and ``redgraf benchmark`` end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import replace
+
+import gymnasium
+import numpy as np
+import pettingzoo
+import pytest
+import redgraf_env
+from redgraf_env.train.cli import main
+
+from redgraf_env import benchmark as bm
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.game import RESIDUAL_BASES
+from redgraf_env.statistics import aggregate_scores, improvement, performance_profile
+from redgraf_env.tasks import FILTERS, INSTANCES, TASKS, TEST_SEEDS, TRAIN_SEEDS, get_task, latest, select
+
+REFERENCE = bm.load_reference()
+
+
+def test_registry_ids_and_lookup():
+    assert len(TASKS) == len(FILTERS) * len(INSTANCES)
+    for tid, task in TASKS.items():
+        assert re.fullmatch(r"[A-Z]+-[a-z]+-v\d+", tid) and tid == task.id
+        assert gymnasium.spec(task.gym_id).max_episode_steps == task.horizon
+        assert pettingzoo.env_registry.registration.parallel_registry[task.gym_id].kwargs == task.options()
+    assert get_task("redgraf_env/SDMMFD-paper-v1") is TASKS["SDMMFD-paper-v1"]
+    assert select(["SDFD-*"]) == ["SDFD-paper-v1", "SDFD-tight-v1", "SDFD-fresh-v1"]
+    assert select(["CWTM-paper", "all"])[0] == "CWTM-paper-v1" and len(select(["all"])) == len(latest())
+    with pytest.raises(ConfigurationError, match="unknown task"):
+        get_task("CWTM-paper-v9")
+    with pytest.raises(ConfigurationError, match="no task matches"):
+        select(["KRUM-*"])
+
+
+def test_fresh_tasks_split_train_and_test_instances():
+    for tid in select(["*-fresh"]):
+        task = get_task(tid)
+        env = dict(task.env)
+        assert env["fresh_instances"] and tuple(env["instance_seeds"]) == TRAIN_SEEDS
+        lo, hi = TRAIN_SEEDS
+        assert task.test_instances == TEST_SEEDS and not any(lo <= s < hi for s in task.test_instances)
+
+
+def test_version_rule_every_task_matches_its_recorded_fingerprint():
+    """A task edited in place (instead of registered as a new version) no longer matches the fingerprint recorded
+    with its reference figures; a removed old version is missing from the registry."""
+    assert bm.registered_without_reference(REFERENCE) == []
+    for tid, entry in REFERENCE["tasks"].items():
+        assert tid in TASKS, f"{tid} has reference figures but is no longer registered: old versions stay"
+        assert entry["fingerprint"] == TASKS[tid].fingerprint, f"{tid} changed in place: register a new version"
+    task = TASKS["CWTM-paper-v1"]
+    edited = replace(task, env=tuple(sorted({**dict(task.env), "scale": 0.3}.items())))
+    assert edited.id == task.id and edited.fingerprint != task.fingerprint
+    with pytest.raises(ConfigurationError, match="new version"):
+        bm.reference(edited, REFERENCE)
+
+
+def test_normalized_score_on_hand_values():
+    data = {
+        "tasks": {"CWTM-paper-v1": {"random": 0.2, "reference": 0.6, "fingerprint": TASKS["CWTM-paper-v1"].fingerprint}}
+    }
+    assert bm.normalized_score("CWTM-paper-v1", 0.2, data) == 0.0
+    assert bm.normalized_score("CWTM-paper-v1", 0.6, data) == 1.0
+    assert math.isclose(bm.normalized_score("CWTM-paper-v1", 0.7, data), 1.25)
+    np.testing.assert_allclose(bm.normalized_score("CWTM-paper-v1", np.array([0.1, 0.4]), data), [-0.25, 0.5])
+    with pytest.raises(ConfigurationError, match="calibrate"):
+        bm.normalized_score("SDFD-paper-v1", 0.3, data)
+
+
+def test_reference_figures_are_consistent():
+    """The reference is the strongest recorded attack, random is the random attack's figure, and each task's
+    frozen residual base is the strongest base on its training instance (fresh tasks: that of their paper task)."""
+    for tid, entry in REFERENCE["tasks"].items():
+        figures = entry["attacks"]
+        assert entry["reference"] == max(figures.values()) == figures[entry["reference_attack"]]
+        assert entry["random"] == figures["random"] < entry["reference"]
+        task = TASKS[tid]
+        if not dict(task.env).get("fresh_instances"):
+            assert dict(task.env)["base_attack"] == max(RESIDUAL_BASES, key=figures.get)
+
+
+@pytest.mark.parametrize("tid", [t for t in TASKS if not t.startswith("RVO")])
+def test_frozen_random_figure_reproduces(tid):
+    """The dynamics under every task are those its reference figures were computed with (the random attack's figure
+    and that of the task's residual base, to 1e-9)."""
+    entry = REFERENCE["tasks"][tid]
+    for name in ("random", dict(TASKS[tid].env)["base_attack"]):
+        assert math.isclose(bm.evaluate(name, tid), entry["attacks"][name], rel_tol=1e-9)
+
+
+def test_task_views_freeze_their_options():
+    env = redgraf_env.parallel_env(task="SDMMFD-paper-v1")
+    assert env.options.action_mode == "residual" and env.options.base_attack == "mimic"
+    obs, _ = gymnasium.make("redgraf_env/RVO-fresh-v1").reset(seed=0)
+    assert obs.shape == gymnasium.make("redgraf_env/RVO-fresh-v1").observation_space.shape
+    with pytest.raises(ConfigurationError, match="freezes every option"):
+        redgraf_env.parallel_env(task="SDMMFD-paper-v1", scale=0.5)
+    with pytest.raises(ConfigurationError, match="freezes every option"):
+        redgraf_env.make_vec_env(4, task="CWTM-tight-v1", reward="mean")
+
+
+def test_rliable_statistics_match_hand_computation():
+    a = np.array([[0.1, 0.5], [0.9, 1.2], [0.4, 0.6]])
+    b = np.array([[0.0, 0.2], [0.3, 0.1], [0.2, 0.5]])
+    agg = aggregate_scores({"a": a, "b": b})
+    # IQM: the 25%-trimmed mean of all six runs x tasks (one off each end): mean(0.4, 0.5, 0.6, 0.9)
+    assert math.isclose(agg["a"]["iqm"], 0.6) and math.isclose(agg["b"]["iqm"], np.mean([0.1, 0.2, 0.2, 0.3]))
+    # optimality gap: the mean of max(1 - score, 0)
+    assert math.isclose(agg["a"]["optimality_gap"], (0.9 + 0.5 + 0.1 + 0 + 0.6 + 0.4) / 6)
+    lo, hi = agg["a"]["ci"]
+    assert lo <= agg["a"]["iqm"] <= hi and agg == aggregate_scores({"a": a, "b": b})  # seeded bootstrap
+    assert agg["a"]["per_task_mean"] == pytest.approx([1.4 / 3, 2.3 / 3])
+    # P(a > b): task 1: 7 of 9 pairs; task 2: 8 of 9 and one tie (half)
+    pi = improvement({"a": a, "b": b})
+    assert math.isclose(pi["a,b"]["p"], (7 / 9 + 8.5 / 9) / 2) and math.isclose(pi["b,a"]["p"], 1 - pi["a,b"]["p"])
+    profiles, bands = performance_profile({"a": a, "b": b}, np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_allclose(profiles["a"], [1.0, 0.5, 1 / 6])  # the fraction of runs scoring above tau
+    np.testing.assert_allclose(profiles["b"], [5 / 6, 0.0, 0.0])
+    assert bands["a"].shape == (2, 3)
+
+
+def test_benchmark_command_end_to_end(tmp_path, capsys):
+    out, js = tmp_path / "bench", tmp_path / "bench.json"
+    args = ["benchmark", "--tasks", "CWTM-paper", "--algos", "ppo,td3", "--seeds", "0-1", "--timesteps", "256"]
+    assert main([*args, "--out", str(out), "--json", str(js)]) == 0
+    payload = json.loads(js.read_text())
+    assert payload["tasks"] == ["CWTM-paper-v1"] and set(payload["algos"]) == {"ppo", "td3"}
+    ref = payload["reference"]["CWTM-paper-v1"]
+    assert ref["random"] == REFERENCE["tasks"]["CWTM-paper-v1"]["random"]
+    for algo, stats in payload["algos"].items():
+        assert np.shape(stats["per_run"]) == (2, 1) and stats["ci"][0] <= stats["iqm"] <= stats["ci"][1]
+        for seed, (raw,) in zip((0, 1), stats["raw"], strict=True):
+            score = json.loads((out / "runs" / "CWTM-paper-v1" / algo / f"seed-{seed}" / "score.json").read_text())
+            assert score["raw"] == raw and math.isclose(
+                score["normalized"], (raw - ref["random"]) / (ref["reference"] - ref["random"])
+            )
+    assert set(payload["probability_of_improvement"]) == {"ppo,td3", "td3,ppo"}
+    assert {p.name for p in out.iterdir()} >= {
+        "report.md",
+        "results.json",
+        "profiles.png",
+        "intervals.png",
+        "improvement.png",
+    }
+    config = (out / "runs" / "CWTM-paper-v1" / "ppo" / "seed-0" / "config.yaml").read_text()
+    assert "task: CWTM-paper-v1" in config and "base_attack: stealth" in config
+    before = (out / "results.json").read_text()
+    assert main([*args, "--out", str(out)]) == 0  # the same benchmark: every run reused
+    assert json.loads((out / "results.json").read_text())["algos"] == json.loads(before)["algos"]
+    with pytest.raises(SystemExit, match="another benchmark"):
+        main([*args[:-1], "512", "--out", str(out)])
+    capsys.readouterr()
+    assert main(["tasks"]) == 0
+    assert "SDMMFD-fresh-v1" in capsys.readouterr().out
