@@ -12,9 +12,9 @@ import gymnasium
 import numpy as np
 import pettingzoo
 import pytest
-import redgraf_env
 from redgraf_env.train.cli import main
 
+import redgraf_env
 from redgraf_env import benchmark as bm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import RESIDUAL_BASES
@@ -159,3 +159,31 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
     capsys.readouterr()
     assert main(["tasks"]) == 0
     assert "SDMMFD-fresh-v1" in capsys.readouterr().out
+
+
+def test_tune_two_workers_share_a_study(tmp_path):
+    """Two workers on one stored study: trial folders never collide, the best trial's hyperparameters are written
+    as a config ``redgraf train --config`` reads, and another study's folder is refused."""
+    import yaml
+    from redgraf_env.train.train import load_config
+
+    out, db = tmp_path / "tune", f"sqlite:///{tmp_path / 'tune.db'}"
+    args = [
+        "tune",
+        "--task",
+        "CWTM-paper-v1",
+        "--trials",
+        "1",
+        "--timesteps",
+        "256",
+        "--out",
+        str(out),
+        "--storage",
+        db,
+    ]
+    assert main(args) == 0 and main(args) == 0
+    assert sorted(p.name for p in out.glob("trial-*")) == ["trial-0", "trial-1"]
+    tuned = yaml.safe_load((out / "tuned.yaml").read_text())
+    assert "env" not in tuned and load_config("ppo", out / "tuned.yaml")["hyperparams"] == tuned["hyperparams"]
+    with pytest.raises(SystemExit, match="another run or study"):
+        main([*args[:-2], "--storage", f"sqlite:///{tmp_path / 'other.db'}"])

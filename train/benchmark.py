@@ -165,16 +165,20 @@ def _open_folder(out: Path, manifest: dict, overwrite: bool) -> None:
     atomic_write(path, to_json(manifest))
 
 
-def _run(task: str, algo: str, seed: int, timesteps: int, folder: Path, console: Console) -> dict:
+def _run(task: str, algo: str, seed: int, timesteps: int, folder: Path, console: Console, tuned: bool) -> dict:
     """Train one run (resumed when interrupted) and score its best model on the task; the score is kept in the run
     folder so that a re-run of the benchmark reuses it."""
-    from redgraf_env.train.train import train
+    from redgraf_env.train.train import eval_every, train
 
     score_file = folder / "score.json"
     if score_file.exists():
         return json.loads(score_file.read_text())
+    from redgraf_env.train.tune import tuned_config
+
     resume = (folder / "config.yaml").exists()
+    config = tuned_config(task, algo)
     train(
+        config_file=config if tuned and config.exists() else None,
         algo=algo,
         timesteps=timesteps,
         seed=seed,
@@ -183,7 +187,7 @@ def _run(task: str, algo: str, seed: int, timesteps: int, folder: Path, console:
         resume=resume,
         progress_bar=False,
         console=console,
-        overrides=[] if resume else [f"eval.freq={min(10_000, max(timesteps // 4, 1))}"],
+        overrides=[] if resume else [eval_every(timesteps)],
     )
     runs = bm.evaluate_runs(folder, task)
     raw = float(np.mean(runs))
@@ -202,10 +206,12 @@ def benchmark(
     json_path: Path | None = None,
     overwrite: bool = False,
     console: Console | None = None,
+    tuned: bool = False,
 ) -> dict:
     """Train every (task, algorithm, seed), score it, and report the IQM and optimality gap of the normalised scores
     with 95% stratified-bootstrap CIs per algorithm, the probability of improvement, performance profiles, a markdown
-    table (``report.md``) and the JSON payload (``results.json``, and ``json_path``)."""
+    table (``report.md``) and the JSON payload (``results.json``, and ``json_path``). ``tuned``: train with the
+    tuned configuration of (task, algo) where ``train/configs/tuned`` has one (``redgraf tune``)."""
     import torch
 
     from redgraf_env.statistics import aggregate_scores, improvement
@@ -214,7 +220,7 @@ def benchmark(
     console = console or make_console()
     reference = bm.load_reference()
     refs = {t: bm.reference(t, reference) for t in tasks}  # explained errors before any training
-    manifest = {"tasks": tasks, "algos": algos, "seeds": seeds, "timesteps": timesteps}
+    manifest = {"tasks": tasks, "algos": algos, "seeds": seeds, "timesteps": timesteps, "tuned": tuned}
     _open_folder(out, manifest, overwrite)
     scores = {}
     with Progress(console=console) as bar:
@@ -224,7 +230,7 @@ def benchmark(
                 for seed in seeds:
                     bar.update(total, description=f"{task} {algo} seed {seed}")
                     folder = out / "runs" / task / algo / f"seed-{seed}"
-                    scores[task, algo, seed] = _run(task, algo, seed, timesteps, folder, console)
+                    scores[task, algo, seed] = _run(task, algo, seed, timesteps, folder, console, tuned)
                     bar.advance(total)
     matrices = {a: np.array([[scores[t, a, s]["normalized"] for t in tasks] for s in seeds]) for a in algos}
     raw = {a: [[scores[t, a, s]["raw"] for t in tasks] for s in seeds] for a in algos}
@@ -238,6 +244,7 @@ def benchmark(
         "probability_of_improvement": improvement(matrices),
         "seeds": seeds,
         "timesteps": timesteps,
+        "tuned": tuned,
         "commit": _commit(),
         "reference_commit": reference["commit"],
     }
@@ -364,4 +371,5 @@ def benchmark_command(args) -> dict:
         args.out,
         args.json_path,
         args.overwrite,
+        tuned=args.tuned,
     )

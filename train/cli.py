@@ -222,6 +222,17 @@ def build_parser() -> argparse.ArgumentParser:
     _instance(att)
     _allow_weak_graph(att)
 
+    tun = sub.add_parser("tune", help="Optuna search over an SB3 algorithm's hyperparameters on one benchmark task")
+    tun.add_argument("--task", required=True, type=_task_names, help="a task id or name")
+    tun.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3"])
+    tun.add_argument("--trials", type=_count(1), default=20, help="trials this worker runs")
+    tun.add_argument("--timesteps", type=_count(1), default=50_000, help="training steps per trial")
+    tun.add_argument("--storage", default=None, help="an Optuna storage URL shared by workers, e.g. sqlite:///tune.db")
+    tun.add_argument("--study-name", default=None, help="default: <task>-<algo>")
+    tun.add_argument("--seed", type=_count(0), default=0, help="sampler and training seed")
+    tun.add_argument("--out", type=Path, default=Path("runs/tune"), help="folder of the trials' runs")
+    tun.add_argument("--write", type=Path, default=None, help="the tuned YAML (default OUT/tuned.yaml)")
+
     tas = sub.add_parser("tasks", help="the benchmark's registered tasks: sizes, horizon, reference figures")
     tas.add_argument("--json", type=Path, default=None, dest="json_path")
 
@@ -241,6 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     bmk.add_argument(
         "--calibrate", action="store_true", help="recompute the tasks' reference figures (package data) instead"
     )
+    bmk.add_argument("--tuned", action="store_true", help="use train/configs/tuned/<task>-<algo>.yaml where it exists")
     bmk.add_argument("--no-whitebox", action="store_true", help="with --calibrate: leave the white-box attack out")
     bmk.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
 
@@ -375,6 +387,22 @@ def main(argv: list[str] | None = None) -> int:
                 plot=args.plot,
                 robustness_check=args.robustness_check,
                 instance=args.instance,
+            )
+        elif args.command == "tune":
+            from redgraf_env.train.tune import tune
+
+            if len(args.task) != 1:
+                raise ConfigurationError(f"--task names one task, got {args.task}")
+            tune(
+                args.task[0],
+                args.algo,
+                args.trials,
+                args.timesteps,
+                args.out,
+                args.storage,
+                args.study_name,
+                args.seed,
+                args.write,
             )
         elif args.command == "tasks":
             from redgraf_env.train.benchmark import tasks_table

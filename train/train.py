@@ -23,6 +23,7 @@ import os
 import random
 import re
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +99,11 @@ def _check_keys(config: dict, defaults: dict) -> None:
             raise ConfigurationError(
                 f"unknown configuration keys {[prefix + k for k in unknown]}; valid ones are {sorted(known)}"
             )
+
+
+def eval_every(timesteps: int) -> str:
+    """The override that evaluates a run of ``timesteps`` steps at least four times (at most every 10,000 steps)."""
+    return f"eval.freq={min(10_000, max(timesteps // 4, 1))}"
 
 
 def load_config(algo: str, config_file: Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> dict:
@@ -387,7 +393,13 @@ def _progress(console: Console, target: int):
     return ProgressCallback()
 
 
-def _callback(root: Path, config: dict, off_policy: bool, pending: dict | None = None):
+def _callback(
+    root: Path,
+    config: dict,
+    off_policy: bool,
+    pending: dict | None = None,
+    on_evaluation: Callable[[int, dict], None] | None = None,
+):
     from stable_baselines3.common.callbacks import BaseCallback
 
     options = EnvOptions.from_config(config)
@@ -453,6 +465,8 @@ def _callback(root: Path, config: dict, off_policy: bool, pending: dict | None =
                     self.best = summary["max_dist"]["mean"]
                     save_bundle(root / "best", self.model, self.model.get_env())
                     atomic_write(root / "best" / "eval.json", to_json({"timesteps": t, **summary}))
+                if on_evaluation is not None:
+                    on_evaluation(t, summary)
             return True
 
         def _on_rollout_end(self) -> None:
@@ -483,6 +497,7 @@ def train(
     robustness_check: str = "strict",
     overwrite: bool = False,
     task: str | None = None,
+    on_evaluation: Callable[[int, dict], None] | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
 
@@ -495,7 +510,9 @@ def train(
     ``env.robustness_check`` (``--allow-weak-graph``: "warn").
 
     ``task``: a benchmark task id (``redgraf_env.tasks``) in place of ``algorithm``, ``scenario``, ``instance_seed``
-    and the configuration's ``env`` section, which it freezes (recorded as ``task`` and ``env``)."""
+    and the configuration's ``env`` section, which it freezes (recorded as ``task`` and ``env``).
+    ``on_evaluation(timesteps, summary)`` is called after each of the callback's evaluations (what it raises stops
+    the run: ``redgraf tune`` prunes trials so)."""
     import torch
 
     torch.set_num_threads(1)
@@ -550,7 +567,7 @@ def train(
         env = build_env(config)
         model, start, pending = build_model(config, env, tb), 0, None
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
-    callback = _callback(out, config, off_policy, pending)
+    callback = _callback(out, config, off_policy, pending, on_evaluation)
     if remaining == 0:
         console.print(
             f"{out} has already trained {model.num_timesteps:,} steps (target {config['timesteps']:,}): "

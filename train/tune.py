@@ -1,0 +1,159 @@
+"""``redgraf tune``: Optuna search over an SB3 algorithm's hyperparameters on one benchmark task.
+
+Each trial trains ``redgraf train --task`` with the sampled hyperparameters (TPE sampler, seeded) and is scored by
+its training callback's last evaluation (steady max_i ||x_i - x*|| on the task's training instance, never on its test
+instances, so the tuned figure stays out of the benchmark's score; the last, not the best: the best includes the
+untrained policy, which the residual actions make as strong as their base attack); a median pruner stops trials whose evaluations
+fall below the median of earlier trials at the same step. Several workers share a study through ``--storage``
+(``sqlite:///F``): start the same command in several shells. The best trial's hyperparameters, merged over the
+algorithm's defaults, are written as a YAML config (``redgraf train --config``; ``redgraf benchmark --tuned`` reads
+``train/configs/tuned/<task>-<algo>.yaml``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import yaml
+from redgraf_env.train.output import make_console
+from redgraf_env.train.train import eval_every, load_config, train
+from rich.console import Console
+
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.io import atomic_write, to_json
+from redgraf_env.tasks import get_task
+
+TUNED_DIR = Path(__file__).resolve().parent / "configs" / "tuned"
+MANIFEST = "tune.json"
+
+
+def tuned_config(task: str, algo: str) -> Path:
+    """Where the tuned configuration of (task, algo) lives in the package."""
+    return TUNED_DIR / f"{get_task(task).id}-{algo}.yaml"
+
+
+def sample(trial, algo: str) -> dict[str, Any]:
+    """The search space: hyperparameters of ``algo`` (SB3 argument names; ``policy_kwargs`` whole)."""
+    lr = trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True)
+    gamma = trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.999])
+    if algo == "ppo":
+        return {
+            "learning_rate": lr,
+            "gamma": gamma,
+            "n_steps": trial.suggest_categorical("n_steps", [64, 128, 256]),
+            "n_epochs": trial.suggest_categorical("n_epochs", [3, 5, 10]),
+            "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.95]),
+            "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+            "policy_kwargs": {"net_arch": [64, 64], "log_std_init": trial.suggest_float("log_std_init", -3.0, -0.5)},
+        }
+    params = {
+        "learning_rate": lr,
+        "gamma": gamma,
+        "tau": trial.suggest_categorical("tau", [0.005, 0.02, 0.05]),
+        "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
+    }
+    if algo == "td3":
+        params["action_noise_std"] = trial.suggest_categorical("action_noise_std", [0.05, 0.1, 0.2])
+    return params
+
+
+def _overrides(params: dict[str, Any]) -> list[str]:
+    """``key=value`` overrides of the hyperparameters (JSON values, which the YAML reader parses)."""
+    return [f"hyperparams.{k}={json.dumps(v)}" for k, v in params.items()]
+
+
+def _open_folder(out: Path, manifest: dict) -> None:
+    """A fresh folder, or one of this very stored study (another worker's, or an interrupted run's); anything else
+    is refused."""
+    path = out / MANIFEST
+    if out.exists() and any(out.iterdir()):
+        if manifest["storage"] is None:
+            raise ConfigurationError(
+                f"{out} is not empty and a study without --storage cannot be shared: a fresh --out"
+            )
+        if not path.exists() or json.loads(path.read_text()) != manifest:
+            raise ConfigurationError(f"{out} holds another run or study: give a fresh --out")
+        return
+    atomic_write(path, to_json(manifest))
+
+
+def tune(
+    task: str,
+    algo: str = "ppo",
+    trials: int = 20,
+    timesteps: int = 50_000,
+    out: Path = Path("runs/tune"),
+    storage: str | None = None,
+    study_name: str | None = None,
+    seed: int = 0,
+    write: Path | None = None,
+    console: Console | None = None,
+) -> dict:
+    """Run ``trials`` trials of the study (module docstring) and write the best configuration to ``write`` (default
+    ``out/tuned.yaml``); returns {"best_value", "best_params", "trials", "config"}."""
+    import optuna
+    import torch
+
+    torch.set_num_threads(1)
+    console = console or make_console()
+    task_id = get_task(task).id
+    study_name = study_name or f"{task_id}-{algo}"
+    _open_folder(
+        Path(out), {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
+    )
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(
+        study_name=study_name,
+        storage=storage,
+        load_if_exists=True,
+        direction="maximize",
+        sampler=optuna.samplers.TPESampler(seed=seed),
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=1),
+    )
+
+    def objective(trial) -> float:
+        params = sample(trial, algo)
+
+        last: list[float] = []
+
+        def report(t: int, summary: dict) -> None:
+            last[:] = [summary["max_dist"]["mean"]]
+            trial.report(last[0], t)
+            if trial.should_prune():
+                raise optuna.TrialPruned
+
+        folder = Path(out) / f"trial-{trial.number}"
+        train(
+            algo=algo,
+            timesteps=timesteps,
+            seed=seed,
+            out=folder,
+            task=task_id,
+            overrides=[eval_every(timesteps), *_overrides(params)],
+            progress_bar=False,
+            console=console,
+            on_evaluation=report,
+            overwrite=True,
+        )
+        console.print(f"trial {trial.number}: last evaluation {last[0]:.4g} with {params}")
+        return last[0]
+
+    study.optimize(objective, n_trials=trials)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not done:
+        raise ConfigurationError(f"study {study_name}: no trial completed")
+    best = study.best_trial
+    config = load_config(algo, overrides=_overrides(sample(optuna.trial.FixedTrial(best.params), algo)))
+    config.pop("env")  # the task freezes it
+    header = (
+        f"# Tuned by `redgraf tune --task {task_id} --algo {algo}`: study {study_name}, {len(done)} complete trials of "
+        f"{timesteps:,} steps; best trial {best.number}, last callback evaluation {best.value:.4g}.\n"
+        "# No env section: the task freezes it (use with `redgraf train --task` or `redgraf benchmark --tuned`).\n"
+    )
+    path = Path(write) if write is not None else Path(out) / "tuned.yaml"
+    atomic_write(path, header + yaml.safe_dump(config, sort_keys=False))
+    pruned = sum(t.state == optuna.trial.TrialState.PRUNED for t in study.trials)
+    console.print(f"{len(done)} complete, {pruned} pruned trials; best {best.value:.4g} (trial {best.number}); {path}")
+    return {"best_value": best.value, "best_params": best.params, "trials": len(study.trials), "config": str(path)}
