@@ -165,34 +165,36 @@ def _open_folder(out: Path, manifest: dict, overwrite: bool) -> None:
     atomic_write(path, to_json(manifest))
 
 
-def _run(task: str, algo: str, seed: int, timesteps: int, folder: Path, console: Console, tuned: bool) -> dict:
-    """Train one run (resumed when interrupted) and score its best model on the task; the score is kept in the run
-    folder so that a re-run of the benchmark reuses it."""
+def run_job(job: dict) -> dict:
+    """Train one run (resumed when interrupted) and score its best model on the task; the score (with the run's
+    start and end times) is kept in the run folder, so that a re-run of the benchmark reuses it. ``job``: task,
+    algo, seed, timesteps, folder (absolute) and tuned, plain values (a Ray Tune trial's configuration)."""
     from redgraf_env.train.train import eval_every, train
+    from redgraf_env.train.tune import tuned_config
 
+    folder, task, algo = Path(job["folder"]), job["task"], job["algo"]
     score_file = folder / "score.json"
     if score_file.exists():
         return json.loads(score_file.read_text())
-    from redgraf_env.train.tune import tuned_config
-
+    started = time.time()
     resume = (folder / "config.yaml").exists()
     config = tuned_config(task, algo)
     train(
-        config_file=config if tuned and config.exists() else None,
+        config_file=config if job["tuned"] and config.exists() else None,
         algo=algo,
-        timesteps=timesteps,
-        seed=seed,
+        timesteps=job["timesteps"],
+        seed=job["seed"],
         out=folder,
         task=task,
         resume=resume,
         progress_bar=False,
-        console=console,
-        overrides=[] if resume else [eval_every(timesteps)],
+        console=make_console(),
+        overrides=[] if resume else [eval_every(job["timesteps"])],
     )
     runs = bm.evaluate_runs(folder, task)
     raw = float(np.mean(runs))
-    score = {"task": task, "algo": algo, "seed": seed, "raw": raw, "per_evaluation": runs}
-    score["normalized"] = float(bm.normalized_score(task, raw))
+    score = {"task": task, "algo": algo, "seed": job["seed"], "raw": raw, "per_evaluation": runs}
+    score.update(normalized=float(bm.normalized_score(task, raw)), started=started, finished=time.time())
     atomic_write(score_file, to_json(score))
     return score
 
@@ -207,11 +209,16 @@ def benchmark(
     overwrite: bool = False,
     console: Console | None = None,
     tuned: bool = False,
+    engine: str = "local",
+    address: str | None = None,
+    concurrent: int = 2,
 ) -> dict:
     """Train every (task, algorithm, seed), score it, and report the IQM and optimality gap of the normalised scores
     with 95% stratified-bootstrap CIs per algorithm, the probability of improvement, performance profiles, a markdown
     table (``report.md``) and the JSON payload (``results.json``, and ``json_path``). ``tuned``: train with the
-    tuned configuration of (task, algo) where ``train/configs/tuned`` has one (``redgraf tune``)."""
+    tuned configuration of (task, algo) where ``train/configs/tuned`` has one (``redgraf tune``). ``engine="ray"``
+    trains the runs as Ray Tune trials (``redgraf_env.train.ray_engine.sweep``: ``concurrent`` at a time, on a
+    local Ray or the cluster at ``address``); the scores are then read from the run folders as locally."""
     import torch
 
     from redgraf_env.statistics import aggregate_scores, improvement
@@ -222,16 +229,33 @@ def benchmark(
     refs = {t: bm.reference(t, reference) for t in tasks}  # explained errors before any training
     manifest = {"tasks": tasks, "algos": algos, "seeds": seeds, "timesteps": timesteps, "tuned": tuned}
     _open_folder(out, manifest, overwrite)
+    jobs = [
+        {
+            "task": t,
+            "algo": a,
+            "seed": s,
+            "timesteps": timesteps,
+            "folder": str((out / "runs" / t / a / f"seed-{s}").resolve()),
+            "tuned": tuned,
+        }
+        for t in tasks
+        for a in algos
+        for s in seeds
+    ]
+    if engine == "ray":
+        from redgraf_env.train.ray_engine import sweep
+
+        todo = [j for j in jobs if not (Path(j["folder"]) / "score.json").exists()]
+        console.print(f"Ray Tune: {len(todo)} of {len(jobs)} runs to train, {concurrent} at a time")
+        if todo:
+            sweep(todo, run_job, out, address, concurrent)
     scores = {}
     with Progress(console=console) as bar:
-        total = bar.add_task("benchmark", total=len(tasks) * len(algos) * len(seeds))
-        for task in tasks:
-            for algo in algos:
-                for seed in seeds:
-                    bar.update(total, description=f"{task} {algo} seed {seed}")
-                    folder = out / "runs" / task / algo / f"seed-{seed}"
-                    scores[task, algo, seed] = _run(task, algo, seed, timesteps, folder, console, tuned)
-                    bar.advance(total)
+        total = bar.add_task("benchmark", total=len(jobs))
+        for job in jobs:
+            bar.update(total, description=f"{job['task']} {job['algo']} seed {job['seed']}")
+            scores[job["task"], job["algo"], job["seed"]] = run_job(job)
+            bar.advance(total)
     matrices = {a: np.array([[scores[t, a, s]["normalized"] for t in tasks] for s in seeds]) for a in algos}
     raw = {a: [[scores[t, a, s]["raw"] for t in tasks] for s in seeds] for a in algos}
     aggregate = aggregate_scores(matrices)
@@ -372,4 +396,7 @@ def benchmark_command(args) -> dict:
         args.json_path,
         args.overwrite,
         tuned=args.tuned,
+        engine=args.engine,
+        address=args.address,
+        concurrent=args.concurrent,
     )

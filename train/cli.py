@@ -252,6 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
     bmk.add_argument(
         "--calibrate", action="store_true", help="recompute the tasks' reference figures (package data) instead"
     )
+    bmk.add_argument("--engine", choices=["local", "ray"], default="local", help="ray: the runs as Ray Tune trials")
+    bmk.add_argument("--address", default=None, help="with --engine ray: a Ray cluster to join (default: a local Ray)")
+    bmk.add_argument("--concurrent", type=_count(1), default=2, help="with --engine ray: trials at a time")
     bmk.add_argument("--tuned", action="store_true", help="use train/configs/tuned/<task>-<algo>.yaml where it exists")
     bmk.add_argument("--no-whitebox", action="store_true", help="with --calibrate: leave the white-box attack out")
     bmk.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
@@ -280,6 +283,10 @@ def build_parser() -> argparse.ArgumentParser:
     tra.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. hyperparams.n_steps=64"
     )
+    tra.add_argument(
+        "--engine", choices=["sb3", "rllib"], default="sb3", help="rllib: RLlib multi-agent PPO on --task (ray extra)"
+    )
+    tra.add_argument("--iterations", type=_count(1), default=2, help="with --engine rllib: PPO iterations")
     tra.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/latest")
     tra.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a run")
     tra.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -418,6 +425,12 @@ def main(argv: list[str] | None = None) -> int:
                 calibrate(tasks, args.reference_out or PACKAGE_REFERENCE, whitebox=not args.no_whitebox)
             else:
                 benchmark_command(args)
+        elif args.command == "train" and args.engine == "rllib":
+            from redgraf_env.train.ray_engine import rllib_train
+
+            if args.task is None:
+                raise ConfigurationError("--engine rllib trains on a benchmark task: give --task (redgraf tasks)")
+            rllib_train(args.task, args.iterations, args.seed, args.out)
         elif args.command == "train":
             from redgraf_env.train.train import train
 
