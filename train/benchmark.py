@@ -84,8 +84,8 @@ def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
     atomic_write(out, to_json(payload))
 
 
-def tasks_table(console: Console | None = None, json_path: Path | None = None) -> list[dict]:
-    """The registered tasks with their sizes and reference figures, as a table (and JSON)."""
+def tasks_table(console: Console | None = None, json_path: Path | None = None, markdown: bool = False) -> list[dict]:
+    """The registered tasks with their sizes and reference figures, as a table or markdown (and JSON)."""
     console = console or make_console()
     try:
         data = bm.load_reference()
@@ -125,11 +125,17 @@ def tasks_table(console: Console | None = None, json_path: Path | None = None) -
         }
         rows.append(row)
         fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
-        instances = "fresh" if dict(task.env).get("fresh_instances") else str(task.instance_seed)
+        env = dict(task.env)
+        if env.get("fresh_instances"):
+            lo, hi = env["instance_seeds"]
+            instances = f"fresh in [{lo:,}, {hi:,}); test {', '.join(f'{s:,}' for s in task.test_instances)}"
+        else:
+            instances = str(task.instance_seed)
+        row["instances"] = instances
         table.add_row(
             tid,
             task.algorithm,
-            instances if len(task.test_instances) == 1 else f"train {instances}, test {len(task.test_instances)}",
+            instances,
             str(game.n_agents),
             f"{game.obs_size(False)} / {game.obs_size(True)}",
             str(game.action_size),
@@ -138,9 +144,28 @@ def tasks_table(console: Console | None = None, json_path: Path | None = None) -
             fmt(row["reference"]),
             row["reference_attack"] or "-",
         )
-    console.print(table)
+    if markdown:
+        print(markdown_tasks(rows))  # plain text: no console markup or wrapping
+    else:
+        console.print(table)
     write_json(json_path, {"tasks": rows}, console)
     return rows
+
+
+def markdown_tasks(rows: list[dict]) -> str:
+    """The tasks table in markdown (the README's)."""
+    lines = [
+        "| task | filter | instances | agents | obs (agent / joint) | action / agent | horizon | random | reference (attack) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ref = "-" if r["reference"] is None else f"{r['reference']:.4g} ({r['reference_attack']})"
+        rnd = "-" if r["random"] is None else f"{r['random']:.4g}"
+        lines.append(
+            f"| `{r['id']}` | {r['algorithm']} | {r['instances']} | {r['agents']} | {r['obs_size']} / "
+            f"{r['joint_obs_size']} | {r['action_size']} | {r['horizon']} | {rnd} | {ref} |"
+        )
+    return "\n".join(lines)
 
 
 QUICK = {"tasks": ["CWTM-paper-v1", "SDMMFD-paper-v1"], "algos": ["ppo", "td3"], "seeds": [0, 1, 2], "timesteps": 4096}

@@ -235,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     tas = sub.add_parser("tasks", help="the benchmark's registered tasks: sizes, horizon, reference figures")
     tas.add_argument("--json", type=Path, default=None, dest="json_path")
+    tas.add_argument("--markdown", action="store_true", help="print the table as markdown (the README's)")
 
     bmk = sub.add_parser("benchmark", help="train SB3 algorithms on benchmark tasks over seeds; normalised scores")
     bmk.add_argument(
@@ -414,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "tasks":
             from redgraf_env.train.benchmark import tasks_table
 
-            tasks_table(json_path=args.json_path)
+            tasks_table(json_path=args.json_path, markdown=args.markdown)
         elif args.command == "benchmark":
             from redgraf_env.train.benchmark import PACKAGE_REFERENCE, benchmark_command, calibrate
 
