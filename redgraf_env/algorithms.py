@@ -15,6 +15,16 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from redgraf_env.aggregators import (
+    clip_radius,
+    clipped_step,
+    cw_median,
+    geometric_median,
+    ios_keep,
+    krum,
+    multi_krum,
+    slot_weights,
+)
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.filters import cw_average, cw_mm_filt, dist_filt, full_average, full_mm_filt
 from redgraf_env.safe_point import safe_point, safe_size
@@ -64,6 +74,59 @@ def sdmmfd_filt(X, Y, V, f, w):
     v_dist = dist_filt(V, X, Y[..., 0], f)
     v_mm = full_mm_filt(v_dist, X, f)
     return Filtered(full_average(v_mm, X, w), _y_update(Y, V, f, w))
+
+
+# --- the wider field's aggregators (redgraf_env.aggregators), peer to peer; no R* ------------------------------------
+
+CCLIP_ITERATIONS = 3
+"""Centred clipping's iterations per step (Karimireddy et al. use a few, from the previous aggregate)."""
+
+
+def cwmed_filt(X, Y, V, f, w):
+    """Coordinate-wise median: x~_i = cw_median(N_i^in ∪ {v_i}, X_i)."""
+    return Filtered(cw_median(V, X))
+
+
+def krum_filt(X, Y, V, f, w):
+    """Krum: x~_i = the received value of least Krum score."""
+    return Filtered(krum(V, X, f))
+
+
+def multikrum_filt(X, Y, V, f, w):
+    """Multi-Krum: x~_i = full_average of the |V| - F values of least Krum score."""
+    return Filtered(full_average(multi_krum(V, X, f), X, w))
+
+
+def geomed_filt(X, Y, V, f, w):
+    """Geometric median (smoothed Weiszfeld, RFA): x~_i = geometric_median(N_i^in ∪ {v_i}, X_i)."""
+    return Filtered(geometric_median(V, X))
+
+
+def cclip_filt(X, Y, V, f, w):
+    """Centred clipping: ``CCLIP_ITERATIONS`` uniform clipped steps from the own value, tau_i = clip_radius."""
+    v, tau = X[..., 0], clip_radius(V, X, f)
+    for _ in range(CCLIP_ITERATIONS):
+        v = clipped_step(V, X, v, tau)
+    return Filtered(v)
+
+
+def scclip_filt(X, Y, V, f, w):
+    """Self-centred clipping (ClippedGossip): x~_i = sum_j w_ij (x_i + clip(x_j - x_i, tau_i)), tau_i = clip_radius."""
+    return Filtered(clipped_step(V, X, X[..., 0], clip_radius(V, X, f), w))
+
+
+def ios_filt(X, Y, V, f, w):
+    """IOS: F times drop the value farthest from the weighted mean, then x~_i = the weighted mean of the rest."""
+    weights = slot_weights(w, V)
+    return Filtered(full_average(ios_keep(V, X, f, weights), X, weights))
+
+
+def _majority_degree(d: int, f: int) -> int:
+    return 2 * f
+
+
+def _krum_degree(d: int, f: int) -> int:
+    return 2 * f + 2
 
 
 def _trim_degree(d: int, f: int) -> int:
@@ -189,8 +252,26 @@ ALGORITHMS: dict[str, Algorithm] = {
         _gamma_one,
         "c*",
     ),
+    **{
+        name: Algorithm(name, filt, False, degree, condition)
+        for name, filt, degree, condition in (
+            ("cwmed", cwmed_filt, _majority_degree, "the coordinate-wise median needs |N_i^in| >= 2F = {two_f}"),
+            ("krum", krum_filt, _krum_degree, "Krum needs n_i >= 2F + 3 values, i.e. |N_i^in| >= 2F + 2 = {need}"),
+            (
+                "multikrum",
+                multikrum_filt,
+                _krum_degree,
+                "Multi-Krum needs n_i >= 2F + 3 values, i.e. |N_i^in| >= 2F + 2 = {need}",
+            ),
+            ("geomed", geomed_filt, _majority_degree, "the geometric median needs |N_i^in| >= 2F = {two_f}"),
+            ("cclip", cclip_filt, _majority_degree, "centred clipping needs |N_i^in| >= 2F = {two_f}"),
+            ("scclip", scclip_filt, _majority_degree, "self-centred clipping needs |N_i^in| >= 2F = {two_f}"),
+            ("ios", ios_filt, _majority_degree, "IOS needs |N_i^in| >= 2F = {two_f}"),
+        )
+    },
 }
-"""The algorithms by name, each with its filter and the paper's facts about it."""
+"""The algorithms by name, each with its filter and the paper's facts about it (the aggregators of the wider field,
+``redgraf_env.aggregators``, with no R*: the paper's theorem does not cover them)."""
 
 
 def get_algorithm(name: str) -> Algorithm:

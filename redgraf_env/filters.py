@@ -177,13 +177,13 @@ drawn afresh per slot and call, see ``random_weights``) or None (uniform weights
 
 def _average(keep: np.ndarray, X: np.ndarray, w: Weights) -> np.ndarray:
     """Weighted mean of X (..., d, M) over ``keep`` (..., k, M) (k = 1 or d) with weights ``w``."""
-    keep = _rows(keep, 2)
+    shape, keep = keep.shape, _rows(keep, 2)
     if w is None:
         w = np.ones((1, 1, 1))
     elif isinstance(w, np.random.Generator):
         w = random_weights(w, keep.shape)  # one per slot, used where kept: cheaper than counting the kept ones
     else:
-        w = _rows(np.broadcast_to(np.asarray(w, dtype=float), keep.shape), 2)
+        w = _rows(np.broadcast_to(np.asarray(w, dtype=float), shape), 2)
     return _weighted_mean(_rows(np.asarray(X, dtype=float), 2), keep, w).reshape(X.shape[:-1])
 
 

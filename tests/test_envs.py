@@ -412,7 +412,7 @@ def test_truncation_after_horizon():
         (dict(reward="sum"), "reward"),
         (dict(infos=("bogus",)), "infos"),
         (dict(scenario_options={"horizon": 5}), "scenario_options"),
-        (dict(algorithm="krum"), "krum"),
+        (dict(algorithm="bulyan"), "bulyan"),
         (dict(robustness_check="maybe"), "robustness_check"),
     ],
 )
