@@ -58,10 +58,21 @@ def convergence_figure(
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    return save_figure(fig, path)
+
+
+def save_figure(fig, path: Path, dpi: int = 110, bbox_inches: str | None = None) -> Path:
+    """Write ``fig`` as a PNG atomically (``redgraf_env.io.atomic_write``) and close it."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from redgraf_env.io import atomic_write
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches=bbox_inches)
     plt.close(fig)
-    return path
+    return atomic_write(path, buf.getvalue())
 
 
 def render_game(game, state, b: int = 0) -> np.ndarray:

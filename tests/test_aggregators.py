@@ -134,3 +134,19 @@ def test_simulator_runs_each_aggregator_on_hostile_messages(name, value):
         state, _ = sim.step(state, Messages(hostile), rng)
     regular = state.x[sim.net.regular]
     assert np.isfinite(regular).all() and np.abs(regular).max() < 1e6
+
+
+def test_compare_command_ranks_the_algorithms(tmp_path):
+    from redgraf_env.train.cli import main
+
+    js, plot = tmp_path / "c.json", tmp_path / "plots"
+    args = ["compare", "--algorithms", "cwtm,krum,dgd", "--attack", "none,random,dissensus", "--episodes", "2"]
+    assert main([*args, "--steps", "40", "--json", str(js), "--plot", str(plot)]) == 0
+    import json
+
+    payload = json.loads(js.read_text())
+    rows = payload["algorithms"]
+    worst = {a: max(r["attacks"].values()) for a, r in rows.items()}
+    assert payload["ranking"] == sorted(worst, key=worst.get) and payload["ranking"][-1] == "dgd"  # unfiltered: last
+    assert all(rows[a]["worst"] == worst[a] for a in rows) and rows["krum"]["bound"] == "no bound"
+    assert (plot / "compare.png").stat().st_size > 0

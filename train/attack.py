@@ -19,6 +19,7 @@ from rich.table import Table
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, evaluate, strength
 from redgraf_env.instance import resolve_scenario
+from redgraf_env.plotting import save_figure
 from redgraf_env.rollout import TAIL
 from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
@@ -124,10 +125,7 @@ def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, to
     axes[1].legend(fontsize=7, ncol=2)
     fig.suptitle(f"{algorithm}: attacks" + ("" if np.isfinite(R) else " (R* does not apply here)"))
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def attack_command(

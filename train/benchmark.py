@@ -21,6 +21,7 @@ from redgraf_env import benchmark as bm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import RESIDUAL_BASES, EnvOptions, make_game
 from redgraf_env.io import atomic_write, to_json
+from redgraf_env.plotting import save_figure
 from redgraf_env.tasks import TASKS, get_task
 
 PACKAGE_REFERENCE = Path(__file__).resolve().parents[1] / "redgraf_env" / "data" / bm.REFERENCE_FILE
@@ -371,7 +372,7 @@ def benchmark_figures(payload: dict, matrices: dict[str, np.ndarray], out: Path)
     fig, _ = plot_utils.plot_interval_estimates(
         points, cis, ["IQM", "Optimality gap"], algorithms=algos, row_height=0.6, xlabel_y_coordinate=-0.6 / len(algos)
     )
-    paths.append(_save(fig, out / "intervals.png"))
+    paths.append(save_figure(fig, out / "intervals.png", bbox_inches="tight"))
     top = max(1.5, max(float(m.max()) for m in matrices.values()))
     taus = np.linspace(min(0.0, min(float(m.min()) for m in matrices.values())), top, 61)
     profiles, bands = performance_profile(matrices, taus)
@@ -380,7 +381,7 @@ def benchmark_figures(payload: dict, matrices: dict[str, np.ndarray], out: Path)
     ax.legend(ax.get_lines()[: len(algos)], algos, loc="upper right")
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
     ax.set_title("performance profiles (1 = strongest reference attack)")
-    paths.append(_save(fig, out / "profiles.png"))
+    paths.append(save_figure(fig, out / "profiles.png", bbox_inches="tight"))
     pairs = {
         f"{x},{y}": payload["probability_of_improvement"][f"{x},{y}"]
         for i, x in enumerate(algos)
@@ -390,20 +391,10 @@ def benchmark_figures(payload: dict, matrices: dict[str, np.ndarray], out: Path)
         fig = plot_utils.plot_probability_of_improvement(
             {k: v["p"] for k, v in pairs.items()}, {k: np.array(v["ci"]) for k, v in pairs.items()}
         )
-        paths.append(_save(fig if hasattr(fig, "savefig") else fig.figure, out / "improvement.png"))
+        paths.append(
+            save_figure(fig if hasattr(fig, "savefig") else fig.figure, out / "improvement.png", bbox_inches="tight")
+        )
     return paths
-
-
-def _save(fig, path: Path) -> Path:
-    """Write the figure as PNG atomically and close it."""
-    import io
-
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write(path, buf.getvalue())
 
 
 def benchmark_command(args) -> dict:

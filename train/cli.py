@@ -140,7 +140,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
     check_writable(getattr(args, "json_path", None), "--json")
     if args.command == "graph":
         check_writable(args.plot, "--plot")
-    for name in ("out", "trace") + (("plot",) if args.command == "attack" else ()):
+    for name in ("out", "trace") + (("plot",) if args.command in ("attack", "compare") else ()):
         folder = getattr(args, name, None)
         if folder is not None and folder.exists() and not folder.is_dir():
             raise ConfigurationError(f"--{name} {folder} is a file; give a folder")
@@ -221,6 +221,20 @@ def build_parser() -> argparse.ArgumentParser:
     att.add_argument("--plot", type=Path, default=None, help="folder for attacks_<algorithm>.png")
     _instance(att)
     _allow_weak_graph(att)
+
+    cmp = sub.add_parser("compare", help="every algorithm x the attack library on one instance: the most robust first")
+    cmp.add_argument("--algorithms", type=_names, default=None, help="default: every algorithm")
+    cmp.add_argument("--attack", default="all", help="comma-separated attack names, or 'all'")
+    cmp.add_argument("--scenario", default="paper")
+    cmp.add_argument("--episodes", type=_count(1), default=16)
+    cmp.add_argument("--steps", type=_count(1), default=300)
+    cmp.add_argument("--seed", type=_count(0), default=44, help="instance and evaluation seed")
+    cmp.add_argument("--learned", type=_count(0), default=0, help="also train a PPO attacker of N steps per algorithm")
+    cmp.add_argument("--out", type=Path, default=Path("runs/compare"), help="folder of the learned attackers' runs")
+    cmp.add_argument("--json", type=Path, default=None, dest="json_path")
+    cmp.add_argument("--plot", type=Path, default=None, help="folder for compare.png")
+    _instance(cmp)
+    _allow_weak_graph(cmp)
 
     tun = sub.add_parser("tune", help="Optuna search over an SB3 algorithm's hyperparameters on one benchmark task")
     tun.add_argument("--task", required=True, type=_task_names, help="a task id or name")
@@ -393,6 +407,23 @@ def main(argv: list[str] | None = None) -> int:
                 args.seed,
                 json_path=args.json_path,
                 plot=args.plot,
+                robustness_check=args.robustness_check,
+                instance=args.instance,
+            )
+        elif args.command == "compare":
+            from redgraf_env.train.compare import compare
+
+            compare(
+                args.algorithms,
+                args.attack,
+                args.scenario,
+                args.episodes,
+                args.steps,
+                args.seed,
+                json_path=args.json_path,
+                plot=args.plot,
+                learned=args.learned,
+                out=args.out,
                 robustness_check=args.robustness_check,
                 instance=args.instance,
             )

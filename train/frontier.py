@@ -18,6 +18,7 @@ from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.io import atomic_write, to_json
+from redgraf_env.plotting import save_figure
 from redgraf_env.scenario import make_scenario
 
 FIELDS = (
@@ -67,9 +68,7 @@ def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Pa
     axes[-1][0].legend(fontsize=7)
     fig.suptitle("tightness frontier (missing points: the bound does not apply)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _markdown(points: list[dict], algorithms: list[str], budget: str, seed: int) -> str:

@@ -51,10 +51,9 @@ def graph_report(
         table.add_row(alg.name, str(need), mark, alg.robustness_condition)
     console.print(table)
     if plot is not None:
-        from redgraf_env.plotting import network_figure
+        from redgraf_env.plotting import network_figure, save_figure
 
-        plot.parent.mkdir(parents=True, exist_ok=True)
-        network_figure(sc, title=f"{scenario} graph, seed {seed}: {exact}-robust").savefig(plot, dpi=120)
+        save_figure(network_figure(sc, title=f"{scenario} graph, seed {seed}: {exact}-robust"), plot, dpi=120)
         console.print(f"wrote {plot}")
     payload = {
         "scenario": scenario,

@@ -28,6 +28,7 @@ from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, ver
 from redgraf_env.game import RESIDUAL_BASES
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
+from redgraf_env.plotting import save_figure
 from redgraf_env.scenario import Scenario
 from redgraf_env.statistics import seed_statistics
 from redgraf_env.theory import analyse
@@ -227,9 +228,7 @@ def tightness_figure(report: dict, path: Path) -> Path:
         ax.set_title(f"{alg}: strongest {r['strongest']}", fontsize=9)
         ax.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _vs(r: dict, attack: str) -> str:

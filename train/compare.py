@@ -1,0 +1,148 @@
+"""``redgraf compare``: every algorithm against the attack library on one instance, so that "which aggregator is most
+robust here?" has a one-command answer.
+
+Each (algorithm, attack) is evaluated with the library's protocol (``redgraf_env.evaluation``: steady max_i
+||x_i - x*||, the mean over the last 10% of the steps, then over the episodes, every attack on the same x[0] and weight
+streams). An algorithm's robustness is its worst case over the attacks (lower is more robust); the table ranks by it
+and also gives the attack-free figure (``none``), the paper's random attack and, where the paper's theorem covers the
+algorithm, the a-priori R* ("no bound" where it does not, "n/a here" where its assumptions fail on the instance). With ``learned`` > 0 a PPO attacker (``redgraf train``, the residual default
+over the algorithm's strongest formula attack) is trained per algorithm and joins the attacks.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from redgraf_env.train.attack import attack_names, run_attacks
+from redgraf_env.train.output import make_console, write_json
+from rich.console import Console
+from rich.table import Table
+
+from redgraf_env.algorithms import ALGORITHMS, get_algorithm
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.evaluation import evaluate
+from redgraf_env.instance import resolve_scenario
+from redgraf_env.plotting import save_figure
+from redgraf_env.theory import analyse
+
+
+def compare(
+    algorithms: list[str] | None = None,
+    attacks: str = "all",
+    scenario: str = "paper",
+    episodes: int = 16,
+    steps: int = 300,
+    seed: int = 44,
+    json_path: Path | None = None,
+    plot: Path | None = None,
+    learned: int = 0,
+    out: Path = Path("runs/compare"),
+    robustness_check: str = "strict",
+    instance: Path | None = None,
+    console: Console | None = None,
+) -> dict:
+    """The comparison (module docstring); returns the JSON payload {"algorithms": {name: {...}}, "ranking": [...]}."""
+    console = console or make_console()
+    algorithms = list(ALGORITHMS) if algorithms is None else algorithms
+    names = attack_names(attacks)
+    rows = {}
+    for alg in algorithms:
+        sc = resolve_scenario(scenario, seed, instance, algorithm=alg, robustness_check=robustness_check)
+        results = run_attacks(sc, alg, names, episodes, steps, seed, console)
+        figures = {name: ev.mean("max_dist") for name, ev in results.items()}
+        if learned:
+            figures["learned"] = _learned(sc, alg, figures, learned, episodes, steps, seed, out, console, instance)
+        worst = max(figures, key=figures.get)
+        theory = analyse(sc, alg)
+        rows[alg] = {
+            "worst": figures[worst],
+            "worst_attack": worst,
+            "none": figures.get("none"),
+            "random": figures.get("random"),
+            "R_star_bound": theory.R_star_bound,
+            "bound": "no bound" if get_algorithm(alg).gamma is None else "n/a here",
+            "attacks": figures,
+        }
+    ranking = sorted(rows, key=lambda a: rows[a]["worst"])
+    payload = {
+        "scenario": scenario,
+        "instance": None if instance is None else str(instance),
+        "seed": seed,
+        "episodes": episodes,
+        "steps": steps,
+        "metric": "steady max_i ||x_i - x*||",
+        "ranking": ranking,
+        "algorithms": rows,
+    }
+    console.print(_table(payload))
+    if plot is not None:
+        console.print(f"wrote {compare_figure(payload, plot / 'compare.png')}")
+    write_json(json_path, payload, console)
+    return payload
+
+
+def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, instance) -> float:
+    """A PPO attacker of ``timesteps`` steps against ``alg`` (residual over its strongest formula attack)."""
+    from redgraf_env.agents import load
+    from redgraf_env.train.train import eval_every, train
+
+    from redgraf_env.game import RESIDUAL_BASES
+
+    base = max((n for n in RESIDUAL_BASES if n in figures), key=figures.get, default=None)
+    if base is None:
+        raise ConfigurationError("--learned needs at least one formula attack among --attack (e.g. all)")
+    folder = out / alg
+    train(
+        alg,
+        "ppo",
+        sc.name,
+        timesteps,
+        seed=0,
+        out=folder,
+        instance_seed=sc.seed,
+        instance=instance,
+        progress_bar=False,
+        console=console,
+        overrides=[f"env.base_attack={base}", eval_every(timesteps)],
+        overwrite=True,
+    )
+    return evaluate(sc, alg, load(folder), episodes, steps, seed).mean("max_dist")
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3g}"
+
+
+def _table(payload: dict) -> Table:
+    table = Table(title=f"{payload['scenario']}: {payload['metric']} by algorithm (ranked: most robust first)")
+    for col in ("#", "algorithm", "worst case", "by", "none", "random", "R* (a priori)"):
+        table.add_column(col, justify="right", no_wrap=True)
+    for rank, alg in enumerate(payload["ranking"], 1):
+        r = payload["algorithms"][alg]
+        bound = _fmt(r["R_star_bound"]) if r["R_star_bound"] is not None else r["bound"]
+        table.add_row(str(rank), alg, _fmt(r["worst"]), r["worst_attack"], _fmt(r["none"]), _fmt(r["random"]), bound)
+    return table
+
+
+def compare_figure(payload: dict, path: Path) -> Path:
+    """A heat map of log10 steady max_i ||x_i - x*|| (algorithms ranked as the table x attacks), each cell labelled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    algs = payload["ranking"]
+    attacks = list(payload["algorithms"][algs[0]]["attacks"])
+    grid = np.array([[payload["algorithms"][a]["attacks"][k] for k in attacks] for a in algs])
+    fig, ax = plt.subplots(figsize=(1.0 + 0.62 * len(attacks), 1.2 + 0.42 * len(algs)))
+    image = ax.imshow(np.log10(grid), cmap="magma_r", aspect="auto")
+    for (i, j), v in np.ndenumerate(grid):
+        dark = image.norm(np.log10(v)) > 0.55
+        ax.text(j, i, f"{v:.2g}", ha="center", va="center", fontsize=7, color="w" if dark else "k")
+    ax.set_xticks(range(len(attacks)), attacks, rotation=60, ha="right", fontsize=8)
+    ax.set_yticks(range(len(algs)), algs, fontsize=8)
+    fig.colorbar(image, ax=ax, label=r"$\log_{10}$ steady $\max_i \|x_i - x^*\|$")
+    ax.set_title(f"{payload['scenario']}: every algorithm x every attack (rows: most robust first)", fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, path)
