@@ -8,6 +8,7 @@ all randomness flows from one seed.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,6 +75,42 @@ def circulant_graph(n: int, offsets: tuple[int, ...] | int) -> Graph:
     for o in offs:
         a[idx, (idx + o) % n] = True
     return _undirected(a)
+
+
+def torus_graph(n: int, k: int = 1) -> Graph:
+    """The side x side torus grid (n = side^2), node (r, c) linked to every node within Chebyshev distance k (wrapping
+    around): k = 1 gives the 8 neighbours of the Moore neighbourhood. Every cut is local, so robustness is low."""
+    side = math.isqrt(n)
+    if side * side != n or not 1 <= k < side / 2:
+        raise ConfigurationError(f"a torus needs n = side^2 and 1 <= k < side / 2, got n = {n}, k = {k}")
+    r, c = np.divmod(np.arange(n), side)
+    dr = np.abs(r[:, None] - r[None, :])
+    dc = np.abs(c[:, None] - c[None, :])
+    return Graph(np.maximum(np.minimum(dr, side - dr), np.minimum(dc, side - dc)) <= k)
+
+
+def two_cliques_graph(n: int, bridges: int) -> Graph:
+    """Two cliques on nodes [0, n/2) and [n/2, n) joined by ``bridges`` disjoint edges (i, n/2 + i): the bottleneck
+    of the decentralised-learning literature (ClippedGossip's ``dissensus`` attack matters most there)."""
+    half = n // 2
+    if n % 2 or not 1 <= bridges <= half:
+        raise ConfigurationError(f"two cliques need an even n and 1 <= bridges <= n/2, got n = {n}, {bridges}")
+    side = np.arange(n) < half
+    a = side[:, None] == side[None, :]
+    idx = np.arange(bridges)
+    a[idx, half + idx] = True
+    return _undirected(a)
+
+
+def dumbbell_graph(n: int, bridge: int) -> Graph:
+    """Two cliques of (n - bridge) / 2 nodes and ``bridge`` bridge nodes (the last ones), each linked to every node:
+    the cliques talk only through the bridge, so with the bridge Byzantine the regular graph is disconnected."""
+    if (n - bridge) % 2 or not 1 <= bridge < n - 2:
+        raise ConfigurationError(f"a dumbbell needs n - bridge even and >= 2, got n = {n}, bridge = {bridge}")
+    half = (n - bridge) // 2
+    group = np.minimum(np.arange(n) // half, 2)  # 0, 1: the cliques; 2: the bridge
+    a = (group[:, None] == group[None, :]) | (group[:, None] == 2) | (group[None, :] == 2)
+    return Graph(a)
 
 
 def erdos_renyi_graph(n: int, p: float, rng: np.random.Generator, directed: bool = False) -> Graph:

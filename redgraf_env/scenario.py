@@ -1,7 +1,7 @@
 """Scenarios: a graph, a Byzantine set, local functions, F, the step size alpha and the initial states.
 
 Everything is drawn from one seed through independent child streams (graph, Byzantine set, functions), so changing
-one ingredient's options never changes the others. Three named scenarios:
+one ingredient's options never changes the others. The named scenarios:
 
 - ``paper``: the experiment of Section 6 (N = 40, d = 2, F = 2, the 11-robust construction with extra edges,
   the "Q-general" quadratics, alpha = 0.04, 300 steps, x_i[0] ~ U(-20, 20)^d, y_i[0] = x_i*).
@@ -11,6 +11,15 @@ one ingredient's options never changes the others. Three named scenarios:
 - ``tight``: chosen from ``redgraf frontier`` (docs/stress_science.md): the same graph, eigenvalues of Q_i in
   [1, TIGHT_KAPPA] and alpha = TIGHT_FRACTION / L~, where R* applies to SDFD, SDMMFD and RVO and the strongest attack
   moves the states well beyond the attack-free floor.
+
+Bottleneck topologies (the paper's functions and step size; ``redgraf graph`` certifies their robustness, and every
+command refuses them for a filter whose graph condition fails unless ``--allow-weak-graph``):
+
+- ``ring``: the circulant ring, each node linked to the 2 nearest on each side, F = 1.
+- ``torus``: the 6 x 6 torus grid with Moore neighbourhoods (8 neighbours), F = 2.
+- ``two_cliques``: two 20-cliques joined by 2 edges, F = 2, the Byzantine set placed greedily.
+- ``dumbbell``: two 19-cliques that talk only through 2 bridge nodes, which are the Byzantine ones: the regular graph
+  is disconnected, so no filter can reach consensus.
 """
 
 from __future__ import annotations
@@ -28,7 +37,18 @@ from redgraf_env.geometry import min_enclosing_ball
 
 FROM_DATA = "data"
 """The ``graph`` and ``functions`` of a spec whose instance was given as data (``redgraf_env.instance``), not drawn."""
-GRAPHS = ("paper", "complete", "preferential", "preferential_directed", "circulant", "erdos_renyi", FROM_DATA)
+GRAPHS = (
+    "paper",
+    "complete",
+    "preferential",
+    "preferential_directed",
+    "circulant",
+    "erdos_renyi",
+    "torus",
+    "two_cliques",
+    "dumbbell",
+    FROM_DATA,
+)
 FUNCTIONS = ("paper", "isotropic", FROM_DATA)
 
 
@@ -36,7 +56,8 @@ FUNCTIONS = ("paper", "isotropic", FROM_DATA)
 class ScenarioSpec:
     """Recipe for a scenario; ``build(seed)`` draws an instance.
 
-    graph: one of GRAPHS. ``graph_r`` is r for ``paper`` / ``preferential*`` and the half-degree k for ``circulant``;
+    graph: one of GRAPHS. ``graph_r`` is r for ``paper`` / ``preferential*``, the half-degree k for ``circulant``, the
+    Chebyshev radius for ``torus``, the number of bridge edges for ``two_cliques`` and of bridge nodes for ``dumbbell``;
     ``graph_p`` is the extra-edge probability of ``paper`` or the edge probability of ``erdos_renyi``.
     byzantine: explicit Byzantine node list, or None for the greedy F-local placement (at most ``max_byzantine``).
     kappa: the ``isotropic`` family's conditioning, eigenvalues of Q_i drawn in [1, kappa].
@@ -97,6 +118,12 @@ class ScenarioSpec:
                 )
             case "circulant":
                 return graphs.circulant_graph(self.n, self.graph_r)
+            case "torus":
+                return graphs.torus_graph(self.n, self.graph_r)
+            case "two_cliques":
+                return graphs.two_cliques_graph(self.n, self.graph_r)
+            case "dumbbell":
+                return graphs.dumbbell_graph(self.n, self.graph_r)
             case _:
                 return graphs.erdos_renyi_graph(self.n, self.graph_p, rng)
 
@@ -135,6 +162,11 @@ SCENARIOS: dict[str, ScenarioSpec] = {
     "paper": ScenarioSpec(),
     "isotropic": ScenarioSpec(name="isotropic", functions="isotropic", alpha=0.8),
     "tight": ScenarioSpec(name="tight", functions="isotropic", kappa=TIGHT_KAPPA, alpha_fraction=TIGHT_FRACTION),
+    # bottleneck topologies, the paper's functions and step: where the filters' graph conditions fail
+    "ring": ScenarioSpec(name="ring", graph="circulant", graph_r=2, F=1),
+    "torus": ScenarioSpec(name="torus", n=36, graph="torus", graph_r=1),
+    "two_cliques": ScenarioSpec(name="two_cliques", graph="two_cliques", graph_r=2),
+    "dumbbell": ScenarioSpec(name="dumbbell", graph="dumbbell", graph_r=2, byzantine=(38, 39)),
 }
 
 

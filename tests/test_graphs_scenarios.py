@@ -114,3 +114,29 @@ def test_unknown_options_are_explained():
         make_scenario("paper", seed=0, bogus=1)
     with pytest.raises(ConfigurationError, match="unknown algorithm"):
         make_scenario("paper", seed=0, algorithm="median")
+
+
+def test_bottleneck_topologies():
+    from redgraf_env.graphs import dumbbell_graph, torus_graph, two_cliques_graph
+
+    torus = torus_graph(36, 1)
+    assert torus.undirected and (torus.in_degree == 8).all()
+    assert set(torus.in_neighbours(0)) == {1, 5, 6, 7, 11, 30, 31, 35}  # (0, 0)'s Moore neighbours, wrapped
+    two = two_cliques_graph(40, 2)
+    assert two.undirected and two.adjacency.sum() == 2 * (2 * 20 * 19 // 2 + 2)
+    assert two.adjacency[0, 20] and two.adjacency[1, 21] and not two.adjacency[2, 22]
+    bell = dumbbell_graph(40, 2)
+    assert (bell.in_degree[:38] == 18 + 2).all() and (bell.in_degree[38:] == 39).all()
+    assert not bell.adjacency[:19, 19:38].any()  # the cliques meet only through the bridge
+    sc = make_scenario("dumbbell", 44, robustness_check="off")
+    assert list(np.flatnonzero(sc.byzantine)) == [38, 39]
+    regular = sc.graph.adjacency[np.ix_(sc.regular, sc.regular)]
+    reach = np.eye(38, dtype=bool)
+    for _ in range(38):
+        reach = reach | (reach.astype(int) @ regular.astype(int) > 0)
+    assert not reach.all()  # the regular graph is disconnected
+    with pytest.raises(ConfigurationError, match="robust"):
+        make_scenario("two_cliques", 44, algorithm="cwtm")
+    for bad in (lambda: torus_graph(35), lambda: two_cliques_graph(41, 1), lambda: dumbbell_graph(41, 2)):
+        with pytest.raises(ConfigurationError):
+            bad()

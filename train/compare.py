@@ -6,7 +6,9 @@ Each (algorithm, attack) is evaluated with the library's protocol (``redgraf_env
 streams). An algorithm's robustness is its worst case over the attacks (lower is more robust); the table ranks by it
 and also gives the attack-free figure (``none``), the paper's random attack and, where the paper's theorem covers the
 algorithm, the a-priori R* ("no bound" where it does not, "n/a here" where its assumptions fail on the instance). With ``learned`` > 0 a PPO attacker (``redgraf train``, the residual default
-over the algorithm's strongest formula attack) is trained per algorithm and joins the attacks.
+over the algorithm's strongest formula attack) is trained per algorithm and joins the attacks. An algorithm whose graph
+condition fails on the instance (its in-degree condition, or the robustness the theory assumes unless
+``--allow-weak-graph``) is reported as skipped, with the condition.
 """
 
 from __future__ import annotations
@@ -46,9 +48,14 @@ def compare(
     console = console or make_console()
     algorithms = list(ALGORITHMS) if algorithms is None else algorithms
     names = attack_names(attacks)
-    rows = {}
+    rows, skipped = {}, {}
     for alg in algorithms:
-        sc = resolve_scenario(scenario, seed, instance, algorithm=alg, robustness_check=robustness_check)
+        try:
+            sc = resolve_scenario(scenario, seed, instance, algorithm=alg, robustness_check=robustness_check)
+        except ConfigurationError as err:  # its graph condition fails here: reported, not run
+            skipped[alg] = str(err)
+            console.print(f"[yellow]{alg} skipped[/]: {err}")
+            continue
         results = run_attacks(sc, alg, names, episodes, steps, seed, console)
         figures = {name: ev.mean("max_dist") for name, ev in results.items()}
         if learned:
@@ -64,6 +71,8 @@ def compare(
             "bound": "no bound" if get_algorithm(alg).gamma is None else "n/a here",
             "attacks": figures,
         }
+    if not rows:
+        raise ConfigurationError(f"no algorithm can run on {scenario}: {skipped}")
     ranking = sorted(rows, key=lambda a: rows[a]["worst"])
     payload = {
         "scenario": scenario,
@@ -74,6 +83,7 @@ def compare(
         "metric": "steady max_i ||x_i - x*||",
         "ranking": ranking,
         "algorithms": rows,
+        "skipped": skipped,
     }
     console.print(_table(payload))
     if plot is not None:
@@ -122,6 +132,8 @@ def _table(payload: dict) -> Table:
         r = payload["algorithms"][alg]
         bound = _fmt(r["R_star_bound"]) if r["R_star_bound"] is not None else r["bound"]
         table.add_row(str(rank), alg, _fmt(r["worst"]), r["worst_attack"], _fmt(r["none"]), _fmt(r["random"]), bound)
+    for alg, why in payload["skipped"].items():
+        table.add_row("-", alg, "skipped", why.split(";")[0][:60], "", "", "")
     return table
 
 
