@@ -22,6 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.algorithms import ALGORITHMS, get_algorithm
+from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
 from redgraf_env.instance import resolve_scenario
@@ -51,7 +52,8 @@ def compare(
     rows, skipped = {}, {}
     for alg in algorithms:
         try:
-            sc = resolve_scenario(scenario, seed, instance, algorithm=alg, robustness_check=robustness_check)
+            sc = resolve_scenario(scenario, seed, instance)
+            rob = check_setup(sc, alg, robustness_check)
         except ConfigurationError as err:  # its graph condition fails here: reported, not run
             skipped[alg] = str(err)
             console.print(f"[yellow]{alg} skipped[/]: {err}")
@@ -61,14 +63,15 @@ def compare(
         if learned:
             figures["learned"] = _learned(sc, alg, figures, learned, episodes, steps, seed, out, console, instance)
         worst = max(figures, key=figures.get)
-        theory = analyse(sc, alg)
+        theory, facts = analyse(sc, alg), get_algorithm(alg)
+        assumed = rob is None or rob.holds(facts.robustness_needed(sc.d, sc.F)) is True  # the graph the theorem needs
         rows[alg] = {
             "worst": figures[worst],
             "worst_attack": worst,
             "none": figures.get("none"),
             "random": figures.get("random"),
-            "R_star_bound": theory.R_star_bound,
-            "bound": "no bound" if get_algorithm(alg).gamma is None else "n/a here",
+            "R_star_bound": theory.R_star_bound if assumed else None,
+            "bound": "no bound" if facts.gamma is None else "n/a here",
             "attacks": figures,
         }
     if not rows:
