@@ -187,3 +187,14 @@ def test_tune_two_workers_share_a_study(tmp_path):
     assert "env" not in tuned and load_config("ppo", out / "tuned.yaml")["hyperparams"] == tuned["hyperparams"]
     with pytest.raises(SystemExit, match="another run or study"):
         main([*args[:-2], "--storage", f"sqlite:///{tmp_path / 'other.db'}"])
+
+
+def test_ray_engines_explain_a_missing_extra():
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is not None:
+        pytest.skip("Ray is installed here (tests/test_ray.py runs it)")
+    with pytest.raises(SystemExit, match="ray extra"):
+        main(["train", "--engine", "rllib", "--task", "CWTM-paper-v1"])
+    with pytest.raises(SystemExit, match="--task"):
+        main(["train", "--engine", "rllib"])

@@ -21,12 +21,24 @@ from redgraf_env.train.output import make_console
 from rich.console import Console
 
 from redgraf_env import benchmark as bm
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.tasks import get_task
 
 POLICY = "byzantine"
 """The one RLlib policy every Byzantine agent maps to (parameter sharing)."""
+
+
+def _require_ray() -> None:
+    """A ConfigurationError saying how to install the ``ray`` extra when Ray (or RLlib) is missing."""
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None or importlib.util.find_spec("ray.rllib") is None:
+        raise ConfigurationError(
+            "Ray Tune and RLlib come with the ray extra, which pins gymnasium 1.2.2 and so lives in its own "
+            'environment: bash scripts/setup.sh ray (then use .venv-ray/bin/redgraf), or pip install -e ".[ray]"'
+        )
 
 
 def _init(address: str | None, num_cpus: int | None = None) -> None:
@@ -95,6 +107,7 @@ def rllib_train(
     """Train RLlib PPO for ``iterations`` iterations of ``batch`` env steps on ``task`` (one env per runner, the
     driver only), save its checkpoint in ``out/checkpoint`` and score it (``redgraf_env.benchmark``); the summary
     (per-iteration episode returns, raw and normalised score) goes to ``out/summary.json``."""
+    _require_ray()
     import ray
     import torch
     from ray.rllib.algorithms.ppo import PPOConfig
