@@ -480,4 +480,5 @@ class Honest(Attack):
 
 
 def _all_regular(s: Scenario) -> Scenario:
-    return replace(s, byzantine=np.zeros_like(s.byzantine))
+    """The same instance with every node regular (a spec that names its Byzantine set names none)."""
+    return replace(s, spec=replace(s.spec, byzantine=None), byzantine=np.zeros_like(s.byzantine))

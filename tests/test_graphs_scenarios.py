@@ -135,6 +135,12 @@ def test_bottleneck_topologies():
     for _ in range(38):
         reach = reach | (reach.astype(int) @ regular.astype(int) > 0)
     assert not reach.all()  # the regular graph is disconnected
+    from redgraf_env.agents import make_attack
+
+    from redgraf_env.rollout import rollout
+
+    run = rollout(Simulator([sc], "dgd"), make_attack("none"), 3, rng())  # honest twins of a named Byzantine set
+    assert np.isfinite(run.metrics["max_dist"]).all()
     with pytest.raises(ConfigurationError, match="robust"):
         make_scenario("two_cliques", 44, algorithm="cwtm")
     for bad in (lambda: torus_graph(35), lambda: two_cliques_graph(41, 1), lambda: dumbbell_graph(41, 2)):
