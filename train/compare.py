@@ -141,7 +141,8 @@ def _table(payload: dict) -> Table:
 
 
 def compare_figure(payload: dict, path: Path) -> Path:
-    """A heat map of log10 steady max_i ||x_i - x*|| (algorithms ranked as the table x attacks), each cell labelled."""
+    """A heat map of log10 steady max_i ||x_i - x*|| (algorithms ranked as the table x attacks), each cell labelled,
+    the colours capped at the 90th percentile of the cells."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -151,13 +152,15 @@ def compare_figure(payload: dict, path: Path) -> Path:
     attacks = list(payload["algorithms"][algs[0]]["attacks"])
     grid = np.array([[payload["algorithms"][a]["attacks"][k] for k in attacks] for a in algs])
     fig, ax = plt.subplots(figsize=(1.0 + 0.62 * len(attacks), 1.2 + 0.42 * len(algs)))
-    image = ax.imshow(np.log10(grid), cmap="magma_r", aspect="auto")
+    logs = np.log10(grid)
+    top = float(np.percentile(logs, 90))  # a diverging algorithm (DGD) would otherwise wash out every other cell
+    image = ax.imshow(logs, cmap="magma_r", aspect="auto", vmax=top)
     for (i, j), v in np.ndenumerate(grid):
-        dark = image.norm(np.log10(v)) > 0.55
+        dark = image.norm(min(np.log10(v), top)) > 0.55
         ax.text(j, i, f"{v:.2g}", ha="center", va="center", fontsize=7, color="w" if dark else "k")
     ax.set_xticks(range(len(attacks)), attacks, rotation=60, ha="right", fontsize=8)
     ax.set_yticks(range(len(algs)), algs, fontsize=8)
-    fig.colorbar(image, ax=ax, label=r"$\log_{10}$ steady $\max_i \|x_i - x^*\|$")
+    fig.colorbar(image, ax=ax, label=r"$\log_{10}$ steady $\max_i \|x_i - x^*\|$ (capped at the 90th percentile)")
     ax.set_title(f"{payload['scenario']}: every algorithm x every attack (rows: most robust first)", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, path)
