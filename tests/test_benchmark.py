@@ -198,3 +198,15 @@ def test_ray_engines_explain_a_missing_extra():
         main(["train", "--engine", "rllib", "--task", "CWTM-paper-v1"])
     with pytest.raises(SystemExit, match="--task"):
         main(["train", "--engine", "rllib"])
+
+
+def test_wandb_logs_offline_when_installed(tmp_path):
+    import importlib.util
+
+    args = ["train", "--task", "CWTM-paper-v1", "--timesteps", "256", "--out", str(tmp_path / "r"), "--wandb"]
+    if importlib.util.find_spec("wandb") is None:
+        with pytest.raises(SystemExit, match="wandb package"):
+            main([*args, "--no-progress"])
+        return
+    assert main([*args, "--no-progress"]) == 0
+    assert list((tmp_path / "r" / "wandb").glob("offline-run-*/run-*.wandb"))

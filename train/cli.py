@@ -302,6 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine", choices=["sb3", "rllib"], default="sb3", help="rllib: RLlib multi-agent PPO on --task (ray extra)"
     )
     tra.add_argument("--iterations", type=_count(1), default=2, help="with --engine rllib: PPO iterations")
+    tra.add_argument("--wandb", action="store_true", help="also log to Weights & Biases, offline (needs wandb)")
     tra.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/latest")
     tra.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a run")
     tra.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -484,6 +485,7 @@ def main(argv: list[str] | None = None) -> int:
                 robustness_check=args.robustness_check,
                 overwrite=args.overwrite,
                 task=args.task,
+                wandb=args.wandb,
             )
         elif args.command == "stress":
             from redgraf_env.train.stress import stress

@@ -369,6 +369,21 @@ def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None 
 # --- the callback: checkpoints, evaluation, status -----------------------------------------------------------------
 
 
+def _wandb_run(out: Path, config: dict):
+    """An offline Weights & Biases run in ``out/wandb`` that syncs TensorBoard's scalars (ConfigurationError when
+    wandb is not installed: it is optional)."""
+    try:
+        import wandb
+    except ImportError:
+        raise ConfigurationError(
+            "--wandb needs the wandb package (pip install wandb); TensorBoard logs are always written"
+        ) from None
+    (out / "wandb").mkdir(parents=True, exist_ok=True)
+    return wandb.init(
+        project="redgraf-env", name=out.name, dir=str(out), mode="offline", config=config, sync_tensorboard=True
+    )
+
+
 def _progress(console: Console, target: int):
     """A rich progress bar of the run's steps against its total target, ending at the target (SB3 collects whole
     rollouts, so the step count may pass it)."""
@@ -498,6 +513,7 @@ def train(
     overwrite: bool = False,
     task: str | None = None,
     on_evaluation: Callable[[int, dict], None] | None = None,
+    wandb: bool = False,
 ) -> dict[str, Any]:
     """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
 
@@ -512,7 +528,8 @@ def train(
     ``task``: a benchmark task id (``redgraf_env.tasks``) in place of ``algorithm``, ``scenario``, ``instance_seed``
     and the configuration's ``env`` section, which it freezes (recorded as ``task`` and ``env``).
     ``on_evaluation(timesteps, summary)`` is called after each of the callback's evaluations (what it raises stops
-    the run: ``redgraf tune`` prunes trials so)."""
+    the run: ``redgraf tune`` prunes trials so). ``wandb``: also log to Weights & Biases in offline mode (its files
+    in ``out/wandb``, TensorBoard's scalars synced; ``wandb sync`` uploads them later), when wandb is installed."""
     import torch
 
     torch.set_num_threads(1)
@@ -575,7 +592,12 @@ def train(
         )
     else:
         callbacks = [callback, _progress(console, config["timesteps"])] if progress_bar else [callback]
-        model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, tb_log_name="run")
+        tracker = _wandb_run(out, config) if wandb else None
+        try:
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, tb_log_name="run")
+        finally:
+            if tracker is not None:
+                tracker.finish()
         save_checkpoint(out, model, env, off_policy)  # the end state: --resume with a larger target continues here
         save_bundle(out / "final", model, env)
     summary = {
