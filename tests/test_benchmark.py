@@ -86,7 +86,7 @@ def test_reference_figures_are_consistent():
             assert dict(task.env)["base_attack"] == max(RESIDUAL_BASES, key=figures.get)
 
 
-@pytest.mark.parametrize("tid", [t for t in TASKS if not t.startswith("RVO")])
+@pytest.mark.parametrize("tid", list(TASKS))
 def test_frozen_random_figure_reproduces(tid):
     """The dynamics under every task are those its reference figures were computed with (the random attack's figure
     and that of the task's residual base, to 1e-9)."""
