@@ -157,8 +157,9 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
     with pytest.raises(SystemExit, match="another benchmark"):
         main([*args[:-1], "512", "--out", str(out)])
     capsys.readouterr()
-    assert main(["tasks"]) == 0
-    assert "SDMMFD-fresh-v1" in capsys.readouterr().out
+    assert main(["tasks", "--markdown"]) == 0
+    listing = capsys.readouterr().out
+    assert all(f"`{tid}`" in listing for tid in TASKS) and "0.1355 | 0.3672 (stealth)" in listing
 
 
 def test_tune_two_workers_share_a_study(tmp_path):
