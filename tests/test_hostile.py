@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from test_safe_point import hull_residual
 
+from redgraf_env.algorithms import ALGORITHMS
 from redgraf_env.safe_point import safe_extremes_lp, safe_point
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import MESSAGE_LIMIT, Messages, Simulator
@@ -39,7 +40,7 @@ def run_step(algorithm, x, y, msgs, msgs_y, weights):
     return sim, state, nxt, info
 
 
-@pytest.mark.parametrize("algorithm", ["dgd", "cwtm", "sdfd", "sdmmfd", "rvo"])
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))  # the paper's, DGD and the field's aggregators
 @pytest.mark.parametrize("weights", ["random", "uniform"])
 @settings(max_examples=60, deadline=None)
 @given(x=state_arrays, y=state_arrays, msgs=message_arrays, msgs_y=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
@@ -57,9 +58,10 @@ def test_step_never_non_finite(algorithm, weights, x, y, msgs, msgs_y, copy_mask
 
 @settings(max_examples=150, deadline=None)
 @given(x=state_arrays, msgs=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
-def test_cwtm_stays_in_regular_coordinate_range(x, msgs, copy_mask):
+@pytest.mark.parametrize("algorithm", ["cwtm", "cwmed"])
+def test_cwtm_and_median_stay_in_regular_coordinate_range(algorithm, x, msgs, copy_mask):
     msgs = crafted(x, msgs, copy_mask)
-    _, state, _, info = run_step("cwtm", x, x, msgs, None, "random")
+    _, state, _, info = run_step(algorithm, x, x, msgs, None, "random")
     xt = info["x_tilde"][0]
     reg = state.x[0, REGULAR]  # complete graph: every regular node hears every regular node
     lo, hi = reg.min(axis=0), reg.max(axis=0)

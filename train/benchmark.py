@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 from redgraf_env.agents import ATTACKS
-from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.output import claim_folder, make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -175,22 +175,6 @@ STANDARD = {"tasks": None, "algos": ["ppo", "sac", "td3"], "seeds": [0, 1, 2, 3,
 MANIFEST = "benchmark.json"
 
 
-def _open_folder(out: Path, manifest: dict, overwrite: bool) -> None:
-    """A fresh folder, or one holding this very benchmark (its finished runs are reused, unfinished ones resumed);
-    another benchmark's folder is refused unless ``overwrite``, which deletes it first."""
-    import shutil
-
-    path = out / MANIFEST
-    if out.exists() and any(out.iterdir()):
-        same = path.exists() and json.loads(path.read_text()) == manifest
-        if not same:
-            if not overwrite:
-                held = "another benchmark" if path.exists() else "other files"
-                raise ConfigurationError(f"{out} holds {held}: give a fresh --out, or --overwrite to replace it")
-            shutil.rmtree(out)
-    atomic_write(path, to_json(manifest))
-
-
 def run_job(job: dict) -> dict:
     """Train one run (resumed when interrupted) and score its best model on the task; the score (with the run's
     start and end times) is kept in the run folder, so that a re-run of the benchmark reuses it. ``job``: task,
@@ -254,7 +238,7 @@ def benchmark(
     reference = bm.load_reference()
     refs = {t: bm.reference(t, reference) for t in tasks}  # explained errors before any training
     manifest = {"tasks": tasks, "algos": algos, "seeds": seeds, "timesteps": timesteps, "tuned": tuned}
-    _open_folder(out, manifest, overwrite)
+    claim_folder(out, MANIFEST, manifest, "benchmark", overwrite)
     jobs = [
         {
             "task": t,

@@ -17,12 +17,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from redgraf_env.train.output import make_console
+from redgraf_env.train.output import claim_folder, make_console
 from redgraf_env.train.train import eval_every, load_config, train
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.io import atomic_write, to_json
+from redgraf_env.io import atomic_write
 from redgraf_env.tasks import get_task
 
 TUNED_DIR = Path(__file__).resolve().parent / "configs" / "tuned"
@@ -64,21 +64,6 @@ def _overrides(params: dict[str, Any]) -> list[str]:
     return [f"hyperparams.{k}={json.dumps(v)}" for k, v in params.items()]
 
 
-def _open_folder(out: Path, manifest: dict) -> None:
-    """A fresh folder, or one of this very stored study (another worker's, or an interrupted run's); anything else
-    is refused."""
-    path = out / MANIFEST
-    if out.exists() and any(out.iterdir()):
-        if manifest["storage"] is None:
-            raise ConfigurationError(
-                f"{out} is not empty and a study without --storage cannot be shared: a fresh --out"
-            )
-        if not path.exists() or json.loads(path.read_text()) != manifest:
-            raise ConfigurationError(f"{out} holds another run or study: give a fresh --out")
-        return
-    atomic_write(path, to_json(manifest))
-
-
 def tune(
     task: str,
     algo: str = "ppo",
@@ -100,9 +85,11 @@ def tune(
     console = console or make_console()
     task_id = get_task(task).id
     study_name = study_name or f"{task_id}-{algo}"
-    _open_folder(
-        Path(out), {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
-    )
+    out = Path(out)
+    if storage is None and out.exists() and any(out.iterdir()):  # an in-memory study cannot continue another's trials
+        raise ConfigurationError(f"{out} is not empty and a study without --storage cannot be shared: a fresh --out")
+    manifest = {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
+    claim_folder(out, MANIFEST, manifest, "run or study", overwrite=None)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
         study_name=study_name,
@@ -124,7 +111,7 @@ def tune(
             if trial.should_prune():
                 raise optuna.TrialPruned
 
-        folder = Path(out) / f"trial-{trial.number}"
+        folder = out / f"trial-{trial.number}"
         train(
             algo=algo,
             timesteps=timesteps,
@@ -152,7 +139,7 @@ def tune(
         f"{timesteps:,} steps; best trial {best.number}, last callback evaluation {best.value:.4g}.\n"
         "# No env section: the task freezes it (use with `redgraf train --task` or `redgraf benchmark --tuned`).\n"
     )
-    path = Path(write) if write is not None else Path(out) / "tuned.yaml"
+    path = Path(write) if write is not None else out / "tuned.yaml"
     atomic_write(path, header + yaml.safe_dump(config, sort_keys=False))
     pruned = sum(t.state == optuna.trial.TrialState.PRUNED for t in study.trials)
     console.print(f"{len(done)} complete, {pruned} pruned trials; best {best.value:.4g} (trial {best.number}); {path}")
