@@ -120,7 +120,7 @@ def evaluate(
         weight_rng=derive_rng(seed, "weights", algorithm),
     )
     R, C, anytime = bounds_per_episode(sim, run)
-    per = {key: steady(run.metrics[key]) for key in METRICS}
+    per = {key: steady(run.metrics[key]) for key in (*METRICS, "accuracy") if key in run.metrics}
     per["ratio_R"] = per["max_dist_xc"] / R
     per["ratio_C"] = per["max_dist_xc"] / C
     report = getattr(attack, "report", None)

@@ -238,8 +238,8 @@ def fused_step(
     x_in, mx_in = flat(x), np.ascontiguousarray(mx).reshape(-1)
     y_in, my_in = (flat(y), np.ascontiguousarray(my).reshape(-1)) if has_y else (x_in, mx_in)
     _step(
-        mode, x_in, y_in, mx_in, my_in, *sources, net.regular.reshape(-1), net.Q.reshape(B * N, d, d),
-        net.b.reshape(B * N, d), net.F, alpha, keys, rng is not None, x_next, x_tilde, y_next,
+        mode, x_in, y_in, mx_in, my_in, *sources, net.regular.reshape(-1), net.functions.Q.reshape(B * N, d, d),
+        net.functions.b.reshape(B * N, d), net.F, alpha, keys, rng is not None, x_next, x_tilde, y_next,
     )  # fmt: skip
     shape = (B, N, d)
     return x_next.reshape(shape), x_tilde.reshape(shape), (y_next.reshape(shape) if has_y else None)

@@ -2,8 +2,8 @@
 
 An instance is the data the paper's problem needs: a graph (adjacency ``A[i, j] != 0`` when node j sends to node i,
 the paper's edge (v_j, v_i); self-loops ignored; or an edge list of (sender, receiver) pairs), the Byzantine set,
-the local quadratics f_i(x) = 1/2 x'Q_i x + b_i'x, the step size alpha, F, and optionally initial states x0 (one
-(N, d) array per round) and y0. ``from_arrays`` validates it like the named scenarios (shapes, finite numbers,
+the local functions (quadratics f_i(x) = 1/2 x'Q_i x + b_i'x, or logistic losses over data shards), the step size
+alpha, F, and optionally initial states x0 (one (N, d) array per round) and y0. ``from_arrays`` validates it like the named scenarios (shapes, finite numbers,
 strong convexity, F-local Byzantine set) and ``resolve_scenario(instance=path, algorithm=...)`` adds the filter's
 in-degree and robustness checks, so every command and environment takes ``--instance FILE.npz`` / ``instance=``.
 
@@ -13,7 +13,8 @@ File layout (``np.load`` keys; ``save_instance`` writes it, the authors' referen
 |---|---|---|
 | ``adjacency`` or ``edges`` | (N, N) or (E, 2) | the graph (edges as sender, receiver) |
 | ``byzantine`` | (nB,) ints or (N,) bools | the Byzantine set |
-| ``Q``, ``b`` | (N, d, d), (N, d) | the local functions |
+| ``Q``, ``b`` | (N, d, d), (N, d) | the local quadratics |
+| or ``features``, ``labels``, ``weights``, ``reg`` (``test_features``, ``test_labels``) | (N, m, d), (N, m), (N, m), () | logistic losses (``functions.Logistic``) |
 | ``alpha`` | () | step size |
 | ``F`` | () | optional; default: the most Byzantine in-neighbours of a regular node (the smallest F for which the set is F-local) |
 | ``x0``, ``y0`` | (R, N, d), (N, d) | optional initial states (y0 defaults to x_i*) |
@@ -33,7 +34,8 @@ import numpy as np
 from redgraf_env import graphs
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.functions import Quadratics
+from redgraf_env.functions import LocalFunctions, Quadratics
+from redgraf_env.functions import from_arrays as functions_from_arrays
 from redgraf_env.io import atomic_write
 from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec, make_scenario
 
@@ -79,22 +81,26 @@ def smallest_f(graph: graphs.Graph, byzantine: np.ndarray) -> int:
 def from_arrays(
     adjacency: np.ndarray,
     byzantine: np.ndarray,
-    Q: np.ndarray,
-    b: np.ndarray,
+    Q: np.ndarray | None,
+    b: np.ndarray | None,
     alpha: float,
     F: int | None = None,
     x0: np.ndarray | None = None,
     y0: np.ndarray | None = None,
     name: str = "custom",
+    functions: LocalFunctions | None = None,
 ) -> Scenario:
-    """A validated instance from data (see the module docstring); errors name the problem."""
+    """A validated instance from data (see the module docstring); errors name the problem. The local functions are
+    the quadratics (Q, b), or ``functions`` (any family of ``redgraf_env.functions``) with Q = b = None."""
     a = np.asarray(adjacency)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
         raise ConfigurationError(f"adjacency must be a square N x N matrix, got shape {a.shape}")
     if not np.isfinite(a.astype(float)).all():
         raise ConfigurationError("adjacency holds non-finite entries")
     graph = graphs.Graph(a != 0)
-    functions = Quadratics(np.asarray(Q), np.asarray(b))
+    if (functions is None) == (Q is None or b is None):
+        raise ConfigurationError("give the local functions once: Q and b (quadratics), or functions=")
+    functions = Quadratics(np.asarray(Q), np.asarray(b)) if functions is None else functions
     byz = _byzantine_mask(byzantine, graph.n)
     F = smallest_f(graph, byz) if F is None else F
     if isinstance(F, float) and F.is_integer():
@@ -136,13 +142,15 @@ def load_instance(path: str | Path, F: int | None = None) -> Scenario:
     except (OSError, ValueError) as err:
         raise ConfigurationError(f"{path} is not a readable .npz instance file ({err})") from None
     with data:
-        missing = [k for k in ("byzantine", "Q", "b", "alpha") if k not in data.files]
+        missing = [k for k in ("byzantine", "alpha") if k not in data.files]
         if not {"adjacency", "edges"} & set(data.files):
             missing.insert(0, "adjacency (or edges)")
+        if not ({"Q", "b"} <= set(data.files) or "features" in data.files):
+            missing.append("Q and b (or the logistic losses' features, labels, weights, reg)")
         if missing:
             raise ConfigurationError(f"{path} lacks the instance keys {missing}; the layout is in redgraf_env.instance")
-        Q = data["Q"]
-        n = Q.shape[0] if Q.ndim == 3 else 0
+        functions = functions_from_arrays(data)
+        n = functions.n
         adjacency = data["adjacency"] if "adjacency" in data.files else adjacency_from_edges(data["edges"], n)
         F_file = _scalar(data, "F")
         if F is not None and F_file is not None and int(F_file) != F:
@@ -150,13 +158,14 @@ def load_instance(path: str | Path, F: int | None = None) -> Scenario:
         return from_arrays(
             adjacency,
             data["byzantine"],
-            Q,
-            data["b"],
+            None,
+            None,
             _scalar(data, "alpha"),
             F=F if F is not None else F_file,
             x0=data["x0"] if "x0" in data.files else None,
             y0=data["y0"] if "y0" in data.files else None,
             name=str(_scalar(data, "name", path.stem)),
+            functions=functions,
         )
 
 
@@ -191,8 +200,7 @@ def save_instance(scenario: Scenario, path: str | Path) -> Path:
         "name": np.str_(scenario.name),
         "adjacency": scenario.graph.adjacency.astype(np.int8),
         "byzantine": np.flatnonzero(scenario.byzantine),
-        "Q": scenario.functions.Q,
-        "b": scenario.functions.b,
+        **scenario.functions.arrays(),
         "alpha": np.float64(scenario.alpha),
         "F": np.int64(scenario.F),
     }

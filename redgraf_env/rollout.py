@@ -11,6 +11,7 @@ from redgraf_env.simulator import Messages, Simulator, State
 
 Attack = Callable[[Simulator, State, np.random.Generator], Messages]
 METRICS = ("dist", "gap", "diameter", "max_dist", "max_dist_xc")
+"""Recorded on every task; learning tasks with a held-out set add ``accuracy`` (``Simulator.metrics``)."""
 TAIL = 0.1
 """Steady state: the last 10% of the steps."""
 
@@ -52,13 +53,13 @@ def rollout(
     state = sim.init(rng) if state is None else state
     if hasattr(attack, "reset"):
         attack.reset(sim, state, rng)
-    rows: dict[str, list[np.ndarray]] = {m: [] for m in METRICS}
+    rows: dict[str, list[np.ndarray]] = {}
     gamma, rejected, clipped = [], [], []
     traj: dict[str, list[np.ndarray]] = {"x": [state.x], "y": [state.y], "msg_x": [], "msg_y": []}
 
     def record_metrics(s: State) -> None:
         for name, value in sim.metrics(s, sim.contraction_centre(s)).items():
-            rows[name].append(value)
+            rows.setdefault(name, []).append(value)
 
     record_metrics(state)
     for _ in range(steps):

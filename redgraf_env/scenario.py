@@ -20,6 +20,16 @@ command refuses them for a filter whose graph condition fails unless ``--allow-w
 - ``two_cliques``: two 20-cliques joined by 2 edges, F = 2, the Byzantine set placed greedily.
 - ``dumbbell``: two 19-cliques that talk only through 2 bridge nodes, which are the Byzantine ones: the regular graph
   is disconnected, so no filter can reach consensus.
+
+Learning tasks (``redgraf_env.datasets``: each node's loss over its shard of a data set bundled with scikit-learn; the
+paper's graph, alpha = 1/L~, lam = 0.3, iid shards unless ``heterogeneity`` is set, x_i[0] ~ U(-1, 1)^d):
+
+- ``logistic-cancer``: logistic regression on breast cancer (d = 31: 30 features and a bias).
+- ``logistic-digits``: logistic regression of "digit >= 5" on digits (d = 65: 64 pixels and a bias).
+- ``least_squares-diabetes``: ridge regression on diabetes (d = 11), quadratics (the fused fast path).
+
+Their d is the model's size, so the filters whose conditions grow with d (RVO, SDMMFD) need d <= 3 on this graph:
+``d=3`` keeps two principal components of the features and the bias.
 """
 
 from __future__ import annotations
@@ -29,10 +39,16 @@ from functools import cached_property
 
 import numpy as np
 
-from redgraf_env import graphs
+from redgraf_env import datasets, graphs
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.functions import ISOTROPIC_KAPPA, Quadratics, isotropic_quadratics, paper_quadratics
+from redgraf_env.functions import (
+    ISOTROPIC_KAPPA,
+    LocalFunctions,
+    average_value,
+    isotropic_quadratics,
+    paper_quadratics,
+)
 from redgraf_env.geometry import min_enclosing_ball
 
 FROM_DATA = "data"
@@ -49,7 +65,9 @@ GRAPHS = (
     "dumbbell",
     FROM_DATA,
 )
-FUNCTIONS = ("paper", "isotropic", FROM_DATA)
+FUNCTIONS = ("paper", "isotropic", "logistic", "least_squares", FROM_DATA)
+LEARNING = ("logistic", "least_squares")
+"""The function families over a data set's shards (``redgraf_env.datasets``)."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +81,8 @@ class ScenarioSpec:
     kappa: the ``isotropic`` family's conditioning, eigenvalues of Q_i drawn in [1, kappa].
     alpha_fraction: when set, the step size is alpha = alpha_fraction / L~ (L~ of the drawn regular functions; the
     theory's domain is alpha_fraction <= 1) and ``alpha`` is ignored.
+    dataset, reg, heterogeneity: the learning families' data set, L2 regulariser lam (= mu_i) and label skew of the
+    shards in [0, 1] (``redgraf_env.datasets``); d - 1 is the number of principal components of the features used.
     """
 
     name: str = "paper"
@@ -80,6 +100,9 @@ class ScenarioSpec:
     init_high: float = 20.0
     kappa: float = ISOTROPIC_KAPPA
     alpha_fraction: float | None = None
+    dataset: str = "breast_cancer"
+    reg: float = 0.3
+    heterogeneity: float = 0.0
 
     def __post_init__(self) -> None:
         if self.graph not in GRAPHS:
@@ -101,6 +124,12 @@ class ScenarioSpec:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
         if self.kappa != ISOTROPIC_KAPPA and self.functions != "isotropic":
             raise ConfigurationError(f"kappa sets the conditioning of functions='isotropic', not {self.functions!r}")
+        defaults = ScenarioSpec.__dataclass_fields__
+        data_options = [k for k in ("dataset", "reg", "heterogeneity") if getattr(self, k) != defaults[k].default]
+        if data_options and self.functions not in LEARNING:
+            raise ConfigurationError(
+                f"{data_options} set the learning families' data ({LEARNING}), not functions={self.functions!r}"
+            )
         if self.alpha_fraction is not None and not self.alpha_fraction > 0:
             raise ConfigurationError(
                 f"alpha_fraction (alpha = fraction / L~) must be positive, got {self.alpha_fraction}"
@@ -127,6 +156,17 @@ class ScenarioSpec:
             case _:
                 return graphs.erdos_renyi_graph(self.n, self.graph_p, rng)
 
+    def _functions(self, rng: np.random.Generator) -> LocalFunctions:
+        match self.functions:
+            case "paper":
+                return paper_quadratics(self.n, self.d, rng)
+            case "isotropic":
+                return isotropic_quadratics(self.n, self.d, rng, self.kappa)
+            case "logistic":
+                return datasets.logistic_functions(self.dataset, self.n, self.d, self.reg, self.heterogeneity, rng)
+            case _:
+                return datasets.least_squares_functions(self.dataset, self.n, self.d, self.reg, self.heterogeneity, rng)
+
     def build(self, seed: int) -> Scenario:
         if FROM_DATA in (self.graph, self.functions):
             raise ConfigurationError(
@@ -144,10 +184,7 @@ class ScenarioSpec:
             if idx.size and (idx.min() < 0 or idx.max() >= self.n):
                 raise ConfigurationError(f"Byzantine nodes {list(self.byzantine)} are not all in 0..{self.n - 1}")
             byz[idx] = True
-        if self.functions == "paper":
-            functions = paper_quadratics(self.n, self.d, fn_rng)
-        else:
-            functions = isotropic_quadratics(self.n, self.d, fn_rng, self.kappa)
+        functions = self._functions(fn_rng)
         spec = self
         if self.alpha_fraction is not None:
             spec = replace(self, alpha=self.alpha_fraction / float(functions.L[~byz].max()))
@@ -167,6 +204,17 @@ SCENARIOS: dict[str, ScenarioSpec] = {
     "torus": ScenarioSpec(name="torus", n=36, graph="torus", graph_r=1),
     "two_cliques": ScenarioSpec(name="two_cliques", graph="two_cliques", graph_r=2),
     "dumbbell": ScenarioSpec(name="dumbbell", graph="dumbbell", graph_r=2, byzantine=(38, 39)),
+    # learning tasks on the paper's graph: a model with every feature plus a bias, alpha = 1/L~, x[0] ~ U(-1, 1)^d
+    **{
+        name: ScenarioSpec(
+            name=name, functions=family, dataset=data, d=d, alpha_fraction=1.0, init_low=-1.0, init_high=1.0
+        )
+        for name, family, data, d in (
+            ("logistic-cancer", "logistic", "breast_cancer", 31),
+            ("logistic-digits", "logistic", "digits", 65),
+            ("least_squares-diabetes", "least_squares", "diabetes", 11),
+        )
+    },
 }
 
 
@@ -207,7 +255,7 @@ class Scenario:
     seed: int
     graph: graphs.Graph
     byzantine: np.ndarray
-    functions: Quadratics
+    functions: LocalFunctions
     x0: np.ndarray | None = None
     y0: np.ndarray | None = None
 
@@ -292,7 +340,7 @@ class Scenario:
 
     @cached_property
     def f_star(self) -> float:
-        return float(self.functions.average_value(self.x_star, self.regular))
+        return float(average_value(self.functions, self.x_star, self.regular))
 
     @cached_property
     def min_enclosing_ball(self) -> tuple[np.ndarray, float]:
@@ -313,7 +361,7 @@ class Scenario:
         xs = self.local_minimisers[self.regular]
         return {
             "dist": float(np.linalg.norm(xs - self.x_star, axis=1).min()),
-            "gap": float((self.functions.average_value(xs, self.regular) - self.f_star).min()),
+            "gap": float((average_value(self.functions, xs, self.regular) - self.f_star).min()),
         }
 
     def with_alpha(self, alpha: float) -> Scenario:

@@ -27,6 +27,7 @@ from numba import njit
 
 from redgraf_env.algorithms import ALGORITHMS, Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.functions import LocalFunctions, Quadratics, average_value, stack
 from redgraf_env.fused import MODES, Sources, fused_step, slot_sources
 from redgraf_env.scenario import Scenario
 
@@ -45,8 +46,7 @@ class Network:
     slot_valid: np.ndarray  # (B, N, M) slot holds a real in-neighbour (or self)
     byzantine_slot: np.ndarray  # (B, N, M) slot's sender is Byzantine and the receiver regular
     regular: np.ndarray  # (B, N)
-    Q: np.ndarray  # (B, N, d, d)
-    b: np.ndarray  # (B, N, d)
+    functions: LocalFunctions  # the B instances' local functions, stacked (leading axis B)
     x_star: np.ndarray  # (B, d)
     f_star: np.ndarray  # (B,)
     local_minimisers: np.ndarray  # (B, N, d)
@@ -77,8 +77,7 @@ class Network:
             slot_valid=valid,
             byzantine_slot=valid & sender_byz & regular[..., None],
             regular=regular,
-            Q=np.stack([s.functions.Q for s in scenarios]),
-            b=np.stack([s.functions.b for s in scenarios]),
+            functions=stack([s.functions for s in scenarios]),
             x_star=np.stack([s.x_star for s in scenarios]),
             f_star=np.array([s.f_star for s in scenarios]),
             local_minimisers=np.stack([s.local_minimisers for s in scenarios]),
@@ -95,7 +94,7 @@ class Network:
 
     @property
     def d(self) -> int:
-        return self.b.shape[-1]
+        return self.functions.d
 
     @property
     def max_in_degree(self) -> int:
@@ -147,20 +146,18 @@ class Network:
             messages = np.zeros((self.batch, self.n, self.max_in_degree, self.d))
         return _gather(np.asarray(values, dtype=float), np.asarray(messages, dtype=float), self._gather_index)
 
+    @property
+    def quadratic(self) -> bool:
+        """Whether the local functions are quadratics (the fused kernels' and the torch dynamics' fast path)."""
+        return isinstance(self.functions, Quadratics)
+
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        """grad f_i(x_i) = Q_i x_i + b_i for every node, x of shape (B, N, d); the products summed over j in order
-        (as the fused step does, so the two agree bit for bit in every dimension)."""
-        g = self.Q[..., 0] * x[..., None, 0]
-        for j in range(1, x.shape[-1]):
-            g = g + self.Q[..., j] * x[..., None, j]
-        return g + self.b
+        """grad f_i(x_i) for every node, x of shape (B, N, d)."""
+        return self.functions.gradient(x)
 
     def average_value(self, xbar: np.ndarray) -> np.ndarray:
         """f(xbar_b) for each network, xbar of shape (B, d)."""
-        r = self.regular[..., None, None]
-        qbar = np.where(r, self.Q, 0).sum(1) / self.regular.sum(1)[:, None, None]
-        bbar = np.where(self.regular[..., None], self.b, 0).sum(1) / self.regular.sum(1)[:, None]
-        return 0.5 * np.einsum("bi,bij,bj->b", xbar, qbar, xbar) + (xbar * bbar).sum(-1)
+        return average_value(self.functions, xbar, self.regular)
 
 
 @dataclass(frozen=True)
@@ -270,10 +267,12 @@ class Simulator:
             raise ConfigurationError(f"the step size alpha must be positive, got {self.alpha}")
         self.net = Network.stack(scenarios, pad_in_degree)
         registered = ALGORITHMS.get(self.algorithm.name)
-        self.fused = fused and self.algorithm.name in MODES and self.algorithm.filt is registered.filt
-        """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD) rather than the
-        composition of the standard operations, which it equals bit for bit. An ``Algorithm`` with a filter of its
-        own (``dataclasses.replace(ALGORITHMS["sdmmfd"], filt=...)``) always runs its filter."""
+        self.fused = (
+            fused and self.net.quadratic and self.algorithm.name in MODES and self.algorithm.filt is registered.filt
+        )
+        """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD on quadratics) rather
+        than the composition of the standard operations, which it equals bit for bit. An ``Algorithm`` with a filter
+        of its own (``dataclasses.replace(ALGORITHMS["sdmmfd"], filt=...)``) always runs its filter."""
 
     @cached_property
     def _sources(self) -> Sources:
@@ -380,16 +379,20 @@ class Simulator:
 
     def metrics(self, state: State, x_c: np.ndarray) -> dict[str, np.ndarray]:
         """Per-network metrics of a state: dist ||xbar - x*||, gap f(xbar) - f*, diameter max_ij ||x_i - x_j||,
-        max_dist max_i ||x_i - x*||, max_dist_xc max_i ||x_i - x_c||."""
+        max_dist max_i ||x_i - x*||, max_dist_xc max_i ||x_i - x_c||; on a learning task with a held-out set also
+        accuracy, the test accuracy of the model xbar."""
         net = self.net
         xbar = _regular_mean(state.x, net.regular)
-        return {
+        out = {
             "dist": np.linalg.norm(xbar - net.x_star, axis=-1),
             "gap": net.average_value(xbar) - net.f_star,
             "diameter": _diameter(np.asarray(state.x, dtype=float), net.regular),
             "max_dist": regular_max_dist(state.x, net.x_star, net.regular),
             "max_dist_xc": regular_max_dist(state.x, x_c, net.regular),
         }
+        if getattr(net.functions, "test_features", None) is not None:
+            out["accuracy"] = net.functions.accuracy(xbar)
+        return out
 
     def contraction_factor(self, state: State, x_tilde: np.ndarray, x_c: np.ndarray) -> np.ndarray:
         """Empirical gamma_k = (max_i ||x~_i[k] - x_c|| / max_j ||x_j[k] - x_c||)^2 (Definition 'def: contraction')."""

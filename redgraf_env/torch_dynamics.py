@@ -100,8 +100,17 @@ class TorchDynamics:
         self.has_y = name in ("sdfd", "sdmmfd")
         t = lambda a: torch.as_tensor(a)  # noqa: E731
         self.nbr, self.byz_slot, self.valid = t(net.in_neighbours), t(net.byzantine_slot), t(net.slot_valid)
-        self.regular, self.Q, self.b = t(net.regular), t(net.Q), t(net.b)
+        self.regular, self.functions = t(net.regular), {k: t(v) for k, v in net.functions.arrays().items()}
         self.shape = (net.batch, net.n, net.max_in_degree, net.d)
+
+    def gradient(self, x: torch.Tensor) -> torch.Tensor:
+        """grad f_i(x_i), x (B, N, d): quadratics Q_i x_i + b_i, or the logistic losses' (``functions.Logistic``)."""
+        fn = self.functions
+        if "Q" in fn:
+            return torch.einsum("bnij,bnj->bni", fn["Q"], x) + fn["b"]
+        margins = fn["labels"] * torch.einsum("bnmd,bnd->bnm", fn["features"], x)
+        coef = -fn["weights"] * fn["labels"] * torch.sigmoid(-margins)
+        return torch.einsum("bnm,bnmd->bnd", coef, fn["features"]) + fn["reg"] * x
 
     def receive(self, values: torch.Tensor, messages: torch.Tensor) -> torch.Tensor:
         """(B, N, d) states and (B, N, K, d) clean messages -> (B, N, d, M) received multisets."""
@@ -149,5 +158,5 @@ class TorchDynamics:
             x_t = full_average(keep, X, self._weights(w, (B, N, 1, M), X.dtype))
             y_t = cw_average(cw_mm_filt(V, Y, f, s), Y, self._weights(w, (B, N, d, M), Y.dtype))
         reg = self.regular[..., None]
-        x_next = torch.where(reg, x_t - self.alpha * (torch.einsum("bnij,bnj->bni", self.Q, x_t) + self.b), 0.0)
+        x_next = torch.where(reg, x_t - self.alpha * self.gradient(x_t), 0.0)
         return x_next, (torch.where(reg, y_t, 0.0) if self.has_y else None)

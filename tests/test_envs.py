@@ -13,6 +13,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 import redgraf_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import r_star_per_episode
+from redgraf_env.functions import average_value
 from redgraf_env.game import (
     EnvOptions,
     GameState,
@@ -324,7 +325,7 @@ def _hand(state: GameState):
     dist = np.array([[np.linalg.norm(x[b, i] - net.x_star[b]) for i in np.flatnonzero(reg[b])] for b in range(2)])
     xbar = np.array([x[b, reg[b]].mean(axis=0) for b in range(2)])
     fn = state.inst.scenarios[0].functions
-    gap = np.array([float(fn.average_value(xbar[b], reg[b])) - net.f_star[b] for b in range(2)])
+    gap = np.array([float(average_value(fn, xbar[b], reg[b])) - net.f_star[b] for b in range(2)])
     return dist, xbar, gap, net
 
 

@@ -139,7 +139,7 @@ def test_bad_files_are_explained(small, tmp_path):
     kw = arrays(small)
     del kw["Q"]
     np.savez(tmp_path / "partial.npz", **kw)
-    with pytest.raises(ConfigurationError, match=r"lacks the instance keys \['Q'\]"):
+    with pytest.raises(ConfigurationError, match=r"lacks the instance keys \[.Q and b \(or the logistic"):
         load_instance(tmp_path / "partial.npz")
     np.savez(tmp_path / "withf.npz", F=1, **arrays(small))
     with pytest.raises(ConfigurationError, match="fixes F = 1"):

@@ -57,5 +57,7 @@ def step(sim: Simulator, state: State, mx: np.ndarray, my: np.ndarray | None, rn
             keep &= trim(kept, keep[..., 0], f).all(-1, keepdims=True)
         x_t = average(X, keep, rng)
         y_next = np.where(reg, average(Y, trim(Y, valid, f), rng), np.nan)
-    x_next = np.where(reg, x_t - sim.alpha * (np.einsum("bnij,bnj->bni", net.Q, x_t) + net.b), np.nan)
+    x_next = np.where(
+        reg, x_t - sim.alpha * (np.einsum("bnij,bnj->bni", net.functions.Q, x_t) + net.functions.b), np.nan
+    )
     return x_next, (y_next if sim.has_y else None)
