@@ -29,6 +29,7 @@ contraction': the theory reports no R* for them.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from redgraf_env.filters import Weights, full_average, random_weights
 
@@ -38,10 +39,27 @@ def cw_median(V: np.ndarray, X: np.ndarray) -> np.ndarray:
     return np.nanmedian(np.where(V[..., None, :], X, np.nan), axis=-1)
 
 
+@njit(cache=True)
+def _pair_distances(X: np.ndarray) -> np.ndarray:
+    """(P, d, M) -> (P, M, M) squared distances, summed coordinate by coordinate."""
+    P, d, M = X.shape
+    out = np.zeros((P, M, M))
+    for p in range(P):
+        for j in range(M):
+            for k in range(j + 1, M):
+                s = 0.0
+                for c in range(d):
+                    t = X[p, c, j] - X[p, c, k]
+                    s += t * t
+                out[p, j, k] = out[p, k, j] = s
+    return out
+
+
 def _sq_distances(X: np.ndarray) -> np.ndarray:
-    """||x_j - x_k||^2 for every pair of slots: (..., M, M)."""
-    diff = X[..., :, :, None] - X[..., :, None, :]
-    return np.einsum("...ljk,...ljk->...jk", diff, diff)
+    """||x_j - x_k||^2 for every pair of slots: (..., M, M), exact for far outliers (unlike the Gram-matrix identity)."""
+    X = np.asarray(X, dtype=float)
+    flat = np.ascontiguousarray(X.reshape(-1, *X.shape[-2:]))
+    return _pair_distances(flat).reshape(*X.shape[:-2], X.shape[-1], X.shape[-1])
 
 
 def krum_scores(V: np.ndarray, X: np.ndarray, f: int) -> np.ndarray:

@@ -60,23 +60,19 @@ def run_attacks(
 
 
 def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | None = None) -> Table:
+    """The attacks ranked by ``strength``; a test-accuracy column on learning tasks with a held-out set."""
     table = Table(title=title or f"{algorithm}: steady state (last {TAIL:.0%} of steps), mean ± std over episodes")
-    for col in ("#", "attack", "max|x_i-x*|", "|xbar-x*|", "max|x_i-x_c|", "/R*", "/C", "diameter"):
+    columns = {"max|x_i-x*|": "max_dist", "|xbar-x*|": "dist", "max|x_i-x_c|": "max_dist_xc", "/R*": "ratio_R"}
+    columns |= {"/C": "ratio_C", "diameter": "diameter"}
+    if any("accuracy" in ev.per_episode for ev in results.values()):
+        columns["test acc."] = "accuracy"
+    for col in ("#", "attack", *columns):
         table.add_column(col, justify="right", no_wrap=True)
     order = sorted(results.values(), key=lambda e: -strength(e))
     fmt = lambda s: "n/a" if s is None else f"{s['mean']:.3g}±{s['std']:.1g}"  # noqa: E731
     for rank, ev in enumerate(order, 1):
         s = ev.summary()
-        table.add_row(
-            str(rank),
-            ev.name,
-            fmt(s["max_dist"]),
-            fmt(s["dist"]),
-            fmt(s["max_dist_xc"]),
-            fmt(s["ratio_R"]),
-            fmt(s.get("ratio_C")),
-            fmt(s["diameter"]),
-        )
+        table.add_row(str(rank), ev.name, *(fmt(s.get(key)) for key in columns.values()))
     return table
 
 
