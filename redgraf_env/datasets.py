@@ -101,7 +101,7 @@ def shards(classes: np.ndarray, n: int, heterogeneity: float, rng: np.random.Gen
     ]
 
 
-def _split(name: str, n: int, d: int, heterogeneity: float, rng: np.random.Generator):
+def split(name: str, n: int, d: int, heterogeneity: float, rng: np.random.Generator):
     """The data set's design matrix and labels split into train shards and the test set."""
     X, label, target, classes = load(name)
     if len(X) * (1 - TEST_SHARE) < n:
@@ -132,7 +132,7 @@ def logistic_functions(
     name: str, n: int, d: int, reg: float, heterogeneity: float, rng: np.random.Generator
 ) -> Logistic:
     """L2-regularised logistic losses of n nodes over their shards of ``name``, with the held-out test set."""
-    A, label, _, parts, test = _split(name, n, d, heterogeneity, rng)
+    A, label, _, parts, test = split(name, n, d, heterogeneity, rng)
     return Logistic(_padded(A, parts, 0.0), _padded(label, parts, 1.0), _weights(parts), reg, A[test], label[test])
 
 
@@ -141,7 +141,7 @@ def least_squares_functions(
 ) -> Quadratics:
     """Ridge least squares f_i(x) = 1/(2 m_i) sum_j (a_ij'x - t_ij)^2 + lam/2 ||x||^2 as quadratics:
     Q_i = A_i'A_i / m_i + lam I, b_i = -A_i't_i / m_i (the constant term dropped: it moves no minimiser or gap)."""
-    A, _, target, parts, _ = _split(name, n, d, heterogeneity, rng)
+    A, _, target, parts, _ = split(name, n, d, heterogeneity, rng)
     Q = np.stack([A[p].T @ A[p] / len(p) + reg * np.eye(d) for p in parts])
     b = np.stack([-A[p].T @ target[p] / len(p) for p in parts])
     return Quadratics(0.5 * (Q + np.swapaxes(Q, 1, 2)), b)

@@ -80,6 +80,12 @@ ALWAYS_DRAWN = ("none", "random", "learned", "whitebox")
 """Curves drawn in every attack figure beside the strongest attacks, when they were run (``learned[seed]`` too)."""
 
 
+def _finite_mean(values: list[float]) -> float:
+    """Mean of the finite values, NaN when there is none (R* and C where the theory gives them)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
+
+
 def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, top: int | None = None) -> Path:
     """Curves (mean over episodes) of max_i ||x_i - x*|| and max_i ||x_i - x_c|| of the ``top`` strongest attacks
     (``evaluation.strength``) and of ``ALWAYS_DRAWN``, on axes fitted to the curves; 2R*, R* and C as lines where they
@@ -89,8 +95,7 @@ def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, to
     ranked = sorted(results.values(), key=lambda e: -strength(e))
     order = ranked[:top] + [e for e in ranked[top:] if e.name.split("[")[0] in ALWAYS_DRAWN] if top else ranked
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
-    R = np.nanmean([ev.mean("R_star") for ev in order]) if order else np.nan
-    C = np.nanmean([ev.mean("cap") for ev in order]) if order else np.nan
+    R, C = (_finite_mean([ev.mean(key) for ev in order]) for key in ("R_star", "cap"))
     for ax, key, label, lines in (
         (axes[0], "max_dist", r"$\max_i \|x_i - x^*\|$", {"2R* (mean over these runs)": 2 * R}),
         (axes[1], "max_dist_xc", r"$\max_i \|x_i - x_c\|$", {"R* (mean over these runs)": R, "C": C}),
