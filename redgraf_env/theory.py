@@ -17,7 +17,9 @@ Symbols (each defined once, here):
 - R_norm, D_norm: the normalised radius and consensus diameter ('def: norm-conv', 'def: norm-cons').
 - C, the quadratic cap (ours, docs/stress_science.md): for quadratics the step is exactly
   x_i[k+1] - x_c = (I - alpha Q_i)(x~_i[k] - x_c) + alpha Q_i (x_i* - x_c), and for alpha <= 1/L~ the two norms are
-  at most 1 - alpha mu~ and alpha L~, so with the contraction (c[k] = 0), M[k] = max_R ||x_i[k] - x_c|| obeys
+  at most 1 - alpha mu~ and alpha L~ (for any twice-differentiable f_i, the logistic losses included, the same holds
+  with the Hessian averaged over the segment from x_i* to x~_i[k] in place of Q_i, whose spectrum lies in
+  [mu_i, L_i]), so with the contraction (c[k] = 0), M[k] = max_R ||x_i[k] - x_c|| obeys
   M[k+1] <= q_C M[k] + alpha L~ r_c, q_C = (1 - alpha mu~) sqrt(gamma). Where q_C < 1 this caps
   limsup M[k] <= C = alpha L~ r_c / (1 - q_C), never above R* (q_C <= beta sqrt(gamma), alpha L~ <= sqrt(alpha L~)).
 - The any-time bounds: unfolding either recursion from M[0] gives, at every step k where c[k] = 0 (CWTM, RVO),

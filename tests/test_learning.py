@@ -184,6 +184,10 @@ def test_commands_and_environments_run_on_learning_tasks(tmp_path):
     payload = json.loads(out.read_text())
     text = json.dumps(payload)
     assert "accuracy" in text and "mimic" in text
+    repro = tmp_path / "repro.json"
+    args = ["--scenario", "least_squares-diabetes", "--algorithms", "cwtm,sdfd", "--alpha", "0.1", "--rounds", "2"]
+    main(["reproduce", *args, "--steps", "30", "--out", str(tmp_path / "figs"), "--json", str(repro)])
+    assert (tmp_path / "figs" / "reproduce_alpha0.1.png").exists() and json.loads(repro.read_text())
     env = redgraf_env.parallel_env("sdfd", scenario="logistic-cancer", horizon=4, warm_start=2)
     env.reset(seed=0)
     for _ in range(4):
