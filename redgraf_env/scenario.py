@@ -28,8 +28,9 @@ paper's graph, alpha = 1/L~, lam = 0.3, iid shards unless ``heterogeneity`` is s
 - ``logistic-digits``: logistic regression of "digit >= 5" on digits (d = 65: 64 pixels and a bias).
 - ``least_squares-diabetes``: ridge regression on diabetes (d = 11), quadratics (the fused fast path).
 
-Their d is the model's size, so the filters whose conditions grow with d (RVO, SDMMFD) need d <= 3 on this graph:
-``d=3`` keeps two principal components of the features and the bias.
+Their d is the model's size, and the conditions of RVO ((d+1)F+1 values) and SDMMFD ((2d+1)F+1-robust) grow with it:
+on this graph (11-robust) both run at ``d=2`` (the first principal component of the features and the bias); RVO's
+exact safe point beyond d = 2 is an LP over every subset (about 30 s a step here).
 """
 
 from __future__ import annotations

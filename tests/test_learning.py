@@ -193,3 +193,18 @@ def test_commands_and_environments_run_on_learning_tasks(tmp_path):
     for _ in range(4):
         _, rewards, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
     assert all(np.isfinite(r) for r in rewards.values())
+
+
+def test_scenario_options_on_the_command_line(tmp_path, capsys):
+    from redgraf_env.train.cli import main
+
+    out = tmp_path / "rvo.json"
+    options = ["--scenario-option", "d=2", "--scenario-option", "heterogeneity=1", "--attack", "none,mimic"]
+    main(["attack", "--algorithm", "rvo", "--scenario", "logistic-cancer", *options, "--episodes", "1", "--steps", "5"])
+    main(["compare", "--algorithms", "rvo,sdmmfd", "--scenario", "logistic-cancer", *options, "--episodes", "1", "--steps", "5", "--json", str(out)])  # fmt: skip
+    assert set(json.loads(out.read_text())["algorithms"]) == {"rvo", "sdmmfd"}
+    with pytest.raises(SystemExit):
+        main(["attack", "--scenario-option", "heterogeneity"])  # not KEY=VALUE
+    assert "give KEY=VALUE" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="learning families"):
+        main(["graph", "--scenario", "paper", "--scenario-option", "heterogeneity=0.5"])

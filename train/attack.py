@@ -141,6 +141,7 @@ def attack_command(
     robustness_check: str = "strict",
     instance: Path | None = None,
     console: Console | None = None,
+    scenario_options: dict | None = None,
 ) -> dict:
     console = console or make_console()
     names = attack_names(attacks)
@@ -148,7 +149,9 @@ def attack_command(
         import torch
 
         torch.set_num_threads(1)  # its search is torch on small tensors: threads only contend on 2 cores
-    sc = resolve_scenario(scenario, seed, instance, algorithm=algorithm, robustness_check=robustness_check)
+    sc = resolve_scenario(
+        scenario, seed, instance, algorithm=algorithm, robustness_check=robustness_check, **(scenario_options or {})
+    )
     results = run_attacks(sc, algorithm, names, episodes, steps, seed, console)
     console.print(ranked_table(algorithm, results))
     for ev in results.values():

@@ -113,6 +113,32 @@ def _allow_weak_graph(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _scenario_option(text: str) -> tuple[str, object]:
+    """KEY=VALUE, the value an int, a float or a string."""
+    key, sep, value = text.partition("=")
+    if not (sep and key):
+        raise argparse.ArgumentTypeError(f"give KEY=VALUE (e.g. heterogeneity=1), got {text!r}")
+    for cast in (int, float):
+        try:
+            return key, cast(value)
+        except ValueError:
+            pass
+    return key, value
+
+
+def _scenario(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", default="paper", help="a named scenario")
+    parser.add_argument(
+        "--scenario-option",
+        type=_scenario_option,
+        action="append",
+        default=[],
+        dest="scenario_options",
+        metavar="KEY=VALUE",
+        help="a scenario option (redgraf_env.scenario.ScenarioSpec), e.g. heterogeneity=1 or d=3; repeatable",
+    )
+
+
 def _instance(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--instance",
@@ -174,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--steps", type=_count(1), default=300, help="steps per round")
     rep.add_argument("--algorithms", type=_names, default=["sdmmfd", "sdfd", "cwtm", "rvo"])
     rep.add_argument("--weights", choices=["random", "uniform"], default="random")
-    rep.add_argument("--scenario", default="paper")
+    _scenario(rep)
     rep.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="folder for the PNG figures")
     rep.add_argument("--json", type=Path, default=None, dest="json_path")
     rep.add_argument(
@@ -199,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     gra = sub.add_parser("graph", help="a scenario's graph: degrees, certified robustness, each algorithm's needs")
-    gra.add_argument("--scenario", default="paper")
+    _scenario(gra)
     gra.add_argument("--seed", type=_count(0), default=44, help="scenario seed")
     gra.add_argument("--time-limit", type=_positive, default=120.0, help="seconds for the robustness MILP")
     gra.add_argument("--json", type=Path, default=None, dest="json_path")
@@ -213,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="all",
         help="comma-separated attack names; 'all' = every attack but 'whitebox' (e.g. all,whitebox)",
     )
-    att.add_argument("--scenario", default="paper")
+    _scenario(att)
     att.add_argument("--episodes", type=_count(1), default=16, help="evaluation episodes")
     att.add_argument("--steps", type=_count(1), default=300, help="steps per episode")
     att.add_argument("--seed", type=_count(0), default=44, help="instance and evaluation seed")
@@ -225,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp = sub.add_parser("compare", help="every algorithm x the attack library on one instance: the most robust first")
     cmp.add_argument("--algorithms", type=_names, default=None, help="default: every algorithm")
     cmp.add_argument("--attack", default="all", help="comma-separated attack names, or 'all'")
-    cmp.add_argument("--scenario", default="paper")
+    _scenario(cmp)
     cmp.add_argument("--episodes", type=_count(1), default=16)
     cmp.add_argument("--steps", type=_count(1), default=300)
     cmp.add_argument("--seed", type=_count(0), default=44, help="instance and evaluation seed")
@@ -377,6 +403,7 @@ def main(argv: list[str] | None = None) -> int:
                 robustness_check=args.robustness_check,
                 instance=args.instance,
                 fresh_init=args.fresh_init,
+                scenario_options=dict(args.scenario_options),
             )
         elif args.command == "bench":
             from redgraf_env.train.bench import bench, bench_env
@@ -395,6 +422,7 @@ def main(argv: list[str] | None = None) -> int:
                 json_path=args.json_path,
                 plot=args.plot,
                 instance=args.instance,
+                **dict(args.scenario_options),
             )
         elif args.command == "attack":
             from redgraf_env.train.attack import attack_command
@@ -410,6 +438,7 @@ def main(argv: list[str] | None = None) -> int:
                 plot=args.plot,
                 robustness_check=args.robustness_check,
                 instance=args.instance,
+                scenario_options=dict(args.scenario_options),
             )
         elif args.command == "compare":
             from redgraf_env.train.compare import compare
@@ -427,6 +456,7 @@ def main(argv: list[str] | None = None) -> int:
                 out=args.out,
                 robustness_check=args.robustness_check,
                 instance=args.instance,
+                scenario_options=dict(args.scenario_options),
             )
         elif args.command == "tune":
             from redgraf_env.train.tune import tune

@@ -44,6 +44,7 @@ def compare(
     robustness_check: str = "strict",
     instance: Path | None = None,
     console: Console | None = None,
+    scenario_options: dict | None = None,
 ) -> dict:
     """The comparison (module docstring); returns the JSON payload {"algorithms": {name: {...}}, "ranking": [...]}."""
     console = console or make_console()
@@ -52,7 +53,7 @@ def compare(
     rows, skipped = {}, {}
     for alg in algorithms:
         try:
-            sc = resolve_scenario(scenario, seed, instance)
+            sc = resolve_scenario(scenario, seed, instance, **(scenario_options or {}))
             rob = check_setup(sc, alg, robustness_check)
         except ConfigurationError as err:  # its graph condition fails here: reported, not run
             skipped[alg] = str(err)
@@ -61,7 +62,9 @@ def compare(
         results = run_attacks(sc, alg, names, episodes, steps, seed, console)
         figures = {name: ev.mean("max_dist") for name, ev in results.items()}
         if learned:
-            figures["learned"] = _learned(sc, alg, figures, learned, episodes, steps, seed, out, console, instance)
+            figures["learned"] = _learned(
+                sc, alg, figures, learned, episodes, steps, seed, out, console, instance, scenario_options or {}
+            )
         worst = max(figures, key=figures.get)
         theory, facts = analyse(sc, alg), get_algorithm(alg)
         assumed = rob is None or rob.holds(facts.robustness_needed(sc.d, sc.F)) is True  # the graph the theorem needs
@@ -95,7 +98,7 @@ def compare(
     return payload
 
 
-def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, instance) -> float:
+def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, instance, options) -> float:
     """A PPO attacker of ``timesteps`` steps against ``alg`` (residual over its strongest formula attack)."""
     from redgraf_env.agents import load
     from redgraf_env.train.train import eval_every, train
@@ -117,7 +120,8 @@ def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, i
         instance=instance,
         progress_bar=False,
         console=console,
-        overrides=[f"env.base_attack={base}", eval_every(timesteps)],
+        overrides=[f"env.base_attack={base}", eval_every(timesteps)]
+        + [f"env.scenario_options.{key}={value}" for key, value in options.items()],
         overwrite=True,
     )
     return evaluate(sc, alg, load(folder), episodes, steps, seed).mean("max_dist")

@@ -71,6 +71,7 @@ def reproduce(
     instance: Path | None = None,
     fresh_init: bool = False,
     console: Console | None = None,
+    scenario_options: dict | None = None,
 ) -> dict:
     """Run every (alpha, algorithm) on ``rounds`` copies of one instance; return the JSON-shaped results.
 
@@ -80,7 +81,7 @@ def reproduce(
     assumption is checked first (``robustness_check`` "strict" or "warn")."""
     console = console or make_console()
     algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm", "rvo"]
-    base = resolve_scenario(scenario, seed=seed, instance=instance)
+    base = resolve_scenario(scenario, seed=seed, instance=instance, **(scenario_options or {}))
     reference = load_reference(instance) if instance is not None else None
     label = f"instance {base.name}" if instance is not None else f"{scenario} scenario, seed {seed}"
     from_file = base.x0 is not None and not fresh_init
