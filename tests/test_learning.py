@@ -201,7 +201,8 @@ def test_scenario_options_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "rvo.json"
     options = ["--scenario-option", "d=2", "--scenario-option", "heterogeneity=1", "--attack", "none,mimic"]
     main(["attack", "--algorithm", "rvo", "--scenario", "logistic-cancer", *options, "--episodes", "1", "--steps", "5"])
-    main(["compare", "--algorithms", "rvo,sdmmfd", "--scenario", "logistic-cancer", *options, "--episodes", "1", "--steps", "5", "--json", str(out)])  # fmt: skip
+    rest = ["--episodes", "1", "--steps", "5", "--json", str(out)]
+    main(["compare", "--algorithms", "rvo,sdmmfd", "--scenario", "logistic-cancer", *options, *rest])
     assert set(json.loads(out.read_text())["algorithms"]) == {"rvo", "sdmmfd"}
     with pytest.raises(SystemExit):
         main(["attack", "--scenario-option", "heterogeneity"])  # not KEY=VALUE
