@@ -203,7 +203,8 @@ def test_scenario_options_on_the_command_line(tmp_path, capsys):
     main(["attack", "--algorithm", "rvo", "--scenario", "logistic-cancer", *options, "--episodes", "1", "--steps", "5"])
     rest = ["--episodes", "1", "--steps", "5", "--json", str(out)]
     main(["compare", "--algorithms", "rvo,sdmmfd", "--scenario", "logistic-cancer", *options, *rest])
-    assert set(json.loads(out.read_text())["algorithms"]) == {"rvo", "sdmmfd"}
+    rows = json.loads(out.read_text())["algorithms"]
+    assert set(rows) == {"rvo", "sdmmfd"} and all(0 <= r["accuracy_lowest"] <= r["accuracy"]["none"] for r in rows.values())
     with pytest.raises(SystemExit):
         main(["attack", "--scenario-option", "heterogeneity"])  # not KEY=VALUE
     assert "give KEY=VALUE" in capsys.readouterr().err

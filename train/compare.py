@@ -66,6 +66,7 @@ def compare(
                 sc, alg, figures, learned, episodes, steps, seed, out, console, instance, scenario_options or {}
             )
         worst = max(figures, key=figures.get)
+        accuracy = {name: ev.mean("accuracy") for name, ev in results.items() if "accuracy" in ev.per_episode}
         theory, facts = analyse(sc, alg), get_algorithm(alg)
         assumed = rob is None or rob.holds(facts.robustness_needed(sc.d, sc.F)) is True  # the graph the theorem needs
         rows[alg] = {
@@ -77,11 +78,15 @@ def compare(
             "bound": "no bound" if facts.gamma is None else "n/a here",
             "attacks": figures,
         }
+        if accuracy:  # a learning task: the model xbar's test accuracy, attack-free and at its lowest over attacks
+            lowest = min(accuracy, key=accuracy.get)
+            rows[alg] |= {"accuracy": accuracy, "accuracy_lowest": accuracy[lowest], "accuracy_lowest_by": lowest}
     if not rows:
         raise ConfigurationError(f"no algorithm can run on {scenario}: {skipped}")
     ranking = sorted(rows, key=lambda a: rows[a]["worst"])
     payload = {
         "scenario": scenario,
+        "scenario_options": scenario_options or {},
         "instance": None if instance is None else str(instance),
         "seed": seed,
         "episodes": episodes,
@@ -133,14 +138,23 @@ def _fmt(v: float | None) -> str:
 
 def _table(payload: dict) -> Table:
     table = Table(title=f"{payload['scenario']}: {payload['metric']} by algorithm (ranked: most robust first)")
-    for col in ("#", "algorithm", "worst case", "by", "none", "random", "R* (a priori)"):
+    learning = any("accuracy" in r for r in payload["algorithms"].values())
+    extra = ("test acc. none", "lowest (by)") if learning else ()
+    for col in ("#", "algorithm", "worst case", "by", "none", "random", "R* (a priori)", *extra):
         table.add_column(col, justify="right", no_wrap=True)
     for rank, alg in enumerate(payload["ranking"], 1):
         r = payload["algorithms"][alg]
         bound = _fmt(r["R_star_bound"]) if r["R_star_bound"] is not None else r["bound"]
-        table.add_row(str(rank), alg, _fmt(r["worst"]), r["worst_attack"], _fmt(r["none"]), _fmt(r["random"]), bound)
+        acc = (
+            (_fmt(r["accuracy"].get("none")), f"{r['accuracy_lowest']:.3g} ({r['accuracy_lowest_by']})")
+            if learning
+            else ()
+        )
+        table.add_row(
+            str(rank), alg, _fmt(r["worst"]), r["worst_attack"], _fmt(r["none"]), _fmt(r["random"]), bound, *acc
+        )
     for alg, why in payload["skipped"].items():
-        table.add_row("-", alg, "skipped", why.split(";")[0][:60], "", "", "")
+        table.add_row("-", alg, "skipped", why.split(";")[0][:60], "", "", "", *[""] * len(extra))
     return table
 
 
