@@ -128,6 +128,10 @@ def _scenario_option(text: str) -> tuple[str, object]:
 
 def _scenario(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="paper", help="a named scenario")
+    _scenario_options(parser)
+
+
+def _scenario_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario-option",
         type=_scenario_option,
@@ -343,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=["paper", "tight"],
         help="named scenarios, comma-separated",
     )
+    _scenario_options(st)
     st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
     st.add_argument("--seed", type=_count(0), default=44, help="instance seed, also of the evaluation")
     st.add_argument("--seeds", type=_seeds, default=[0], help="training seeds of the learned attacker, e.g. 0,1,2,3,4")
@@ -532,6 +537,7 @@ def main(argv: list[str] | None = None) -> int:
                 whitebox=args.whitebox,
                 overwrite=args.overwrite,
                 seeds=args.seeds,
+                scenario_options=dict(args.scenario_options),
             )
         elif args.command == "frontier":
             from redgraf_env.train.frontier import frontier

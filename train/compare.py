@@ -106,7 +106,7 @@ def compare(
 def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, instance, options) -> float:
     """A PPO attacker of ``timesteps`` steps against ``alg`` (residual over its strongest formula attack)."""
     from redgraf_env.agents import load
-    from redgraf_env.train.train import eval_every, train
+    from redgraf_env.train.train import eval_every, scenario_overrides, train
 
     from redgraf_env.game import RESIDUAL_BASES
 
@@ -125,8 +125,7 @@ def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, i
         instance=instance,
         progress_bar=False,
         console=console,
-        overrides=[f"env.base_attack={base}", eval_every(timesteps)]
-        + [f"env.scenario_options.{key}={value}" for key, value in options.items()],
+        overrides=[f"env.base_attack={base}", eval_every(timesteps), *scenario_overrides(options)],
         overwrite=True,
     )
     return evaluate(sc, alg, load(folder), episodes, steps, seed).mean("max_dist")

@@ -17,7 +17,7 @@ import numpy as np
 from redgraf_env.agents import ATTACKS, load, make_attack
 from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
 from redgraf_env.train.output import make_console, write_json
-from redgraf_env.train.train import train
+from redgraf_env.train.train import scenario_overrides, train
 from rich.console import Console
 from rich.panel import Panel
 from rich.table import Table
@@ -104,6 +104,7 @@ def stress_one(
     instance: Path | None = None,
     whitebox: bool = False,
     seeds: tuple[int, ...] = (0,),
+    scenario_options: dict | None = None,
 ) -> dict:
     """Every attack (and a PPO attacker trained within the budget per training seed in ``seeds``, the instance
     unchanged) on one (instance, filter), the verdict (``evaluation.verdict``, every seed's attacker a candidate) and
@@ -128,7 +129,7 @@ def stress_one(
             console=console,
             instance=instance,
             robustness_check=robustness_check,
-            overrides=[f"env.base_attack={base}"],
+            overrides=[f"env.base_attack={base}", *scenario_overrides(scenario_options or {})],
         )
         name = learned_name(s)
         attacks[name] = load(model_dir)
@@ -359,9 +360,11 @@ def stress(
     overwrite: bool = False,
     seeds: tuple[int, ...] = (0,),
     console: Console | None = None,
+    scenario_options: dict | None = None,
 ) -> dict:
     """Stress-test every algorithm on every scenario (or on ``instance``) into ``out``, a fresh folder
-    (``fresh_folder``): OUT/<scenario>/ holds the figures, OUT/report.md and OUT/results.json everything."""
+    (``fresh_folder``): OUT/<scenario>/ holds the figures, OUT/report.md and OUT/results.json everything.
+    ``scenario_options`` apply to every scenario (and to the learned attackers' environments)."""
     console = console or make_console()
     plan = BUDGETS[budget]
     names = [scenarios] if isinstance(scenarios, str) else list(scenarios)
@@ -375,9 +378,19 @@ def stress(
         report = {}
         for alg in algorithms:
             console.rule(f"{alg}: {name}, budget {budget}")
-            sc = resolve_scenario(name if instance is None else "paper", seed, instance)
+            sc = resolve_scenario(name if instance is None else "paper", seed, instance, **(scenario_options or {}))
             report[alg] = stress_one(
-                sc, alg, plan, seed, folder, console, robustness_check, instance, whitebox, tuple(seeds)
+                sc,
+                alg,
+                plan,
+                seed,
+                folder,
+                console,
+                robustness_check,
+                instance,
+                whitebox,
+                tuple(seeds),
+                scenario_options,
             )
         for r in report.values():
             r.pop("_results")
@@ -386,6 +399,7 @@ def stress(
         results[name] = {"instance": None if instance is None else str(instance), "algorithms": report}
     atomic_write(out / "report.md", _markdown({n: r["algorithms"] for n, r in results.items()}, budget, seed))
     payload = {"budget": budget, "seed": seed, "training_seeds": list(seeds), "scenarios": results}
+    payload["scenario_options"] = scenario_options or {}
     atomic_write(out / "results.json", to_json(payload))
     console.print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures under {out}/<scenario>/")
     write_json(json_path, payload, console)

@@ -131,6 +131,11 @@ def load_config(algo: str, config_file: Path | None = None, overrides: list[str]
     return config
 
 
+def scenario_overrides(options: dict) -> list[str]:
+    """The ``--set`` items that give a run's environment these scenario options (``EnvOptions.scenario_options``)."""
+    return [f"env.scenario_options.{key}={value}" for key, value in options.items()]
+
+
 def _scalar(text: str) -> Any:
     """A YAML value; numbers such as ``1e-3`` (a string in YAML 1.1) become floats."""
     value = yaml.safe_load(text)
