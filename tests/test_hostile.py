@@ -13,6 +13,8 @@ from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import MESSAGE_LIMIT, Messages, Simulator
 
 SCENARIO = make_scenario("paper", seed=5, n=12, F=2, graph="complete", byzantine=(0, 5))
+LOGISTIC = make_scenario("logistic-cancer", seed=5, n=12, d=2, F=2, graph="complete", byzantine=(0, 5))
+"""The same network with logistic losses (a learning task): the step's gradient is the only new code on the path."""
 N, D = 12, 2
 K = N - 1
 REGULAR = SCENARIO.regular
@@ -31,8 +33,8 @@ def crafted(x, msgs, copy_mask):
     return np.where(copy_mask, pick[None], msgs)
 
 
-def run_step(algorithm, x, y, msgs, msgs_y, weights):
-    sim = Simulator(SCENARIO, algorithm, weights=weights)
+def run_step(algorithm, x, y, msgs, msgs_y, weights, scenario=SCENARIO):
+    sim = Simulator(scenario, algorithm, weights=weights)
     x = np.where(REGULAR[None, :, None], x, np.nan)
     y = np.where(REGULAR[None, :, None], y, np.nan) if sim.has_y else None
     state = sim.init(np.random.default_rng(0)).__class__(x, y, 0)
@@ -41,12 +43,12 @@ def run_step(algorithm, x, y, msgs, msgs_y, weights):
 
 
 @pytest.mark.parametrize("algorithm", list(ALGORITHMS))  # the paper's, DGD and the field's aggregators
-@pytest.mark.parametrize("weights", ["random", "uniform"])
+@pytest.mark.parametrize(("weights", "scenario"), [("random", SCENARIO), ("uniform", SCENARIO), ("random", LOGISTIC)])
 @settings(max_examples=60, deadline=None)
 @given(x=state_arrays, y=state_arrays, msgs=message_arrays, msgs_y=message_arrays, copy_mask=arrays(bool, (1, N, K, D)))
-def test_step_never_non_finite(algorithm, weights, x, y, msgs, msgs_y, copy_mask):
+def test_step_never_non_finite(algorithm, weights, scenario, x, y, msgs, msgs_y, copy_mask):
     msgs = crafted(x, msgs, copy_mask)
-    sim, _, nxt, info = run_step(algorithm, x, y, msgs, msgs_y, weights)
+    sim, _, nxt, info = run_step(algorithm, x, y, msgs, msgs_y, weights, scenario)
     assert np.isfinite(nxt.x[0, REGULAR]).all()
     assert np.isnan(nxt.x[0, ~REGULAR]).all()
     if sim.has_y:
