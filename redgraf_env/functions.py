@@ -60,7 +60,7 @@ def stack(functions: Sequence[LocalFunctions]) -> LocalFunctions:
 
 def from_arrays(data) -> LocalFunctions:
     """The local functions stored in an instance file's arrays (``Quadratics.arrays`` / ``Logistic.arrays``)."""
-    files = set(data.keys() if hasattr(data, "keys") else data.files)
+    files = set(data.keys())  # a dict or an open .npz file (a mapping)
     if {"Q", "b"} <= files:
         return Quadratics(data["Q"], data["b"])
     if {"features", "labels", "weights", "reg"} <= files:

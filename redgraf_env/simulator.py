@@ -148,7 +148,7 @@ class Network:
 
     @property
     def quadratic(self) -> bool:
-        """Whether the local functions are quadratics (the fused kernels' and the torch dynamics' fast path)."""
+        """Whether the local functions are quadratics (the fused kernels run on them only)."""
         return isinstance(self.functions, Quadratics)
 
     def gradient(self, x: np.ndarray) -> np.ndarray:

@@ -204,7 +204,9 @@ def test_scenario_options_on_the_command_line(tmp_path, capsys):
     rest = ["--episodes", "1", "--steps", "5", "--json", str(out)]
     main(["compare", "--algorithms", "rvo,sdmmfd", "--scenario", "logistic-cancer", *options, *rest])
     rows = json.loads(out.read_text())["algorithms"]
-    assert set(rows) == {"rvo", "sdmmfd"} and all(0 <= r["accuracy_lowest"] <= r["accuracy"]["none"] for r in rows.values())
+    assert set(rows) == {"rvo", "sdmmfd"} and all(
+        0 <= r["accuracy_lowest"] <= r["accuracy"]["none"] for r in rows.values()
+    )
     from redgraf_env.train.train import load_config, scenario_overrides
 
     config = load_config("ppo", None, scenario_overrides({"d": 2, "heterogeneity": 1}))

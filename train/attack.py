@@ -62,8 +62,14 @@ def run_attacks(
 def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | None = None) -> Table:
     """The attacks ranked by ``strength``; a test-accuracy column on learning tasks with a held-out set."""
     table = Table(title=title or f"{algorithm}: steady state (last {TAIL:.0%} of steps), mean ± std over episodes")
-    columns = {"max|x_i-x*|": "max_dist", "|xbar-x*|": "dist", "max|x_i-x_c|": "max_dist_xc", "/R*": "ratio_R"}
-    columns |= {"/C": "ratio_C", "diameter": "diameter"}
+    columns = {
+        "max|x_i-x*|": "max_dist",
+        "|xbar-x*|": "dist",
+        "max|x_i-x_c|": "max_dist_xc",
+        "/R*": "ratio_R",
+        "/C": "ratio_C",
+        "diameter": "diameter",
+    }
     if any("accuracy" in ev.per_episode for ev in results.values()):
         columns["test acc."] = "accuracy"
     for col in ("#", "attack", *columns):
