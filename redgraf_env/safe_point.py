@@ -15,8 +15,10 @@ Two exact methods:
   sum_j lambda_S,j x_j = z (HiGHS through ``scipy.optimize.linprog``). C(|X|, F) subsets: exact, but slow.
 - ``"2d"`` (d = 2, the default there): Safe is the intersection of the closed half-planes bounded by a line through
   two of the points with at most F points strictly on the other side; a compiled kernel clips a box by each of them
-  (Sutherland-Hodgman) and reads the extremes off the polygon. Point sets within 1e-6 (in the frame below) of a line
-  are handled on that line: clipping such slivers is ill-conditioned.
+  (Sutherland-Hodgman) and reads the extremes off the polygon. The lines that matter are found by a rotating sweep
+  of the (F+1)-th largest projection, O(m) per line (``_sweep_lines``); on sets with ties (collinear triples) it
+  gives up and every pair's sides are counted, O(m^3) (``_every_line``). Point sets within 1e-6 (in the frame
+  below) of a line are handled on that line: clipping such slivers is ill-conditioned.
 
 Numerics: each point set is centred on its coordinate-wise median and scaled by r, the (|X| - F)-th smallest distance
 to it (Safe lies in that unit ball; norms are computed without underflow, and points more than 1e100 frame radii away
@@ -47,6 +49,7 @@ _SAME = 1e-11  # in the unit frame: two points this close are treated as one poi
 _TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a half-plane
 _THIN = 1e-6  # in the unit frame: a set this close to a line is treated as lying on it
 _DEPTH_TOL = 5e-10  # in the unit frame: slack of the depth check of the returned point
+_GAP = 1e-9  # pseudo-angle: two crossings of the sweep this close are a tie (the sweep gives up)
 
 
 def safe_size(d: int, f: int) -> int:
@@ -81,15 +84,33 @@ def safe_point(V: np.ndarray, X: np.ndarray, f: int, method: str = "auto") -> tu
 
 @njit(cache=True)
 def _frame(points: np.ndarray, f: int) -> tuple[np.ndarray, float]:
-    """Centre (coordinate-wise median) and scale ((m - F)-th smallest distance to it) of an (m, d) point set."""
+    """Centre (coordinate-wise median) and scale ((m - F)-th smallest distance to it) of an (m, d) point set; NaN
+    where a coordinate is NaN."""
     m, d = points.shape
-    centre = np.empty(d)
+    centre, work = np.empty(d), np.empty(m)
+    if np.isnan(points.sum()):
+        centre[:] = np.nan
+        return centre, np.nan
     for l in range(d):
-        centre[l] = np.median(points[:, l])
-    dist = np.empty(m)
+        for j in range(m):
+            work[j] = points[j, l]
+        _sort_small(work)
+        centre[l] = work[m // 2] if m % 2 else (work[m // 2 - 1] + work[m // 2]) / 2
     for j in range(m):
-        dist[j] = _norm(points[j], centre)
-    return centre, np.sort(dist)[m - f - 1]
+        work[j] = _norm(points[j], centre)
+    _sort_small(work)
+    return centre, work[m - f - 1]
+
+
+@njit(cache=True)
+def _sort_small(a: np.ndarray) -> None:
+    """Sort a short array in place (insertion sort: faster than np.sort for a few dozen values; no NaN)."""
+    for k in range(1, a.shape[0]):
+        key, j = a[k], k - 1
+        while j >= 0 and a[j] > key:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = key
 
 
 @njit(cache=True)
@@ -190,11 +211,19 @@ def _safe_points_lp(P: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarra
 
 @njit(cache=True)
 def _clip(poly: np.ndarray, nv: int, nx: float, ny: float, c: float, work: np.ndarray) -> int:
-    """Clip the convex polygon ``poly[:nv]`` to {z : nx z_0 + ny z_1 <= c}; returns the new vertex count."""
-    out = 0
+    """Clip the convex polygon ``poly[:nv]`` to {z : nx z_0 + ny z_1 <= c}; returns the new vertex count.
+
+    Each edge (k, k + 1) contributes vertex k if kept and its crossing point if it crosses; a polygon the line leaves
+    whole is not rewritten."""
+    inside = 0
     for k in range(nv):
-        j = (k + 1) % nv
-        ek = nx * poly[k, 0] + ny * poly[k, 1] - c
+        inside += nx * poly[k, 0] + ny * poly[k, 1] - c <= _TOL
+    if inside == nv:
+        return nv
+    out = 0
+    ek = nx * poly[0, 0] + ny * poly[0, 1] - c
+    for k in range(nv):
+        j = k + 1 if k + 1 < nv else 0
         ej = nx * poly[j, 0] + ny * poly[j, 1] - c
         if ek <= _TOL:
             work[out, 0], work[out, 1] = poly[k, 0], poly[k, 1]
@@ -204,7 +233,9 @@ def _clip(poly: np.ndarray, nv: int, nx: float, ny: float, c: float, work: np.nd
             work[out, 0] = poly[k, 0] + t * (poly[j, 0] - poly[k, 0])
             work[out, 1] = poly[k, 1] + t * (poly[j, 1] - poly[k, 1])
             out += 1
-    poly[:out] = work[:out]
+        ek = ej
+    for k in range(out):
+        poly[k, 0], poly[k, 1] = work[k, 0], work[k, 1]
     return out
 
 
@@ -227,25 +258,149 @@ def _extreme_mean(poly: np.ndarray, nv: int) -> tuple[float, float]:
     return 0.25 * sx, 0.25 * sy
 
 
-@njit(cache=True)
-def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
-    """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
+@njit(cache=True, error_model="numpy")
+def _normal_angles(x: np.ndarray, y: np.ndarray, n: int, p: int, out: np.ndarray) -> None:
+    """out[r]: pseudo-angle in [0, 2) of the normal (-v_1, v_0) of v = (x_r - x_p, y_r - y_p), taken in the upper
+    half-plane (y / (|x| + y), monotone in the angle); out[p] = 0. Branch-free, so the loop vectorises."""
+    for r in range(n):
+        nx, ny = y[p] - y[r], x[r] - x[p]
+        sign = -1.0 if ny < 0.0 or (ny == 0.0 and nx < 0.0) else 1.0
+        nx, ny = sign * nx, sign * ny
+        den = abs(nx) + ny
+        den = den if den > 0.0 else 1.0
+        out[r] = (ny if nx >= 0.0 else den - nx) / den
 
-    A thin set (every point within _THIN of one line, see ``_thin_segment``) gives a degenerate polygon on that line:
-    the segment between its (F+1)-th projections from either end.
+
+@njit(cache=True)
+def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
+    """The lines through two points with at most F points strictly beyond them that bound Safe, by a rotating sweep
+    of the (F+1)-th largest projection; returns their count (``keys[:count]``, sorted, as a << 16 | c << 1 | side for
+    the pair a < c and the side the exhaustive loop names pos = 0 / neg = 1), or -1 where the set is degenerate for the
+    sweep (two crossings within _GAP of each other, the sweep not closing): the caller then tries every pair.
+
+    Safe = {z : n.z <= q(n) for every direction n}, q(n) the (F+1)-th largest of n.q_j. q(n) = n.q_p for the point p
+    at rank F+1 (the pivot) until p's projection crosses another point's; the constraints at these crossings imply
+    the others (n between two of them is their positive combination). The sweep turns n once round the circle and
+    visits the crossings of the pivot in order, O(m) each. A direction is tracked by its pseudo-angle modulo a
+    half-turn (in [0, 2): y / (|x| + y) on the upper half-plane, monotone in the angle) and the half it lies in.
+    Points within _SAME of each other are one point of that multiplicity (no line is drawn through them).
     """
-    if _thin_segment(q, m, f, poly):
-        return 2
-    b = 1.0 + _TOL
-    poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
-    poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
-    nv = 4
+    x, y = np.empty(m), np.empty(m)  # the distinct points, their multiplicity, and which lie above the pivot
+    weight = np.zeros(m, dtype=np.int64)
+    index = np.empty(m, dtype=np.int64)
+    n = 0
+    for j in range(m):
+        r = 0
+        while r < n and (q[j, 0] - x[r]) ** 2 + (q[j, 1] - y[r]) ** 2 > _SAME * _SAME:
+            r += 1
+        if r < n:
+            weight[r] += 1
+        else:
+            x[n], y[n], weight[n], index[n] = q[j, 0], q[j, 1], 1, j
+            n += 1
+    if n < 2:
+        return -1
+    theta = 0.3183098861837907  # the start: the normal (1 - t, t) has pseudo-angle t
+    above = np.zeros(n, dtype=np.bool_)
+    total = 0  # the multiplicity strictly above the pivot
+    while True:  # take the largest projections until rank F + 1
+        pivot, top = 0, -np.inf
+        for r in range(n):
+            s = (1.0 - theta) * x[r] + theta * y[r]
+            if not above[r] and s > top:
+                pivot, top = r, s
+        if total + weight[pivot] > f:
+            break
+        above[pivot] = True
+        total += weight[pivot]
+    start_pivot, start_total = pivot, total
+    ang = np.full((n, n), np.nan)  # row p: pseudo-angle of the normal of q_r - q_p, filled when p is first a pivot
+    half, turned, skip, count = 0, 0.0, -1, 0
+    while True:
+        row = ang[pivot]
+        if np.isnan(row[pivot]):
+            _normal_angles(x, y, n, pivot, row)
+        best, second, nxt = 9.0, 9.0, 0  # the pseudo-angle ahead of theta of each point's next crossing with the pivot
+        for r in range(n):
+            gap = row[r] - theta
+            gap = gap + 2.0 if gap < 0.0 else gap
+            gap = 2.0 if r == skip else gap  # the pair just crossed crosses again half a turn on
+            gap = 9.0 if r == pivot else gap
+            lower = gap < best
+            second = best if lower else min(second, gap)
+            nxt = r if lower else nxt
+            best = gap if lower else best
+        if skip < 0:  # the start must not sit on a crossing
+            for r in range(n):
+                gap = row[r] - theta
+                if r != pivot and abs(gap - np.round(gap / 2.0) * 2.0) < _GAP:
+                    return -1
+        if second < best + _GAP or count >= keys.shape[0]:
+            return -1
+        turned += best
+        if turned >= 4.0:
+            break
+        if best + theta >= 2.0:  # into the other half-turn
+            half ^= 1
+        theta = row[nxt]
+        # the line bounds Safe on the side the sweep's normal points to: (-v_1, v_0) of v = q_nxt - q_pivot, negated
+        # once if reflected into the upper half-plane and once in the second half-turn; side 0 of the exhaustive loop
+        # is the normal (-t_1, t_0) of t = q_c - q_a, a < c
+        vx, vy = x[nxt] - x[pivot], y[nxt] - y[pivot]
+        negated = (vx < 0.0 or (vx == 0.0 and vy > 0.0)) != (half == 1)
+        a, c = min(index[pivot], index[nxt]), max(index[pivot], index[nxt])
+        along = negated == (index[pivot] > index[nxt])
+        keys[count] = (a << 16) | (c << 1) | (0 if along else 1)
+        count += 1
+        if above[nxt]:  # nxt falls below the pivot
+            above[nxt] = False
+            total -= weight[nxt]
+            if total + weight[pivot] <= f:  # and the pivot's rank F + 1 passes to it
+                above[pivot] = True
+                total += weight[pivot]
+                pivot, skip = nxt, pivot
+            else:
+                skip = nxt
+        elif total + weight[nxt] > f:  # nxt rises past the pivot and takes its rank
+            pivot, skip = nxt, pivot
+        else:
+            above[nxt] = True
+            total += weight[nxt]
+            skip = nxt
+    if pivot != start_pivot or total != start_total:
+        return -1
+    _sort_small(keys[:count])
+    return count
+
+
+@njit(cache=True)
+def _clip_line(q: np.ndarray, a: int, c: int, side: int, poly: np.ndarray, nv: int, work: np.ndarray) -> int:
+    """Clip ``poly[:nv]`` to the closed side of the line through q_a and q_c (a < c) away from the side's points
+    (0: the normal (-t_1, t_0) of t = q_c - q_a points to them, 1: the opposite normal); returns the vertex count."""
+    tx, ty = q[c, 0] - q[a, 0], q[c, 1] - q[a, 1]
+    length = np.sqrt(tx * tx + ty * ty)
+    base = a if abs(q[a, 0]) + abs(q[a, 1]) <= abs(q[c, 0]) + abs(q[c, 1]) else c
+    bx, by = q[base, 0], q[base, 1]
+    nx, ny = -ty / length, tx / length
+    offset = nx * bx + ny * by
+    # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base
+    offset_err = 8e-16 * (abs(bx) + abs(by) + 1.0)
+    if side == 0:
+        return _clip(poly, nv, nx, ny, offset + offset_err, work)
+    return _clip(poly, nv, -nx, -ny, -offset + offset_err, work)
+
+
+@njit(cache=True)
+def _every_line(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
+    """The same lines as ``_sweep_lines`` by counting the sides of the line through every pair (O(m^3)), with the
+    tolerances that make it exact on degenerate sets: any line with at most F points strictly on a side."""
     qx, qy = q[:m, 0].copy(), q[:m, 1].copy()
     DX, DY, span = np.empty((m, m)), np.empty((m, m)), np.empty((m, m))  # q_j - q_b and its 1-norm, row b
     for k in range(m):
         for j in range(m):
             DX[k, j], DY[k, j] = qx[j] - qx[k], qy[j] - qy[k]
             span[k, j] = abs(DX[k, j]) + abs(DY[k, j])
+    count = 0
     for a in range(m):
         for c in range(a + 1, m):
             tx, ty = qx[c] - qx[a], qy[c] - qy[a]
@@ -253,7 +408,6 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
             if length <= _SAME:  # (near-)duplicates: the line through them is noise, and skipping it only enlarges
                 continue
             base = a if abs(qx[a]) + abs(qy[a]) <= abs(qx[c]) + abs(qy[c]) else c
-            bx, by = qx[base], qy[base]
             # sides of the line by the cross product t x (q_j - q_base) = length (n . (q_j - q_base)): exactly 0 for
             # j = a and j = c; the tolerance is snapping plus the rounding of the product, scaled by the length
             on_line, rounding = _ON_LINE * length, 4e-16 * length
@@ -263,18 +417,37 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
                 tol = on_line + rounding * span[base, j]
                 pos += side > tol
                 neg += side < -tol
-            if pos > f and neg > f:  # no constraint from this line
-                continue
-            nx, ny = -ty / length, tx / length
-            offset = nx * bx + ny * by
-            # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base
-            offset_err = 8e-16 * (abs(bx) + abs(by) + 1.0)
             if pos <= f:
-                nv = _clip(poly, nv, nx, ny, offset + offset_err, work)
-            if neg <= f and nv > 0:
-                nv = _clip(poly, nv, -nx, -ny, -offset + offset_err, work)
-            if nv == 0:
-                return 0
+                keys[count] = (a << 16) | (c << 1)
+                count += 1
+            if neg <= f:
+                keys[count] = (a << 16) | (c << 1) | 1
+                count += 1
+    return count
+
+
+@njit(cache=True)
+def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
+    """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
+
+    A thin set (every point within _THIN of one line, see ``_thin_segment``) gives a degenerate polygon on that line:
+    the segment between its (F+1)-th projections from either end. Otherwise a box is clipped by the bounding lines,
+    found by the sweep (``_sweep_lines``) or, where the set is degenerate for it, by trying every pair.
+    """
+    if _thin_segment(q, m, f, poly):
+        return 2
+    b = 1.0 + _TOL
+    poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
+    poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
+    nv = 4
+    keys = np.empty(m * m, dtype=np.int64)
+    count = _sweep_lines(q, m, f, keys)
+    if count < 0:
+        count = _every_line(q, m, f, keys)
+    for k in range(count):
+        nv = _clip_line(q, keys[k] >> 16, (keys[k] >> 1) & 0x7FFF, keys[k] & 1, poly, nv, work)
+        if nv == 0:
+            return 0
     return nv
 
 
@@ -287,6 +460,17 @@ def _thin_segment(q: np.ndarray, m: int, f: int, poly: np.ndarray) -> bool:
     Clipping such a sliver by half-planes through its nearly parallel lines is ill-conditioned (a 1e-10 tolerance
     moves a vertex by 1e-10 / angle along the line); on the line the answer is within _THIN of the regular hull.
     """
+    # a quick no: the points' covariance has its smaller eigenvalue (their mean squared distance to the best line)
+    # above _THIN ** 2, which bounds their mean squared distance to the line of a thin set; rounding allowed for
+    mx, my = q[:m, 0].mean(), q[:m, 1].mean()
+    sxx, syy, sxy = 0.0, 0.0, 0.0
+    for j in range(m):
+        dx, dy = q[j, 0] - mx, q[j, 1] - my
+        sxx, syy, sxy = sxx + dx * dx, syy + dy * dy, sxy + dx * dy
+    sxx, syy, sxy = sxx / m, syy / m, sxy / m
+    smaller = 0.5 * (sxx + syy) - np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+    if smaller > _THIN**2 + 1e-13 * (sxx + syy):
+        return False
     radius = np.empty(m)
     for j in range(m):
         radius[j] = abs(q[j, 0]) + abs(q[j, 1])
@@ -313,32 +497,50 @@ def _thin_segment(q: np.ndarray, m: int, f: int, poly: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) -> bool:
     """Whether every closed half-plane with (px, py) on its boundary holds at least ``need`` of the points q (up to
-    ``tol``): Tukey depth >= need, i.e. the point is in Safe. The count only changes where the boundary passes a
-    point, so the half-planes between consecutive such directions are enough."""
+    ``tol``): Tukey depth >= need, i.e. the point is in Safe. The count only changes where the boundary's normal is
+    perpendicular to some q_j - p, so testing the bisector of each arc between consecutive such normals, and its
+    opposite (the normals come in opposite pairs), is enough."""
     m = q.shape[0]
-    events = np.empty(2 * m)
-    n = 0
+    cx, cy, key = np.empty(m), np.empty(m), np.empty(m)  # the normals, in the upper half-plane, unit length
+    k = 0
     for j in range(m):
         vx, vy = q[j, 0] - px, q[j, 1] - py
         if abs(vx) + abs(vy) > tol:  # a point at p lies in every half-plane
-            a = np.arctan2(vy, vx)
-            events[n], events[n + 1] = a + 0.5 * np.pi, a - 0.5 * np.pi
-            n += 2
-    if n == 0:
+            sign = -1.0 if vx < 0.0 or (vx == 0.0 and vy > 0.0) else 1.0  # (-vy, vx) into the upper half-plane
+            nx, ny = -sign * vy, sign * vx
+            length = np.sqrt(nx * nx + ny * ny)  # |q_j - p| <= 2 _FAR: no overflow
+            cx[k], cy[k] = nx / length, ny / length
+            key[k] = (cy[k] if cx[k] >= 0.0 else abs(cx[k]) + cy[k] - cx[k]) / (abs(cx[k]) + cy[k])
+            k += 1
+    if k == 0:
         return m >= need
-    events = np.sort(np.mod(events[:n], 2.0 * np.pi))
-    for k in range(n):
-        after = events[k + 1] if k + 1 < n else events[0] + 2.0 * np.pi
-        phi = 0.5 * (events[k] + after)
-        nx, ny = np.cos(phi), np.sin(phi)
-        count = 0
+    order = np.arange(k)
+    for i in range(1, k):  # insertion sort of the normals by angle (a few dozen: faster here than np.argsort)
+        item, j = order[i], i - 1
+        while j >= 0 and key[order[j]] > key[item]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = item
+    for i in range(k):
+        a = order[i]
+        if i + 1 < k:
+            wx, wy = cx[order[i + 1]], cy[order[i + 1]]
+        else:  # the arc from the last normal to the first one's opposite
+            wx, wy = -cx[order[0]], -cy[order[0]]
+        bx, by = cx[a] + wx, cy[a] + wy
+        if bx * bx + by * by < 1e-12:  # opposite normals: the arc is a half-turn
+            bx, by = -cy[a], cx[a]
+        length = np.sqrt(bx * bx + by * by)
+        bx, by = bx / length, by / length
+        plus, minus = 0, 0
         for j in range(m):
-            if nx * (q[j, 0] - px) + ny * (q[j, 1] - py) >= -tol:
-                count += 1
-        if count < need:
+            s = bx * (q[j, 0] - px) + by * (q[j, 1] - py)
+            plus += s >= -tol
+            minus += s <= tol
+        if plus < need or minus < need:
             return False
     return True
 

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
+from redgraf_env import safe_point as sp
 from redgraf_env.safe_point import safe_extremes_lp, safe_point, safe_polygon, safe_size
 
 
@@ -260,3 +261,58 @@ def test_thin_sets_rarely_fall_back():
     """The depth check costs a fallback only on slivers: on sets on their line (Byzantine points on it) it is rare."""
     fell = [one(*sliver(seed, False)[1:])[1] for seed in range(300)]
     assert np.mean(fell) <= 0.25
+
+
+def lines_polygon(q: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The box of ``_safe_region_2d`` clipped by the given lines (keys as ``_sweep_lines`` writes them)."""
+    b = 1.0 + sp._TOL
+    poly = np.zeros((4 + 4 * len(q) ** 2, 2))
+    poly[:4] = [[-b, -b], [b, -b], [b, b], [-b, b]]
+    work, nv = np.empty_like(poly), 4
+    for key in keys:
+        nv = sp._clip_line(q, int(key) >> 16, (int(key) >> 1) & 0x7FFF, int(key) & 1, poly, nv, work)
+    return poly[:nv].copy()
+
+
+def unit_frame(pts: np.ndarray, f: int) -> np.ndarray:
+    centre, scale = sp._frame(pts, f)
+    return sp._to_frame(pts, centre, scale)
+
+
+@pytest.mark.parametrize("f", [1, 2, 3])
+@settings(max_examples=120, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_sweep_finds_the_lines_that_bound_safe(f, seed):
+    """The rotating sweep's lines are among the exhaustive loop's, and the lines it leaves out do not cut the region:
+    both give the same polygon. Where it gives up (ties), the caller uses the exhaustive loop."""
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(3 * f + 1, 30))
+    pts = rng.normal(size=(m, 2)) * 10.0 ** rng.uniform(-6, 6)
+    kind = seed % 4
+    if kind == 1:  # duplicates (a Byzantine copy of a regular value)
+        pts[rng.integers(0, m, size=m // 3)] = pts[0]
+    elif kind == 2:  # far points
+        pts[:f] *= 10.0 ** rng.uniform(3, 15)
+    elif kind == 3:  # near copies, just outside the duplicate tolerance
+        pts[:f] = pts[f : 2 * f] + rng.normal(size=(f, 2)) * 1e-9 * np.abs(pts).max()
+    q = unit_frame(pts, f)
+    keys, every = np.empty(m * m, np.int64), np.empty(m * m, np.int64)
+    count = sp._sweep_lines(q, m, f, keys)
+    total = sp._every_line(q, m, f, every)
+    if count < 0:
+        return
+    assert set(keys[:count]) <= set(every[:total])
+    assert list(keys[:count]) == sorted(keys[:count])
+    swept, exhaustive = lines_polygon(q, keys[:count]), lines_polygon(q, every[:total])
+    assert len(swept) > 0 and len(exhaustive) > 0
+    for axis in range(2):
+        assert abs(swept[:, axis].max() - exhaustive[:, axis].max()) <= 1e-9
+        assert abs(swept[:, axis].min() - exhaustive[:, axis].min()) <= 1e-9
+
+
+def test_sweep_gives_up_on_ties():
+    """Collinear triples through the pivot (a grid) and a lone point are left to the exhaustive loop."""
+    grid = np.array([[x, y] for x in range(3) for y in range(3)], dtype=float)
+    keys = np.empty(81, np.int64)
+    assert sp._sweep_lines(unit_frame(grid, 2), 9, 2, keys) == -1
+    assert sp._sweep_lines(np.zeros((4, 2)), 4, 1, keys) == -1
