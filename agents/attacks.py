@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 from scipy.stats import norm
 
-from redgraf_env.filters import dist_filt, full_mm_filt
+from redgraf_env.filters import dist_filt, full_mm_filt, slot_distances
 from redgraf_env.scenario import Scenario
 from redgraf_env.simulator import Messages, Network, Simulator, State, random_messages
 
@@ -173,6 +173,40 @@ def _kth_rows(rows: np.ndarray, mask: np.ndarray, k: np.ndarray) -> np.ndarray:
                     large[a], v = max(large[a], v), min(large[a], v)
         out[r] = large[kk - 1]
     return out
+
+
+def bisection(kept, hi: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """The largest rho in [0, hi) that ``kept`` accepts, to hi 2^-iterations (elementwise; ``kept`` maps an array of
+    rho to booleans and is taken monotone), and whether it accepts that rho."""
+    lo = np.zeros_like(hi)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        good = kept(mid)
+        lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+    return lo, kept(lo)
+
+
+@njit(cache=True)
+def _ball_bisection(
+    anchor: np.ndarray, u: np.ndarray, y: np.ndarray, cut: np.ndarray, free: np.ndarray, hi: np.ndarray, iterations: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``bisection`` of rho for kept(rho) = ||anchor + rho u - y|| <= cut or free, per row (R, d), with the same bits
+    (the distance summed in coordinate order, as ``slot_distances``)."""
+    R, d = anchor.shape
+    rho, ok = np.empty(R), np.empty(R, dtype=np.bool_)
+    for r in range(R):
+        lo, top = 0.0, hi[r]
+        for step in range(iterations + 1):
+            mid = 0.5 * (lo + top) if step < iterations else lo
+            total = 0.0
+            for c in range(d):
+                total += (anchor[r, c] + mid * u[r, c] - y[r, c]) ** 2
+            good = free[r] or np.sqrt(total) <= cut[r]
+            if step < iterations:
+                lo, top = (mid, top) if good else (lo, mid)
+            else:
+                rho[r], ok[r] = lo, good
+    return rho, ok
 
 
 def to_slots(sim: Simulator, per_receiver: np.ndarray) -> np.ndarray:
@@ -428,23 +462,33 @@ class Stealth(Attack):
         dist = np.linalg.norm(vx.X - y[..., None], axis=-2)  # (B, N, M)
         radius = np.maximum(self._kth_largest(dist, vx.honest, f + 1 - vx.n_byz), dist[..., 0])
         u, byz = vx.away, net.byzantine_slot
+        sdfd = sim.algorithm.name == "sdfd"
+        if sdfd:
+            # dist_filt keeps the f_i equal messages b iff ||b - y_i|| <= max(h_(K - f_i), ||x_i - y_i||), h_(k) the
+            # k-th largest honest distance and K = min(F, M - 1) + 1 its cut's rank (count the values at or beyond
+            # ||b - y_i||): the filter's decision without running it, on the distances it computes
+            exact = slot_distances(vx.X, y)
+            rank = min(f, exact.shape[-1] - 1) + 1 - vx.n_byz
+            cut = np.maximum(self._kth_largest(exact, vx.honest, rank), exact[..., 0])
 
         def farthest_kept(anchor: np.ndarray) -> np.ndarray:
-            def kept(rho: np.ndarray) -> np.ndarray:
-                b = anchor + rho[..., None] * u
-                X = np.where(byz[..., None, :], b[..., None], vx.X)
-                V = dist_filt(net.slot_valid, X, y, f)
-                if sim.algorithm.name == "sdmmfd":
-                    V = full_mm_filt(V, X, f)
-                return (V | ~byz).all(-1)
-
-            lo = np.zeros_like(radius)
             hi = radius + np.linalg.norm(anchor - y, axis=-1)  # beyond the kept ball: never kept
-            for _ in range(iterations):
-                mid = 0.5 * (lo + hi)
-                good = kept(mid)
-                lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
-            return np.where(kept(lo)[..., None], anchor + lo[..., None] * u, vx.mu)
+            if sdfd:  # the same bisection compiled, on the ball test
+                flat = lambda a: np.ascontiguousarray(a).reshape(-1, a.shape[-1])  # noqa: E731
+                rho, ok = _ball_bisection(
+                    flat(anchor), flat(u), flat(y), cut.ravel(), (vx.n_byz == 0).ravel(), hi.ravel(), iterations
+                )
+                rho, ok = rho.reshape(hi.shape), ok.reshape(hi.shape)
+            else:
+
+                def kept(rho: np.ndarray) -> np.ndarray:
+                    b = anchor + rho[..., None] * u
+                    X = np.where(byz[..., None, :], b[..., None], vx.X)
+                    V = full_mm_filt(dist_filt(net.slot_valid, X, y, f), X, f)
+                    return (V | ~byz).all(-1)
+
+                rho, ok = bisection(kept, hi, iterations)
+            return np.where(ok[..., None], anchor + rho[..., None] * u, vx.mu)
 
         from_mu, from_y = farthest_kept(vx.mu), farthest_kept(y)
         reach = lambda b: ((b - vx.x_star[:, None]) * u).sum(-1, keepdims=True)  # noqa: E731

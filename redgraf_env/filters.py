@@ -147,13 +147,19 @@ def _rows(a: np.ndarray, tail: int) -> np.ndarray:
     return np.ascontiguousarray(a).reshape(-1, *a.shape[a.ndim - tail :])
 
 
+def slot_distances(X: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """||x_j - y_i|| of every slot, X (..., d, M) and y (..., d) -> (..., M), with the bits ``dist_filt`` sees."""
+    X = np.asarray(X, dtype=float)
+    return _distances(_rows(X, 2), _rows(np.asarray(y, dtype=float), 1)).reshape(*X.shape[:-2], X.shape[-1])
+
+
 def dist_filt(V: np.ndarray, X: np.ndarray, y: np.ndarray, f: int) -> np.ndarray:
     """``dist_filt(V_i, Z_i, F)``: drop the (at most F) states farthest from the node's auxiliary vector y_i.
 
     Keeps j in V iff ||x_j - y_i|| <= max(q_M, ||x_i - y_i||), q_M the (F+1)-th largest distance over V.
     """
-    dist = _distances(_rows(np.asarray(X, dtype=float), 2), _rows(np.asarray(y, dtype=float), 1))
-    return _trim(dist, _rows(V, 1), f, False).reshape(V.shape)
+    dist = _rows(slot_distances(X, y), 1)
+    return _trim(dist.reshape(len(dist), 1, -1), _rows(V, 1), f, False).reshape(V.shape)
 
 
 def cw_mm_filt(V: np.ndarray, X: np.ndarray, f: int) -> np.ndarray:
