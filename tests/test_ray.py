@@ -35,3 +35,26 @@ def test_ray_tune_sweep_runs_two_trials_in_parallel(tmp_path):
     assert max(a0, b0) < min(a1, b1), "the two trials did not overlap in time"
     payload = json.loads((tmp_path / "b.json").read_text())
     assert [row[0] for row in payload["algos"]["ppo"]["per_run"]] == [s["normalized"] for s in scores]
+
+
+def test_a_trial_whose_worker_dies_is_retried(tmp_path):
+    """A worker process that dies mid-trial (here: exits on its first attempt) fails the trial, which Tune retries
+    (``FailureConfig``); the benchmark's run function then resumes from the run folder's checkpoint."""
+    from redgraf_env.train.ray_engine import sweep
+
+    attempts = tmp_path / "attempts"
+    attempts.mkdir()
+
+    def run(job: dict) -> dict:
+        import os
+
+        tries = len(list(attempts.glob(f"{job['seed']}-*")))
+        (attempts / f"{job['seed']}-{tries}").write_text(str(os.getpid()))
+        if job["seed"] == 1 and tries == 0:
+            os._exit(1)  # the worker dies without a word
+        return {"normalized": float(job["seed"])}
+
+    sweep([{"seed": 0}, {"seed": 1}], run, tmp_path / "out", concurrent=2)
+    tried = sorted(p.name for p in attempts.iterdir())
+    assert tried == ["0-0", "1-0", "1-1"]
+    assert (attempts / "1-0").read_text() != (attempts / "1-1").read_text(), "the retry ran in a fresh worker"
