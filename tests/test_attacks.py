@@ -127,32 +127,36 @@ def test_stealth_is_kept_by_the_distance_filter():
     assert V[byz].all()
 
 
+def filter_bisection_edge(sim: Simulator, vx: View, vy: View) -> np.ndarray:
+    """SDFD's stealth edge as it was first written: the bisection runs the filter itself on every candidate."""
+    net, f, stealth = sim.net, sim.net.F, make_attack("stealth")
+    y, u, byz = vy.own, vx.away, net.byzantine_slot
+    dist = np.linalg.norm(vx.X - y[..., None], axis=-2)
+    radius = np.maximum(stealth._kth_largest(dist, vx.honest, f + 1 - vx.n_byz), dist[..., 0])
+
+    def farthest_kept(anchor: np.ndarray) -> np.ndarray:
+        def kept(rho: np.ndarray) -> np.ndarray:
+            b = anchor + rho[..., None] * u
+            V = dist_filt(net.slot_valid, np.where(byz[..., None, :], b[..., None], vx.X), y, f)
+            return (V | ~byz).all(-1)
+
+        rho, ok = bisection(kept, radius + np.linalg.norm(anchor - y, axis=-1), 30)
+        return np.where(ok[..., None], anchor + rho[..., None] * u, vx.mu)
+
+    a, b = farthest_kept(vx.mu), farthest_kept(y)
+    reach_a, reach_b = (((p - vx.x_star[:, None]) * u).sum(-1, keepdims=True) for p in (a, b))
+    return np.where(reach_b > reach_a, b, a)
+
+
 def test_sdfd_stealth_decides_like_the_filter(paper44):
     """SDFD's stealth decides "kept" from the honest distances alone (compiled); the same bisection running the
     filter itself on every candidate gives the same messages bit for bit, along a trajectory."""
     sim = Simulator([paper44, make_scenario("tight")], "sdfd")
-    net, f, stealth = sim.net, sim.net.F, make_attack("stealth")
-    rng = np.random.default_rng(5)
+    stealth, rng = make_attack("stealth"), np.random.default_rng(5)
     state = sim.init(rng)
     for _ in range(12):
         vx, vy = View.of(sim, state.x), View.of(sim, state.y)
-        y, u, byz = vy.own, vx.away, net.byzantine_slot
-        dist = np.linalg.norm(vx.X - y[..., None], axis=-2)
-        radius = np.maximum(stealth._kth_largest(dist, vx.honest, f + 1 - vx.n_byz), dist[..., 0])
-
-        def reference(anchor: np.ndarray) -> np.ndarray:
-            def kept(rho: np.ndarray) -> np.ndarray:
-                b = anchor + rho[..., None] * u
-                V = dist_filt(net.slot_valid, np.where(byz[..., None, :], b[..., None], vx.X), y, f)
-                return (V | ~byz).all(-1)
-
-            rho, ok = bisection(kept, radius + np.linalg.norm(anchor - y, axis=-1), 30)
-            return np.where(ok[..., None], anchor + rho[..., None] * u, vx.mu)
-
-        a, b = reference(vx.mu), reference(y)
-        reach = lambda p: ((p - vx.x_star[:, None]) * u).sum(-1, keepdims=True)  # noqa: E731
-        expected = np.where(reach(b) > reach(a), b, a)
-        assert np.array_equal(stealth._distance_edge(sim, vx, vy), expected)
+        assert np.array_equal(stealth._distance_edge(sim, vx, vy), filter_bisection_edge(sim, vx, vy))
         state = sim.step(state, stealth(sim, state, rng), rng)[0]
 
 

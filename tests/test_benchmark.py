@@ -162,6 +162,21 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
     assert all(f"`{tid}`" in listing for tid in TASKS) and "0.1355 | 0.3672 (stealth)" in listing
 
 
+def test_a_run_lost_before_its_first_checkpoint_starts_again(tmp_path):
+    """A worker lost mid-run leaves its folder behind: with a checkpoint the retry resumes from it, without one (lost
+    before the first) it starts again instead of failing on every retry."""
+    from redgraf_env.train.benchmark import run_job
+
+    job = {"task": "CWTM-paper-v1", "algo": "ppo", "seed": 0, "timesteps": 256, "tuned": False}
+    lost = tmp_path / "lost"
+    lost.mkdir()
+    (lost / "config.yaml").write_text("algo: ppo\n")  # what a run writes first
+    (lost / "evaluations.jsonl").write_text("")
+    score = run_job({**job, "folder": str(lost)})
+    assert math.isfinite(score["raw"]) and (lost / "score.json").exists()
+    assert "task: CWTM-paper-v1" in (lost / "config.yaml").read_text()
+
+
 def test_tune_two_workers_share_a_study(tmp_path):
     """Two workers on one stored study: trial folders never collide, the best trial's hyperparameters are written
     as a config ``redgraf train --config`` reads, and another study's folder is refused."""

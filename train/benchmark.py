@@ -179,7 +179,7 @@ def run_job(job: dict) -> dict:
     """Train one run (resumed when interrupted) and score its best model on the task; the score (with the run's
     start and end times) is kept in the run folder, so that a re-run of the benchmark reuses it. ``job``: task,
     algo, seed, timesteps, folder (absolute) and tuned, plain values (a Ray Tune trial's configuration)."""
-    from redgraf_env.train.train import eval_every, train
+    from redgraf_env.train.train import eval_every, good_checkpoint, train
     from redgraf_env.train.tune import tuned_config
 
     folder, task, algo = Path(job["folder"]), job["task"], job["algo"]
@@ -187,7 +187,10 @@ def run_job(job: dict) -> dict:
     if score_file.exists():
         return json.loads(score_file.read_text())
     started = time.time()
-    resume = (folder / "config.yaml").exists()
+    try:  # a run lost before its first intact checkpoint starts again (its folder is this job's alone)
+        resume = (folder / "config.yaml").exists() and good_checkpoint(folder) is not None
+    except ConfigurationError:
+        resume = False
     config = tuned_config(task, algo)
     train(
         config_file=config if job["tuned"] and config.exists() else None,
@@ -197,6 +200,7 @@ def run_job(job: dict) -> dict:
         out=folder,
         task=task,
         resume=resume,
+        overwrite=not resume,
         progress_bar=False,
         console=make_console(),
         overrides=[] if resume else [eval_every(job["timesteps"])],
