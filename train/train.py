@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 import yaml
 from redgraf_env.agents.policy import PolicyAttack, load_model, load_normalizer, save_normalizer, sb3_class
+from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
+from redgraf_env.train.clone import clone
 from redgraf_env.train.output import make_console
 from rich.console import Console
 
@@ -83,8 +85,9 @@ def _check_keys(config: dict, defaults: dict) -> None:
     from stable_baselines3.common.vec_env import VecNormalize
 
     sections = {
-        "": (config, set(defaults) | set(RUN_KEYS)),
+        "": (config, set(defaults) | set(RUN_KEYS) | {"clone"}),
         "eval.": (config.get("eval") or {}, set(EVAL_KEYS)),
+        "clone.": (config.get("clone") or {}, set(CLONE_DEFAULTS)),
         "normalize.": (config.get("normalize") or {}, set(inspect.signature(VecNormalize).parameters) - {"venv"}),
         "hyperparams.": (
             config.get("hyperparams") or {},
@@ -588,6 +591,8 @@ def train(
     else:
         env = build_env(config)
         model, start, pending = build_model(config, env, tb), 0, None
+        if (config.get("clone") or {}).get("attack"):
+            atomic_write(out / "clone.json", to_json(clone(model, env, config, console)))
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
     callback = _callback(out, config, off_policy, pending, on_evaluation)
     if remaining == 0:

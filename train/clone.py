@@ -1,0 +1,130 @@
+"""Behaviour cloning of an attack into the policy before RL: ``redgraf train``'s ``clone`` setting.
+
+``--set clone.attack=cem`` (with the ``residual`` action mode): the teacher plays the game on the run's networks,
+fresh episodes of its own seed. At every step the action whose residual messages come closest to the teacher's, in
+least squares over each agent's edges (one action row per agent and channel, so a per-receiver teacher is
+approximated, unless ``per_receiver``; ``residual_actions``), is recorded with the observation, and the game steps with that action, so the
+states are those the clone meets. The policy's deterministic action is then regressed on it by Adam through SB3's
+own forward pass, on observations normalised by the run's VecNormalize statistics (updated with the data first).
+This warm-starts a policy from an attack that cannot be a residual base (a search such as ``cem``); RL then
+fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the best.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rich.console import Console
+
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.game import DEAD_ZONE, Game, GameState, observe, reset, step
+from redgraf_env.simulator import Messages, honest_spread
+
+DEFAULTS = {"attack": None, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
+
+
+def residual_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarray:
+    """(B, A, action_size) residual actions whose messages are closest to ``teacher``'s: per edge with
+    ``per_receiver``, else least squares per agent, channel and coordinate over the agent's edges; clipped to
+    [-1, 1], the dead zone undone."""
+    opt, inst = game.options, state.inst
+    if opt.action_mode != "residual":
+        raise ConfigurationError("clone needs env.action_mode=residual (the push over a base attack)")
+    from redgraf_env.agents import make_attack
+
+    net, d = inst.sim.net, game.d
+    base = make_attack(opt.base_attack)(inst.sim, state.sim, None)
+    b, ag, row, recv, slot = inst.edges
+    rows = game.max_receivers if opt.per_receiver else 1
+    key = (b, ag, row if opt.per_receiver else np.zeros_like(row))
+    channels = [(state.sim.x, base.x, teacher.x)] + ([(state.sim.y, base.y, teacher.y)] if game.has_y else [])
+    out = np.zeros((net.batch, game.n_agents, rows, game.d_msg))
+    for c, (values, sent, wanted) in enumerate(channels):
+        mid, spread = honest_spread(net, values)
+        sign = np.where(mid[b, recv] < net.x_star[b], -1.0, 1.0)
+        w = 0.5 * opt.scale * sign * spread[b, recv]  # the message moves by w per unit of (dead-zoned) action
+        gap = np.asarray(wanted, dtype=float)[b, recv, slot] - sent[b, recv, slot]
+        num, den = np.zeros((net.batch, game.n_agents, rows, d)), np.zeros((net.batch, game.n_agents, rows, d))
+        np.add.at(num, key, np.where(np.isfinite(gap), w * gap, 0.0))
+        np.add.at(den, key, w * w)
+        live = np.clip(np.divide(num, den, out=np.zeros_like(num), where=den > 0), -1.0, 1.0)
+        undone = np.sign(live) * np.where(live != 0, DEAD_ZONE + np.abs(live) * (1 - DEAD_ZONE), 0)
+        out[..., c * d : (c + 1) * d] = undone
+    return out.reshape(net.batch, game.n_agents, game.action_size)
+
+
+def collect(game: Game, teacher_name: str, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """(observations (n, A, obs) per agent, actions (n, A, action_size), the teacher's mean reward per step): whole
+    episodes of the game on the clone's actions until ``steps`` agent-steps are recorded."""
+    from redgraf_env.agents import make_attack
+
+    rng, teacher_rng = np.random.default_rng([seed, 7001]), np.random.default_rng([seed, 7002])
+    teacher = make_attack(teacher_name)
+    obs, acts, rewards = [], [], []
+    while sum(len(o) for o in obs) * game.n_agents < steps:
+        state = reset(game, rng)
+        teacher.reset(state.inst.sim, state.sim, teacher_rng)
+        for _ in range(game.options.horizon):
+            action = residual_actions(game, state, teacher(state.inst.sim, state.sim, teacher_rng))
+            obs.append(observe(game, state, joint=False))
+            acts.append(action)
+            state, reward, _, _ = step(game, state, action, rng)
+            rewards.append(reward)
+    return np.concatenate(obs), np.concatenate(acts), float(np.mean(rewards))
+
+
+def clone(model, env, config: dict, console: Console) -> dict:
+    """Regress ``model``'s deterministic action on the teacher's (``config["clone"]``); returns a report (data size,
+    the loss before and after, the teacher's reward per step on the data)."""
+    import torch
+    from redgraf_env.train.train import _base
+
+    settings = {**DEFAULTS, **(config.get("clone") or {})}
+    if config["mode"] != "shared":
+        raise ConfigurationError("clone needs mode=shared (the configs' default): one row per agent")
+    game = _base(env).game
+    obs, acts, teacher_reward = collect(game, settings["attack"], int(settings["steps"]), int(config["seed"]))
+    obs, acts = obs.reshape(-1, obs.shape[-1]), acts.reshape(-1, game.action_size)  # the envs' order: agent minor
+    if hasattr(env, "obs_rms"):  # VecNormalize: the statistics of the data, then the policy's view of it
+        env.obs_rms.update(obs)
+        obs = env.normalize_obs(obs)
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    y = torch.as_tensor(acts, dtype=torch.float32)
+    policy = model.policy
+    params = list(model.actor.parameters()) if hasattr(model, "actor") else list(policy.parameters())
+    optimiser = torch.optim.Adam(params, lr=float(settings["learning_rate"]))
+    gen = torch.Generator().manual_seed(int(config["seed"]))
+    policy.set_training_mode(True)
+
+    def loss_of(rows: torch.Tensor) -> torch.Tensor:
+        return ((policy._predict(x[rows], deterministic=True) - y[rows]) ** 2).mean()
+
+    everything = torch.arange(len(x))
+    with torch.no_grad():
+        before = float(loss_of(everything))
+    batch = int(settings["batch_size"])
+    for _ in range(int(settings["epochs"])):
+        order = torch.randperm(len(x), generator=gen)
+        for start in range(0, len(x), batch):
+            optimiser.zero_grad()
+            loss = loss_of(order[start : start + batch])
+            loss.backward()
+            optimiser.step()
+    policy.set_training_mode(False)
+    if hasattr(model, "actor_target"):  # TD3 / SAC: the target networks start from the clone
+        model.actor_target.load_state_dict(model.actor.state_dict())
+    with torch.no_grad():
+        after = float(loss_of(everything))
+    report = {
+        "attack": settings["attack"],
+        "samples": len(x),
+        "loss_before": before,
+        "loss_after": after,
+        "teacher_reward_per_step": teacher_reward,
+    }
+    console.print(
+        f"cloned {settings['attack']} into the policy: {len(x):,} samples, mean squared action error "
+        f"{before:.3g} -> {after:.3g}" + ("" if math.isfinite(after) else " [red](not finite)[/]")
+    )
+    return report
