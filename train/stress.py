@@ -129,7 +129,14 @@ def stress_one(
             console=console,
             instance=instance,
             robustness_check=robustness_check,
-            overrides=[f"env.base_attack={base}", *scenario_overrides(scenario_options or {})],
+            # the callback keeps the policy that scores best under the stress test's own protocol (its episodes and
+            # steps; the training seed's episodes, so the stress test's stay unseen)
+            overrides=[
+                f"env.base_attack={base}",
+                f"eval.episodes={budget.episodes}",
+                f"eval.steps={budget.steps}",
+                *scenario_overrides(scenario_options or {}),
+            ],
         )
         name = learned_name(s)
         attacks[name] = load(model_dir)
