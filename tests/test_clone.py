@@ -7,8 +7,8 @@ import json
 
 import numpy as np
 import pytest
-from redgraf_env.train.clone import residual_actions
 from redgraf_env.train.cli import main
+from redgraf_env.train.clone import residual_actions
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import DEAD_ZONE, EnvOptions, decode, make_game, reset, structured_actions
