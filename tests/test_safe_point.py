@@ -316,3 +316,17 @@ def test_sweep_gives_up_on_ties():
     keys = np.empty(81, np.int64)
     assert sp._sweep_lines(unit_frame(grid, 2), 9, 2, keys) == -1
     assert sp._sweep_lines(np.zeros((4, 2)), 4, 1, keys) == -1
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_non_finite_and_huge_points_never_raise_or_leak(seed):
+    """Called directly (the simulator discards non-finite messages before the filters), a set holding NaN, inf or
+    1e300 coordinates gives a finite point (the own value where the set cannot be trusted), never an exception."""
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(7, 30))
+    X = rng.normal(size=(1, 2, m))
+    k = int(rng.integers(1, 3))
+    X[0, rng.integers(0, 2, k), rng.integers(1, m, k)] = rng.choice([np.nan, np.inf, -np.inf, 1e300, -1e300], k)
+    p, _ = safe_point(np.ones((1, m), bool), X, 2)
+    assert np.isfinite(p).all()
