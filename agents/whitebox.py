@@ -19,6 +19,8 @@ dynamics as a surrogate).
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
 import time
 
@@ -31,6 +33,28 @@ from redgraf_env.simulator import Messages, Simulator, State, honest_spread
 from redgraf_env.torch_dynamics import TorchDynamics
 
 CODECS = ("quantile", "oriented")
+
+_FITS: dict[str, dict] = {}
+"""Fitted searches of this process by ``_fit_key``: a fit is deterministic in (filter, alpha, the first network's
+instance, the attack's parameters), so a stress test's white-box row and the warm start of its learned attackers
+(``redgraf_env.train.clone``), which play on other simulators of the same instance, share one search."""
+_FITTED = ("theta", "exact_scores", "plans", "history", "seconds", "policy_net")
+
+
+def _fit_key(sim: Simulator, params: dict) -> str:
+    """What a fit depends on, hashed: the filter, alpha, the search's parameters and the instance of the first
+    network (graph, Byzantine set, local functions, given initial states)."""
+    sc = sim.net.scenarios[0]
+    digest = hashlib.sha256(repr((sim.algorithm.name, np.asarray(sim.alpha).tolist(), sorted(params.items()))).encode())
+    fn = sc.functions
+    arrays = [sc.graph.adjacency, sc.byzantine, sc.x0, sc.y0]
+    arrays += [getattr(fn, f.name) for f in dataclasses.fields(fn)]
+    for a in arrays:
+        if a is not None:
+            a = np.ascontiguousarray(a)
+            digest.update(f"{a.dtype}{a.shape}".encode())
+            digest.update(a.tobytes())
+    return digest.hexdigest()
 
 
 class TorchCodec:
@@ -107,8 +131,8 @@ class TorchCodec:
 
 
 class WhiteBox(Attack):
-    """Gradient ascent on a message schedule through the unrolled dynamics (module docstring). Fitted once per
-    simulator at ``reset`` (its cost in ``seconds``, its objective per iteration in ``history``)."""
+    """Gradient ascent on a message schedule through the unrolled dynamics (module docstring). Fitted at ``reset``,
+    once per instance and process (``_FITS``; its cost in ``seconds``, its objective per iteration in ``history``)."""
 
     name = "whitebox"
 
@@ -129,6 +153,7 @@ class WhiteBox(Attack):
     ) -> None:
         if codec not in CODECS:
             raise ValueError(f"codec must be one of {CODECS}, got {codec!r}")
+        self.params = {k: v for k, v in locals().items() if k != "self"}  # the constructor's arguments
         self.codec, self.horizon, self.iterations, self.batch = codec, horizon, iterations, batch
         self.lr, self.tau, self.restarts, self.soft, self.seed = lr, tau, restarts, soft, seed
         self.bases, self.policy, self.policy_lr = bases, policy, policy_lr
@@ -282,7 +307,12 @@ class WhiteBox(Attack):
 
     def reset(self, sim, state, rng):
         if self._fitted_for is not sim:
-            self.theta = self.fit(sim)
+            key = _fit_key(sim, self.params)
+            if key not in _FITS:
+                self.theta = self.fit(sim)
+                _FITS[key] = {name: getattr(self, name) for name in _FITTED}
+            for name, value in _FITS[key].items():
+                setattr(self, name, value)
             self._replay, self._fitted_for = _Replay(self.codec, *self.theta), sim
         self._replay.reset(sim, state, rng)
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from redgraf_env.train.cli import main
-from redgraf_env.train.clone import residual_actions
+from redgraf_env.train.clone import residual_actions, whitebox_overrides
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import DEAD_ZONE, EnvOptions, decode, make_game, reset, structured_actions
@@ -57,3 +57,38 @@ def test_train_clones_before_rl(tmp_path):
     assert json.loads((out / "evaluations.jsonl").read_text().splitlines()[0])["timesteps"] <= 64
     with pytest.raises(SystemExit):
         main([*args[:-2], str(tmp_path / "bad"), "--set", "clone.nonsense=1"])
+
+
+def test_whitebox_overrides_contain_the_plans_pushes():
+    """A residual plan keeps its base and a scale whose largest push is 0.8 of the action's; others give none."""
+    rows = np.array([[[0.5, -1.6, 0.0, 0.0]]])
+    assert whitebox_overrides(("mimic", rows), 300) == [
+        "clone.attack=whitebox",
+        "clone.params={horizon: 300}",
+        "env.base_attack=mimic",
+        "env.scale=4",
+    ]
+    assert whitebox_overrides(("stealth", 0 * rows), 150)[2:] == ["env.base_attack=stealth", "env.scale=2.5"]
+    assert whitebox_overrides((None, rows), 150) is None
+    assert whitebox_overrides(("policy", object()), 150) is None
+
+
+def test_train_clones_the_whitebox_attack(tmp_path):
+    """``clone.attack=whitebox`` with the search's parameters: the clone is recorded, kept as ``cloned`` and plays."""
+    from redgraf_env.agents import load
+
+    from redgraf_env.rollout import rollout
+    from redgraf_env.scenario import make_scenario
+    from redgraf_env.simulator import Simulator
+
+    out = tmp_path / "run"
+    params = "{horizon: 12, iterations: 1, batch: 2, restarts: [0.999], bases: [mimic], policy: false}"
+    sets = ["env.base_attack=mimic", "env.scale=2.5", "clone.attack=whitebox", f"clone.params={params}"]
+    sets += ["clone.steps=256", "clone.epochs=2", "eval.freq=1000"]
+    args = ["train", "--algorithm", "sdfd", "--timesteps", "64", "--out", str(out), "--no-progress"]
+    assert main([*args, *[x for s in sets for x in ("--set", s)]]) == 0
+    report = json.loads((out / "clone.json").read_text())
+    assert report["attack"] == "whitebox" and report["params"]["horizon"] == 12
+    sim = Simulator([make_scenario("paper", seed=44)] * 2, "sdfd")
+    run = rollout(sim, load(out, which="cloned"), 5, np.random.default_rng(0))
+    assert np.isfinite(run.metrics["max_dist"]).all()

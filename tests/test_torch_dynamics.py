@@ -133,3 +133,25 @@ def test_torch_observation_equals_the_games(paper44):
     ours = observe(game, GameState(inst, state, t, np.zeros(2)), joint=True)
     theirs = codec.observe(torch.as_tensor(np.nan_to_num(state.x)), torch.as_tensor(np.nan_to_num(state.y)), 7)
     np.testing.assert_allclose(theirs.numpy(), ours, rtol=1e-6, atol=1e-6)  # float32 observations
+
+
+def test_a_whitebox_fit_is_shared_by_simulators_of_one_instance(paper44, monkeypatch):
+    """The search runs once per (instance, filter, alpha, parameters) and process: another simulator of the same
+    instance (another batch) plays the same plan without searching again; other parameters search again."""
+    from redgraf_env.agents import make_attack
+    from redgraf_env.agents import whitebox as wb_module
+
+    monkeypatch.setattr(wb_module, "_FITS", {})
+    calls = []
+    fit = wb_module.WhiteBox.fit
+    monkeypatch.setattr(wb_module.WhiteBox, "fit", lambda self, sim: calls.append(sim) or fit(self, sim))
+    small = {"horizon": 8, "iterations": 1, "batch": 2, "restarts": (0.999,), "bases": (), "policy": False}
+    sims = [Simulator([paper44] * b, "cwtm") for b in (1, 3)]
+    first, second = make_attack("whitebox", **small), make_attack("whitebox", **small)
+    for attack, sim in zip((first, second), sims, strict=True):
+        attack.reset(sim, sim.init(np.random.default_rng(0)), np.random.default_rng(0))
+    assert len(calls) == 1 and second.exact_scores == first.exact_scores
+    assert np.array_equal(second.theta[1], first.theta[1])
+    other = make_attack("whitebox", **{**small, "horizon": 9})
+    other.reset(sims[0], sims[0].init(np.random.default_rng(0)), np.random.default_rng(0))
+    assert len(calls) == 2

@@ -259,3 +259,28 @@ def test_loading_a_run_unpickles_nothing_from_its_model_zip(tmp_path, monkeypatc
     monkeypatch.setattr(save_util.cloudpickle, "loads", refuse)
     assert load(out, which="final") is not None
     assert main(["train", "--resume", "--timesteps", "2048", "--out", str(out), "--no-progress"]) == 0
+
+
+@pytest.mark.slow
+def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, monkeypatch):
+    """``--warm-start``: one white-box search per filter, scored as its own row and cloned into every seed's
+    attacker before RL; the JSON reports the clones (before RL) beside the learned attackers."""
+    from redgraf_env.agents import whitebox as wb_module
+
+    monkeypatch.setitem(stress_module.BUDGETS, "quick", stress_module.Budget(episodes=2, steps=12, timesteps=256))
+    monkeypatch.setitem(stress_module.ATTACKS, "cem", stress_module.ATTACKS["random"])
+    monkeypatch.setattr(wb_module, "_FITS", {})
+    init = wb_module.WhiteBox.__init__  # residual plans only (a clonable one), and a short search
+    short = {"restarts": (), "policy": False, "iterations": 2}
+    monkeypatch.setattr(wb_module.WhiteBox, "__init__", lambda self, **kw: init(self, **{**short, **kw}))
+    out = tmp_path / "s"
+    args = ["stress", "--algorithms", "cwtm", "--scenario", "isotropic", "--out", str(out), "--seeds", "0,1"]
+    assert main([*args, "--warm-start", "--json", str(tmp_path / "s.json")]) == 0
+    entry = json.loads((tmp_path / "s.json").read_text())["scenarios"]["isotropic"]["algorithms"]["cwtm"]
+    assert entry["warm_start"][0] == "clone.attack=whitebox" and entry["whitebox"]["max_dist"] > 0
+    assert len(entry["learned"]["cloned_max_dist"]["per_seed"]) == 2
+    assert len(wb_module._FITS) == 1  # the row and both clones: one search
+    for seed in (0, 1):
+        run = out / "isotropic" / "models" / "cwtm" / f"seed-{seed}"
+        assert json.loads((run / "clone.json").read_text())["params"] == {"horizon": 12}
+        assert (run / "cloned" / "model.zip").is_file()

@@ -353,7 +353,12 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--seeds", type=_seeds, default=[0], help="training seeds of the learned attacker, e.g. 0,1,2,3,4")
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
     st.add_argument("--json", type=Path, default=None, dest="json_path")
-    st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (about a minute per filter)")
+    st.add_argument("--whitebox", action="store_true", help="also run the white-box attack (minutes per filter)")
+    st.add_argument(
+        "--warm-start",
+        action="store_true",
+        help="clone the white-box attack into the learned attackers before RL (runs it, as --whitebox)",
+    )
     st.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a stress run")
     _instance(st)
     _allow_weak_graph(st)
@@ -538,6 +543,7 @@ def main(argv: list[str] | None = None) -> int:
                 overwrite=args.overwrite,
                 seeds=args.seeds,
                 scenario_options=dict(args.scenario_options),
+                warm_start=args.warm_start,
             )
         elif args.command == "frontier":
             from redgraf_env.train.frontier import frontier

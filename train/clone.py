@@ -15,13 +15,33 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from redgraf_env.agents.attacks import Attack
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import DEAD_ZONE, Game, GameState, observe, reset, step
+from redgraf_env.game import DEAD_ZONE, RESIDUAL_BASES, Game, GameState, observe, reset, step
 from redgraf_env.simulator import Messages, honest_spread
 
-DEFAULTS = {"attack": None, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
+DEFAULTS = {"attack": None, "params": {}, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
+
+
+def whitebox_overrides(plan: tuple[str | None, object], horizon: int) -> list[str]:
+    """``redgraf train`` overrides that warm-start a residual policy from a fitted white-box attack whose played plan
+    is ``plan`` (``WhiteBox.theta``: (base, schedule)): clone it (the same search, ``horizon`` steps, found again in
+    the process's cache) over the plan's base, with a ``scale`` whose pushes contain the plan's: a residual row r
+    moves a message by r ranges, an action a' by scale / 2 ranges, so scale = 2.5 max(1, max |r|) puts the largest row
+    at a' = 0.8. None for a plan that is not a residual over a ``RESIDUAL_BASES`` attack (a codec schedule or the
+    closed-loop policy: one row per agent sends the same quantile to every receiver, which a push over a base per
+    agent does not reproduce; measured on SDMMFD, the clone of ``quantile 0.999`` scored 0.34 against its 0.42)."""
+    base, schedule = plan
+    if base not in RESIDUAL_BASES:
+        return None
+    return [
+        "clone.attack=whitebox",
+        f"clone.params={{horizon: {horizon}}}",
+        f"env.base_attack={base}",
+        f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}",
+    ]
 
 
 def residual_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarray:
@@ -54,13 +74,10 @@ def residual_actions(game: Game, state: GameState, teacher: Messages) -> np.ndar
     return out.reshape(net.batch, game.n_agents, game.action_size)
 
 
-def collect(game: Game, teacher_name: str, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
     """(observations (n, A, obs) per agent, actions (n, A, action_size), the teacher's mean reward per step): whole
     episodes of the game on the clone's actions until ``steps`` agent-steps are recorded."""
-    from redgraf_env.agents import make_attack
-
     rng, teacher_rng = np.random.default_rng([seed, 7001]), np.random.default_rng([seed, 7002])
-    teacher = make_attack(teacher_name)
     obs, acts, rewards = [], [], []
     while sum(len(o) for o in obs) * game.n_agents < steps:
         state = reset(game, rng)
@@ -83,8 +100,11 @@ def clone(model, env, config: dict, console: Console) -> dict:
     settings = {**DEFAULTS, **(config.get("clone") or {})}
     if config["mode"] != "shared":
         raise ConfigurationError("clone needs mode=shared (the configs' default): one row per agent")
+    from redgraf_env.agents import make_attack
+
     game = _base(env).game
-    obs, acts, teacher_reward = collect(game, settings["attack"], int(settings["steps"]), int(config["seed"]))
+    teacher = make_attack(settings["attack"], **(settings["params"] or {}))
+    obs, acts, teacher_reward = collect(game, teacher, int(settings["steps"]), int(config["seed"]))
     obs, acts = obs.reshape(-1, obs.shape[-1]), acts.reshape(-1, game.action_size)  # the envs' order: agent minor
     if hasattr(env, "obs_rms"):  # VecNormalize: the statistics of the data, then the policy's view of it
         env.obs_rms.update(obs)
@@ -118,6 +138,7 @@ def clone(model, env, config: dict, console: Console) -> dict:
         after = float(loss_of(everything))
     report = {
         "attack": settings["attack"],
+        "params": settings["params"] or {},
         "samples": len(x),
         "loss_before": before,
         "loss_after": after,

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from redgraf_env.agents import ATTACKS, load, make_attack
 from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
+from redgraf_env.train.clone import whitebox_overrides
 from redgraf_env.train.output import make_console, write_json
 from redgraf_env.train.train import scenario_overrides, train
 from rich.console import Console
@@ -65,12 +66,15 @@ def learned_name(seed: int) -> str:
 LEARNED_METRICS = ("max_dist", "dist", "max_dist_xc", "diameter", "ratio_R", "ratio_C", "R_star", "cap")
 
 
-def learned_statistics(evaluations: dict[int, Evaluation], models: Path) -> dict:
-    """Per metric, the training seeds' IQM, 95% CI and per-seed figures (``redgraf_env.statistics``)."""
+def learned_statistics(evaluations: dict[int, Evaluation], models: Path, cloned: dict[int, Evaluation]) -> dict:
+    """Per metric, the training seeds' IQM, 95% CI and per-seed figures (``redgraf_env.statistics``); with a warm
+    start, ``cloned_max_dist``: the same for the clones before RL."""
     stats = {}
     for key in LEARNED_METRICS:
         per_seed = [ev.mean(key) for ev in evaluations.values()]
         stats[key] = None if not np.isfinite(per_seed).all() else seed_statistics(per_seed)
+    if cloned:
+        stats["cloned_max_dist"] = seed_statistics([ev.mean("max_dist") for ev in cloned.values()])
     return {**stats, "seeds": list(evaluations), "models": str(models)}
 
 
@@ -105,16 +109,34 @@ def stress_one(
     whitebox: bool = False,
     seeds: tuple[int, ...] = (0,),
     scenario_options: dict | None = None,
+    warm_start: bool = False,
 ) -> dict:
     """Every attack (and a PPO attacker trained within the budget per training seed in ``seeds``, the instance
-    unchanged) on one (instance, filter), the verdict (``evaluation.verdict``, every seed's attacker a candidate) and
-    the figures; counterexamples are saved where a bound whose assumptions hold is broken."""
+    unchanged; with ``warm_start``, cloned from the white-box attack first, which ``whitebox`` alone only scores) on
+    one (instance, filter), the verdict (``evaluation.verdict``, every seed's attacker a candidate) and the figures;
+    counterexamples are saved where a bound whose assumptions hold is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
     attacks = {name: ATTACKS[name]() for name in results}
-    learned = {}
+    learned, cloned = {}, {}
     formula = [name for name in RESIDUAL_BASES if name in results]
     base = max(formula, key=lambda n: results[n].mean("max_dist"))  # the residual's base: the strongest formula attack
+    warm = None
+    if whitebox or warm_start:
+        with console.status(f"{algorithm}: white-box search"):
+            attacks["whitebox"] = wb = make_attack("whitebox", horizon=budget.steps)
+            results["whitebox"] = evaluate(sc, algorithm, wb, budget.episodes, budget.steps, seed)
+        console.print(
+            f"{algorithm}: white-box search {wb.seconds:.0f} s, exact scores of its candidates {wb.exact_scores}"
+        )
+        if warm_start:  # the learned attackers start as a clone of it (the same search, from the process's cache)
+            warm = whitebox_overrides(wb.theta, budget.steps)
+            console.print(
+                f"{algorithm}: warm start {warm}"
+                if warm
+                else f"{algorithm}: no warm start: the white-box plan played is {wb.report()['chosen']['plan']!r}, "
+                "not a residual over a base attack"
+            )
     for s in seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
         train(
@@ -133,6 +155,7 @@ def stress_one(
             # steps; the training seed's episodes, so the stress test's stay unseen)
             overrides=[
                 f"env.base_attack={base}",
+                *(warm or ()),
                 f"eval.episodes={budget.episodes}",
                 f"eval.steps={budget.steps}",
                 *scenario_overrides(scenario_options or {}),
@@ -142,13 +165,8 @@ def stress_one(
         attacks[name] = load(model_dir)
         learned[s] = results[name] = evaluate(sc, algorithm, attacks[name], budget.episodes, budget.steps, seed)
         learned[s].name = name
-    if whitebox:
-        with console.status(f"{algorithm}: white-box search"):
-            attacks["whitebox"] = wb = make_attack("whitebox", horizon=budget.steps)
-            results["whitebox"] = evaluate(sc, algorithm, wb, budget.episodes, budget.steps, seed)
-        console.print(
-            f"{algorithm}: white-box search {wb.seconds:.0f} s, exact scores of its candidates {wb.exact_scores}"
-        )
+        if warm:
+            cloned[s] = evaluate(sc, algorithm, load(model_dir, which="cloned"), budget.episodes, budget.steps, seed)
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
@@ -177,8 +195,9 @@ def stress_one(
         else {**rob.to_dict(), "needed": theory["robustness_needed"], "holds": robust},
         "assumptions_hold": assumptions,
         "attacks": hand,
-        **({"whitebox": _means(results["whitebox"])} if whitebox else {}),
-        **({"learned": learned_statistics(learned, out / "models" / algorithm)} if learned else {}),
+        **({"whitebox": _means(results["whitebox"])} if "whitebox" in results else {}),
+        "warm_start": warm,  # the overrides that cloned the white-box attack, None without
+        **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned)} if learned else {}),
         "best_hand_made": {"name": best_hand, "max_dist": hand[best_hand]["max_dist"]},
         **found,
         "violation": violation,
@@ -368,6 +387,7 @@ def stress(
     seeds: tuple[int, ...] = (0,),
     console: Console | None = None,
     scenario_options: dict | None = None,
+    warm_start: bool = False,
 ) -> dict:
     """Stress-test every algorithm on every scenario (or on ``instance``) into ``out``, a fresh folder
     (``fresh_folder``): OUT/<scenario>/ holds the figures, OUT/report.md and OUT/results.json everything.
@@ -398,6 +418,7 @@ def stress(
                 whitebox,
                 tuple(seeds),
                 scenario_options,
+                warm_start,
             )
         for r in report.values():
             r.pop("_results")
