@@ -25,7 +25,7 @@ from redgraf_env.simulator import Messages, honest_spread
 DEFAULTS = {"attack": None, "params": {}, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
 
 
-def whitebox_overrides(plan: tuple[str | None, object], horizon: int) -> list[str]:
+def whitebox_overrides(plan: tuple[str | None, object], horizon: int) -> list[str] | None:
     """``redgraf train`` overrides that warm-start a residual policy from a fitted white-box attack whose played plan
     is ``plan`` (``WhiteBox.theta``: (base, schedule)): clone it (the same search, ``horizon`` steps, found again in
     the process's cache) over the plan's base, with a ``scale`` whose pushes contain the plan's: a residual row r

@@ -593,9 +593,8 @@ def train(
         model, start, pending = build_model(config, env, tb), 0, None
         if (config.get("clone") or {}).get("attack"):
             atomic_write(out / "clone.json", to_json(clone(model, env, config, console)))
-            save_bundle(
-                out / "cloned", model, env
-            )  # the warm start as it was before RL (``load(out, which="cloned")``)
+            # the warm start as it was before RL (``load(out, which="cloned")``)
+            save_bundle(out / "cloned", model, env)
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
     callback = _callback(out, config, off_policy, pending, on_evaluation)
     if remaining == 0:
