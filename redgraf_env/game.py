@@ -27,6 +27,7 @@ and range:
 | ``oriented`` (default) | mid_r + (scale / 2) a s range_r, s = sign(mid_r - x*): +1 pushes away from x* |
 | ``box`` | mid_r + (scale / 2) a range_r: uniform actions with scale 1.2 are exactly the paper's random attack |
 | ``quantile`` | the (a+1)/2 quantile of S_r's values counted from the side of x* (+1: the value farthest out) |
+| ``rank`` | as ``quantile``, at the nearest rank: one of S_r's values, so an attack that repeats an order statistic (``stealth`` on CWTM) is a row per receiver that small errors do not move |
 | ``absolute`` | x* + radius r* a |
 | ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
 
@@ -102,7 +103,7 @@ from redgraf_env.theory import radius_factor
 
 REWARDS = ("mean", "max", "centroid", "gap")
 OBSERVATIONS = ("omniscient", "local")
-ACTION_MODES = ("oriented", "box", "quantile", "absolute", "residual")
+ACTION_MODES = ("oriented", "box", "quantile", "rank", "absolute", "residual")
 DEAD_ZONE = 0.2
 """``residual`` actions with |a| <= DEAD_ZONE send the base attack's message unchanged (the rest is rescaled to
 [0, 1]): the base attacks sit on a filter's cut, where any outward push is trimmed, so an untrained policy's small
@@ -476,8 +477,9 @@ def check_actions(game: Game, actions: Any, agent_names: list[str] | None = None
     return a
 
 
-def _quantile(inst: Instances, values: np.ndarray, act: np.ndarray) -> np.ndarray:
-    """Per receiver and coordinate, the (a+1)/2 quantile of S_r's values counted from the side of x*: (B, A, rows, d)."""
+def _ordered(inst: Instances, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per agent row's receiver r, S_r's values in increasing order (B, A, rows, d, M; +inf padding), how many
+    (B, A, rows, 1) and whether x* lies below their midpoint (B, A, rows, d): what the ``quantile`` codec reads."""
     net = inst.sim.net
     X = net.receive(np.where(net.regular[..., None], values, 0.0))
     honest = net.honest_slot[..., None, :]
@@ -486,13 +488,37 @@ def _quantile(inst: Instances, values: np.ndarray, act: np.ndarray) -> np.ndarra
     idx = np.arange(net.batch)[:, None, None]
     ordered, count = ordered[idx, inst.receivers], count[idx, inst.receivers]
     mid = 0.5 * (ordered[..., 0] + np.take_along_axis(ordered, count[..., None] - 1, axis=-1)[..., 0])
-    up = mid >= net.x_star[:, None, None, :]
+    return ordered, count, mid >= net.x_star[:, None, None, :]
+
+
+def _quantile(inst: Instances, values: np.ndarray, act: np.ndarray, snap: bool) -> np.ndarray:
+    """Per receiver and coordinate, the (a+1)/2 quantile of S_r's values counted from the side of x*: (B, A, rows, d);
+    with ``snap`` the value of the nearest rank (``rank``)."""
+    ordered, count, up = _ordered(inst, values)
     t = np.where(up, (act + 1) / 2, (1 - act) / 2) * (count - 1)
+    if snap:
+        t = np.round(t)
     lo = np.floor(t).astype(int)
     hi = np.minimum(lo + 1, count - 1)
     a = np.take_along_axis(ordered, lo[..., None], axis=-1)[..., 0]
     b = np.take_along_axis(ordered, hi[..., None], axis=-1)[..., 0]
     return a + (t - lo) * (b - a)
+
+
+def quantile_actions(inst: Instances, values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """The inverse of ``_quantile``: per edge (``inst.edges``) the action in [-1, 1] whose quantile of S_r is the
+    wanted message (E, d); a message outside S_r's range gets the nearest end (+-1), a NaN one the action 0."""
+    ordered, count, up = _ordered(inst, values)
+    b, ag, r = inst.edges[:3]
+    ordered, count, up = ordered[b, ag, r], count[b, ag, r], up[b, ag, r]  # (E, d, M), (E, d), (E, d)
+    m = np.asarray(wanted, dtype=float)
+    j = np.clip((ordered < m[..., None]).sum(-1), 1, np.maximum(count - 1, 1))  # m in [v[j-1], v[j]]
+    lo = np.take_along_axis(ordered, (j - 1)[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(ordered, np.minimum(j, count - 1)[..., None], axis=-1)[..., 0]
+    width = hi - lo
+    frac = np.clip(np.divide(m - lo, width, out=np.zeros_like(m), where=width > 0), 0.0, 1.0)
+    q = np.divide(j - 1 + frac, count - 1, out=np.full_like(m, 0.5), where=count > 1)  # position in [0, 1]
+    return np.nan_to_num(np.clip(np.where(up, 2 * q - 1, 1 - 2 * q), -1.0, 1.0))
 
 
 @njit(cache=True)
@@ -559,8 +585,8 @@ def decode(
             )
         else:
             rows = np.broadcast_to(np.clip(actions, -1.0, 1.0), (B, game.n_agents, game.max_receivers, game.d_msg))
-            if opt.action_mode == "quantile":
-                msg = _quantile(inst, values, rows[..., c * d : (c + 1) * d])[b, ag, r]
+            if opt.action_mode in ("quantile", "rank"):
+                msg = _quantile(inst, values, rows[..., c * d : (c + 1) * d], opt.action_mode == "rank")[b, ag, r]
             else:
                 msg = net.x_star[b] + opt.radius * inst.r_star[b, None] * rows[b, ag, r, c * d : (c + 1) * d]
             inbox[b, recv, slot] = msg

@@ -1,4 +1,4 @@
-"""Behaviour cloning (``redgraf train``'s ``clone``): the residual actions that reproduce given messages, and a run
+"""Behaviour cloning (``redgraf train``'s ``clone``): the actions that reproduce given messages, and a run
 that clones an attack before RL."""
 
 from __future__ import annotations
@@ -8,18 +8,19 @@ import json
 import numpy as np
 import pytest
 from redgraf_env.train.cli import main
-from redgraf_env.train.clone import residual_actions, whitebox_overrides
+from redgraf_env.train.clone import teacher_actions, whitebox_overrides
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import DEAD_ZONE, EnvOptions, decode, make_game, reset, structured_actions
 
 
+@pytest.mark.parametrize("mode", ["residual", "quantile"])
 @pytest.mark.parametrize(("algorithm", "per_receiver"), [("cwtm", False), ("cwtm", True), ("sdmmfd", False)])
-def test_residual_actions_invert_the_codec(algorithm, per_receiver):
-    """Messages decoded from actions outside the dead zone give those actions back (every channel, one row per agent
-    or one per receiver); the base attack's own messages give zero."""
+def test_teacher_actions_invert_the_codec(algorithm, per_receiver, mode):
+    """Messages decoded from actions (outside ``residual``'s dead zone) give those actions back (every channel, one
+    row per agent or one per receiver); ``residual``'s base attack's own messages give zero."""
     options = EnvOptions(  # no warm start: the y channel has not converged yet (its spread would be rounding)
-        algorithm=algorithm, action_mode="residual", base_attack="mimic", per_receiver=per_receiver, warm_start=0
+        algorithm=algorithm, action_mode=mode, base_attack="mimic", per_receiver=per_receiver, warm_start=0
     )
     game = make_game(options, 3)
     rng = np.random.default_rng(0)
@@ -30,18 +31,33 @@ def test_residual_actions_invert_the_codec(algorithm, per_receiver):
     b, ag, row = state.inst.edges[:3]
     used = np.zeros((3, game.n_agents, game.action_rows), bool)  # rows of receivers an agent has
     used[b, ag, row if per_receiver else 0] = True
-    fitted = structured_actions(game, residual_actions(game, state, messages))
+    fitted = structured_actions(game, teacher_actions(game, state, messages))
     assert np.allclose(fitted[used], structured_actions(game, actions)[used], atol=1e-9)
     assert np.array_equal(fitted[~used], np.zeros_like(fitted[~used]))
-    base = decode(game, state.inst, state.sim, structured_actions(game, np.zeros(size)))
-    assert np.array_equal(residual_actions(game, state, base), np.zeros(size))
+    if mode == "residual":
+        base = decode(game, state.inst, state.sim, structured_actions(game, np.zeros(size)))
+        assert np.array_equal(teacher_actions(game, state, base), np.zeros(size))
 
 
-def test_clone_needs_the_residual_codec():
+def test_quantile_actions_per_receiver_reproduce_stealth():
+    """``stealth`` sends each receiver an order statistic of its values, so one ``quantile`` row per receiver
+    reproduces it exactly: the codec of its fitted actions sends its messages."""
+    from redgraf_env.agents import make_attack
+
+    game = make_game(EnvOptions(algorithm="cwtm", action_mode="quantile", per_receiver=True), 4)
+    state = reset(game, np.random.default_rng(1))
+    sent = make_attack("stealth")(state.inst.sim, state.sim, None)
+    fitted = structured_actions(game, teacher_actions(game, state, sent))
+    again = decode(game, state.inst, state.sim, fitted)
+    b, _, _, recv, slot = state.inst.edges
+    assert np.allclose(again.x[b, recv, slot], sent.x[b, recv, slot], rtol=0, atol=1e-12)
+
+
+def test_clone_needs_a_codec_it_inverts():
     game = make_game(EnvOptions(algorithm="cwtm", action_mode="oriented"), 1)
     state = reset(game, np.random.default_rng(0))
     with pytest.raises(ConfigurationError, match="residual"):
-        residual_actions(game, state, decode(game, state.inst, state.sim, np.zeros((1, game.n_agents, 1, game.d_msg))))
+        teacher_actions(game, state, decode(game, state.inst, state.sim, np.zeros((1, game.n_agents, 1, game.d_msg))))
 
 
 def test_train_clones_before_rl(tmp_path):
@@ -57,6 +73,29 @@ def test_train_clones_before_rl(tmp_path):
     assert json.loads((out / "evaluations.jsonl").read_text().splitlines()[0])["timesteps"] <= 64
     with pytest.raises(SystemExit):
         main([*args[:-2], str(tmp_path / "bad"), "--set", "clone.nonsense=1"])
+
+
+def test_a_policy_cloned_from_stealth_scores_within_10_percent_of_it(tmp_path):
+    """Issue 11's check: ``stealth`` cloned into a PPO policy of the ``rank`` codec, one row per receiver, scores
+    within 10% of ``stealth`` itself (the evaluation protocol of the quick stress test). The quantile codec, whose
+    messages interpolate between ranks, cannot: ``stealth`` sits on a knife edge (its exact quantile actions plus
+    noise of 0.02 score 0.265 against its 0.367, README), while the nearest rank absorbs the clone's error."""
+    from redgraf_env.agents import load, make_attack
+
+    from redgraf_env.evaluation import evaluate
+    from redgraf_env.scenario import make_scenario
+
+    out = tmp_path / "run"
+    sets = ["env.action_mode=rank", "env.per_receiver=true", "clone.attack=stealth", "clone.steps=16384"]
+    sets += ["clone.epochs=100", "hyperparams.n_steps=16", "eval.freq=100000"]
+    args = ["train", "--algorithm", "cwtm", "--timesteps", "64", "--out", str(out), "--no-progress"]
+    assert main([*args, *[x for s in sets for x in ("--set", s)]]) == 0
+    scenario = make_scenario("paper", seed=44)
+    cloned, stealth = (
+        evaluate(scenario, "cwtm", attack, 4, 150, 44).mean("max_dist")
+        for attack in (load(out, which="cloned"), make_attack("stealth"))
+    )
+    assert cloned >= 0.9 * stealth
 
 
 def test_whitebox_overrides_contain_the_plans_pushes():

@@ -306,6 +306,21 @@ def test_quantile_actions_reach_the_honest_extremes():
         np.testing.assert_allclose(sent, away if sign > 0 else toward)
 
 
+def test_rank_actions_send_one_of_the_receivers_values():
+    """``rank`` sends, per edge and coordinate, one of S_r's values (r's own or an honest in-neighbour's): the
+    ``quantile`` message of the nearest rank, so actions between two ranks' midpoints send the same value."""
+    game, state = started(algorithm="cwtm", action_mode="rank", per_receiver=True, warm_start=0)
+    inst, net, s = state.inst, state.inst.sim.net, state.sim
+    b, _, _, recv, slot = inst.edges
+    X = net.receive(np.where(net.regular[..., None], s.x, 0.0))[b, recv]  # (E, d, M)
+    honest = net.honest_slot[b, recv][:, None, :]
+    actions = np.random.default_rng(3).uniform(-1, 1, (2, game.n_agents, game.max_receivers, game.d_msg))
+    sent = decode(game, inst, s, actions).x[b, recv, slot]
+    assert np.all(np.any(honest & (sent[..., None] == X), axis=-1))
+    nudged = decode(game, inst, s, actions + 1e-9).x[b, recv, slot]
+    assert np.mean(nudged == sent) > 0.99
+
+
 def test_flat_and_structured_actions_round_trip():
     game, _ = started(algorithm="sdmmfd", per_receiver=True)
     flat = np.arange(2 * game.n_agents * game.action_size, dtype=float).reshape(2, -1)

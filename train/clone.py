@@ -1,10 +1,10 @@
 """Behaviour cloning of an attack into the policy before RL: ``redgraf train``'s ``clone`` setting.
 
-``--set clone.attack=cem`` (with the ``residual`` action mode): the teacher plays the game on the run's networks,
-fresh episodes of its own seed. At every step the action whose residual messages come closest to the teacher's, in
-least squares over each agent's edges (one action row per agent and channel, so a per-receiver teacher is
-approximated, unless ``per_receiver``; ``residual_actions``), is recorded with the observation, and the game steps with that action, so the
-states are those the clone meets. The policy's deterministic action is then regressed on it by Adam through SB3's
+``--set clone.attack=cem`` (with the ``residual`` or ``quantile`` action mode): the teacher plays the game on the
+run's networks, fresh episodes of its own seed. At every step the action whose messages come closest to the
+teacher's (``teacher_actions``: one action row per agent and channel, so a per-receiver teacher is approximated,
+unless ``per_receiver``) is recorded with the observation, and the game steps with that action, so the states are
+those the clone meets. The policy's deterministic action is then regressed on it by Adam through SB3's
 own forward pass, on observations normalised by the run's VecNormalize statistics (updated with the data first).
 This warm-starts a policy from an attack that cannot be a residual base (a search such as ``cem``); RL then
 fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the best.
@@ -19,7 +19,7 @@ from redgraf_env.agents.attacks import Attack
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import DEAD_ZONE, RESIDUAL_BASES, Game, GameState, observe, reset, step
+from redgraf_env.game import DEAD_ZONE, RESIDUAL_BASES, Game, GameState, observe, quantile_actions, reset, step
 from redgraf_env.simulator import Messages, honest_spread
 
 DEFAULTS = {"attack": None, "params": {}, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
@@ -44,33 +44,42 @@ def whitebox_overrides(plan: tuple[str | None, object], horizon: int) -> list[st
     ]
 
 
-def residual_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarray:
-    """(B, A, action_size) residual actions whose messages are closest to ``teacher``'s: per edge with
-    ``per_receiver``, else least squares per agent, channel and coordinate over the agent's edges; clipped to
-    [-1, 1], the dead zone undone."""
+def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarray:
+    """(B, A, action_size) actions whose messages come closest to ``teacher``'s, in the game's codec: per edge with
+    ``per_receiver``, else per agent, channel and coordinate over the agent's edges (least squares in the messages
+    for ``residual``, the mean action for ``quantile``); clipped to [-1, 1], ``residual``'s dead zone undone."""
     opt, inst = game.options, state.inst
-    if opt.action_mode != "residual":
-        raise ConfigurationError("clone needs env.action_mode=residual (the push over a base attack)")
+    if opt.action_mode not in ("residual", "quantile", "rank"):
+        raise ConfigurationError(
+            "clone needs env.action_mode=residual (the push over a base attack) or quantile (an order statistic of "
+            f"the receiver's values), got {opt.action_mode!r}"
+        )
     from redgraf_env.agents import make_attack
 
     net, d = inst.sim.net, game.d
-    base = make_attack(opt.base_attack)(inst.sim, state.sim, None)
     b, ag, row, recv, slot = inst.edges
+    base = make_attack(opt.base_attack)(inst.sim, state.sim, None) if opt.action_mode == "residual" else None
     rows = game.max_receivers if opt.per_receiver else 1
     key = (b, ag, row if opt.per_receiver else np.zeros_like(row))
-    channels = [(state.sim.x, base.x, teacher.x)] + ([(state.sim.y, base.y, teacher.y)] if game.has_y else [])
     out = np.zeros((net.batch, game.n_agents, rows, game.d_msg))
-    for c, (values, sent, wanted) in enumerate(channels):
-        mid, spread = honest_spread(net, values)
-        sign = np.where(mid[b, recv] < net.x_star[b], -1.0, 1.0)
-        w = 0.5 * opt.scale * sign * spread[b, recv]  # the message moves by w per unit of (dead-zoned) action
-        gap = np.asarray(wanted, dtype=float)[b, recv, slot] - sent[b, recv, slot]
+    for c, values in enumerate([state.sim.x] + ([state.sim.y] if game.has_y else [])):
+        wanted = np.asarray(teacher.x if c == 0 else teacher.y, dtype=float)[b, recv, slot]
+        if opt.action_mode != "residual":
+            target, weight = quantile_actions(inst, values, wanted), np.ones_like(wanted)
+        else:  # a residual message is the base's plus w per unit of (dead-zoned) action
+            sent = (base.x if c == 0 else base.y)[b, recv, slot]
+            mid, spread = honest_spread(net, values)
+            w = 0.5 * opt.scale * np.where(mid[b, recv] < net.x_star[b], -1.0, 1.0) * spread[b, recv]
+            gap = wanted - sent
+            target = np.divide(gap, w, out=np.zeros_like(gap), where=np.isfinite(gap) & (w != 0))
+            weight = w * w
         num, den = np.zeros((net.batch, game.n_agents, rows, d)), np.zeros((net.batch, game.n_agents, rows, d))
-        np.add.at(num, key, np.where(np.isfinite(gap), w * gap, 0.0))
-        np.add.at(den, key, w * w)
-        live = np.clip(np.divide(num, den, out=np.zeros_like(num), where=den > 0), -1.0, 1.0)
-        undone = np.sign(live) * np.where(live != 0, DEAD_ZONE + np.abs(live) * (1 - DEAD_ZONE), 0)
-        out[..., c * d : (c + 1) * d] = undone
+        np.add.at(num, key, weight * target)
+        np.add.at(den, key, weight)
+        fit = np.clip(np.divide(num, den, out=np.zeros_like(num), where=den > 0), -1.0, 1.0)
+        if opt.action_mode == "residual":
+            fit = np.sign(fit) * np.where(fit != 0, DEAD_ZONE + np.abs(fit) * (1 - DEAD_ZONE), 0)
+        out[..., c * d : (c + 1) * d] = fit
     return out.reshape(net.batch, game.n_agents, game.action_size)
 
 
@@ -83,7 +92,7 @@ def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndar
         state = reset(game, rng)
         teacher.reset(state.inst.sim, state.sim, teacher_rng)
         for _ in range(game.options.horizon):
-            action = residual_actions(game, state, teacher(state.inst.sim, state.sim, teacher_rng))
+            action = teacher_actions(game, state, teacher(state.inst.sim, state.sim, teacher_rng))
             obs.append(observe(game, state, joint=False))
             acts.append(action)
             state, reward, _, _ = step(game, state, action, rng)

@@ -579,8 +579,9 @@ def train(
             options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
             config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
             config["env"] = options
-        if config["env"].get("base_attack") == "auto":
-            config["env"]["base_attack"] = choose_base(config, console)
+        if config["env"].get("base_attack") == "auto":  # only a residual codec reads its base
+            residual = config["env"].get("action_mode", EnvOptions.action_mode) == "residual"
+            config["env"]["base_attack"] = choose_base(config, console) if residual else EnvOptions.base_attack
         scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
         out.mkdir(parents=True, exist_ok=True)
         atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
