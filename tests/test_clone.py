@@ -99,7 +99,8 @@ def test_a_policy_cloned_from_stealth_scores_within_10_percent_of_it(tmp_path):
 
 
 def test_whitebox_overrides_contain_the_plans_pushes():
-    """A residual plan keeps its base and a scale whose largest push is 0.8 of the action's; others give none."""
+    """A residual plan keeps its base and a scale whose largest push is 0.8 of the action's; a codec schedule or the
+    closed-loop policy is cloned into its codec, when that codec has an inverse."""
     rows = np.array([[[0.5, -1.6, 0.0, 0.0]]])
     assert whitebox_overrides(("mimic", rows), 300) == [
         "clone.attack=whitebox",
@@ -108,8 +109,15 @@ def test_whitebox_overrides_contain_the_plans_pushes():
         "env.scale=4",
     ]
     assert whitebox_overrides(("stealth", 0 * rows), 150)[2:] == ["env.base_attack=stealth", "env.scale=2.5"]
-    assert whitebox_overrides((None, rows), 150) is None
-    assert whitebox_overrides(("policy", object()), 150) is None
+    codec = [
+        "clone.attack=whitebox",
+        "clone.params={horizon: 150}",
+        "env.action_mode=quantile",
+        "env.per_receiver=false",
+    ]
+    assert whitebox_overrides((None, rows), 150) == codec
+    assert whitebox_overrides(("policy", object()), 150) == codec
+    assert whitebox_overrides((None, rows), 150, codec="oriented") is None
 
 
 def test_train_clones_the_whitebox_attack(tmp_path):

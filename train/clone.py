@@ -22,26 +22,26 @@ from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import DEAD_ZONE, RESIDUAL_BASES, Game, GameState, observe, quantile_actions, reset, step
 from redgraf_env.simulator import Messages, honest_spread
 
+INVERTIBLE_CODECS = ("quantile", "rank")
+"""The codecs besides ``residual`` whose actions ``teacher_actions`` recovers from messages."""
 DEFAULTS = {"attack": None, "params": {}, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
 
 
-def whitebox_overrides(plan: tuple[str | None, object], horizon: int) -> list[str] | None:
-    """``redgraf train`` overrides that warm-start a residual policy from a fitted white-box attack whose played plan
-    is ``plan`` (``WhiteBox.theta``: (base, schedule)): clone it (the same search, ``horizon`` steps, found again in
-    the process's cache) over the plan's base, with a ``scale`` whose pushes contain the plan's: a residual row r
-    moves a message by r ranges, an action a' by scale / 2 ranges, so scale = 2.5 max(1, max |r|) puts the largest row
-    at a' = 0.8. None for a plan that is not a residual over a ``RESIDUAL_BASES`` attack (a codec schedule or the
-    closed-loop policy: one row per agent sends the same quantile to every receiver, which a push over a base per
-    agent does not reproduce; measured on SDMMFD, the clone of ``quantile 0.999`` scored 0.34 against its 0.42)."""
+def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str = "quantile") -> list[str] | None:
+    """``redgraf train`` overrides that warm-start a policy from a fitted white-box attack whose played plan is
+    ``plan`` (``WhiteBox.theta``: (base, schedule)) through the search's ``codec``: clone it (the same search,
+    ``horizon`` steps, found again in the process's cache). A residual over a ``RESIDUAL_BASES`` attack keeps that base,
+    with a ``scale`` whose pushes contain the plan's: a residual row r moves a message by r ranges, an action a' by
+    scale / 2 ranges, so scale = 2.5 max(1, max |r|) puts the largest row at a' = 0.8. A codec schedule or the
+    closed-loop policy (one row per agent, the same quantile to every receiver) is cloned into that codec, where
+    ``teacher_actions`` inverts it exactly. None where neither holds (the ``oriented`` codec, which has no inverse)."""
     base, schedule = plan
-    if base not in RESIDUAL_BASES:
-        return None
-    return [
-        "clone.attack=whitebox",
-        f"clone.params={{horizon: {horizon}}}",
-        f"env.base_attack={base}",
-        f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}",
-    ]
+    clone = ["clone.attack=whitebox", f"clone.params={{horizon: {horizon}}}"]
+    if base in RESIDUAL_BASES:
+        return [*clone, f"env.base_attack={base}", f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}"]
+    if base in (None, "policy") and codec in INVERTIBLE_CODECS:
+        return [*clone, f"env.action_mode={codec}", "env.per_receiver=false"]
+    return None
 
 
 def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarray:
@@ -49,7 +49,7 @@ def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarr
     ``per_receiver``, else per agent, channel and coordinate over the agent's edges (least squares in the messages
     for ``residual``, the mean action for ``quantile``); clipped to [-1, 1], ``residual``'s dead zone undone."""
     opt, inst = game.options, state.inst
-    if opt.action_mode not in ("residual", "quantile", "rank"):
+    if opt.action_mode not in ("residual", *INVERTIBLE_CODECS):
         raise ConfigurationError(
             "clone needs env.action_mode=residual (the push over a base attack) or quantile (an order statistic of "
             f"the receiver's values), got {opt.action_mode!r}"

@@ -131,12 +131,12 @@ def stress_one(
             f"{algorithm}: white-box search {wb.seconds:.0f} s, exact scores of its candidates {wb.exact_scores}"
         )
         if warm_start:  # the learned attackers start as a clone of it (the same search, from the process's cache)
-            warm = whitebox_overrides(wb.theta, budget.steps)
+            warm = whitebox_overrides(wb.theta, budget.steps, wb.codec)
             console.print(
                 f"{algorithm}: warm start {warm}"
                 if warm
-                else f"{algorithm}: no warm start: the white-box plan played is {wb.report()['chosen']['plan']!r}, "
-                "not a residual over a base attack"
+                else f"{algorithm}: no warm start: the white-box plan played is {wb.report()['chosen']['plan']!r} "
+                f"through the {wb.codec!r} codec, which cloning cannot invert"
             )
     for s in seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
