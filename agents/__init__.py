@@ -24,7 +24,7 @@ from redgraf_env.agents.attacks import (
     TwoFaced,
     View,
 )
-from redgraf_env.agents.search import CEM, Directional, LineSearch
+from redgraf_env.agents.search import CEM, BestFormula, Directional, LineSearch
 
 from redgraf_env.errors import ConfigurationError
 
@@ -54,18 +54,23 @@ ATTACKS: dict[str, type[Attack]] = {
 WHITE_BOX = ("whitebox",)
 """Attacks outside ``ATTACKS`` ("all"): the white-box attack (``redgraf_env.agents.whitebox``, torch, about a minute
 of search per filter)."""
+SELECTORS: dict[str, type[Attack]] = {BestFormula.name: BestFormula}
+"""Attacks outside ``ATTACKS`` that play one of its formula attacks per instance (a residual base for fresh
+instances): on a fixed instance they equal the strongest formula attack, so the attack tables leave them out."""
 
 
 def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (``ATTACKS`` or ``WHITE_BOX``), with its parameters overridden by ``params``."""
+    """A fresh attack by name (``ATTACKS``, ``SELECTORS`` or ``WHITE_BOX``), with its parameters overridden by
+    ``params``."""
     if name == "whitebox":
         from redgraf_env.agents.whitebox import WhiteBox
 
         return WhiteBox(**params)
     try:
-        cls = ATTACKS[name]
+        cls = ATTACKS.get(name) or SELECTORS[name]
     except KeyError:
-        raise ConfigurationError(f"unknown attack {name!r}; choose one of {sorted([*ATTACKS, *WHITE_BOX])}") from None
+        known = sorted([*ATTACKS, *SELECTORS, *WHITE_BOX])
+        raise ConfigurationError(f"unknown attack {name!r}; choose one of {known}") from None
     return cls(**params)
 
 
@@ -76,4 +81,16 @@ def load(path, **kwargs) -> Attack:
     return PolicyAttack.load(path, **kwargs)
 
 
-__all__ = ["ATTACKS", "CEM", "WHITE_BOX", "Attack", "Directional", "LineSearch", "View", "load", "make_attack"]
+__all__ = [
+    "ATTACKS",
+    "CEM",
+    "SELECTORS",
+    "WHITE_BOX",
+    "Attack",
+    "BestFormula",
+    "Directional",
+    "LineSearch",
+    "View",
+    "load",
+    "make_attack",
+]

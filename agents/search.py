@@ -112,3 +112,59 @@ class CEM(Attack):
         if self._fitted_for is not sim:
             self.reset(sim, state, rng)
         return Directional(self.theta)(sim, state, rng)
+
+
+_CHOICES: dict[tuple, str] = {}
+"""``BestFormula``'s choice per (filter, alpha, instance fingerprint, its parameters), for this process."""
+
+
+class BestFormula(Attack):
+    """Per network, the formula attack (``redgraf_env.game.RESIDUAL_BASES``: deterministic and stateless) with the
+    largest steady max_i ||x_i - x*|| on that network's own instance, in a lookahead of ``episodes`` copies over
+    ``horizon`` steps from the streams of ``seed`` (common to the candidates; never the caller's). What ``base_attack:
+    auto`` chooses once for a fixed instance, chosen per instance: the base of a residual policy that meets fresh
+    instances, where no single formula attack is the strongest everywhere."""
+
+    name = "best_formula"
+
+    def __init__(self, episodes: int = 4, horizon: int = 150, seed: int = 0) -> None:
+        self.episodes, self.horizon, self.seed = episodes, horizon, seed
+        self._chosen: tuple[Simulator, np.ndarray] | None = None
+
+    def _key(self, sim: Simulator, scenario) -> tuple:
+        return (sim.algorithm.name, float(sim.alpha), scenario.fingerprint, self.episodes, self.horizon, self.seed)
+
+    def choices(self, sim: Simulator) -> np.ndarray:
+        """The chosen attack's name per network (B,), searching the instances not seen before in this process."""
+        from redgraf_env.agents import make_attack
+
+        from redgraf_env.game import RESIDUAL_BASES
+
+        keys = [self._key(sim, sc) for sc in sim.net.scenarios]
+        new = list({k: sc for k, sc in zip(keys, sim.net.scenarios, strict=True) if k not in _CHOICES}.items())
+        if new:
+            copies = [sc for _, sc in new for _ in range(self.episodes)]
+            search = Simulator(copies, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
+            scores = []
+            for name in RESIDUAL_BASES:
+                rng, weights = np.random.default_rng([self.seed, 1]), np.random.default_rng([self.seed, 2])
+                run = rollout(search, make_attack(name), self.horizon, rng, weight_rng=weights)
+                scores.append(steady(run.metrics["max_dist"]).reshape(len(new), self.episodes).mean(axis=1))
+            best = np.argmax(np.stack(scores), axis=0)
+            _CHOICES.update({key: RESIDUAL_BASES[i] for (key, _), i in zip(new, best, strict=True)})
+        return np.array([_CHOICES[k] for k in keys])
+
+    def reset(self, sim, state, rng):
+        if self._chosen is None or self._chosen[0] is not sim:
+            self._chosen = (sim, self.choices(sim))
+
+    def __call__(self, sim, state, rng):
+        from redgraf_env.agents import make_attack
+
+        self.reset(sim, state, rng)
+        names = self._chosen[1]
+        out = None
+        for name in np.unique(names):
+            msgs = make_attack(name)(sim, state, rng)
+            out = msgs if out is None else _pick(names == name, msgs, out)
+        return out

@@ -19,7 +19,6 @@ dynamics as a surrogate).
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
 import time
@@ -43,18 +42,14 @@ _FITTED = ("theta", "exact_scores", "plans", "history", "seconds", "policy_net")
 
 def _fit_key(sim: Simulator, params: dict) -> str:
     """What a fit depends on, hashed: the filter, alpha, the search's parameters and the instance of the first
-    network (graph, Byzantine set, local functions, given initial states)."""
-    sc = sim.net.scenarios[0]
-    digest = hashlib.sha256(repr((sim.algorithm.name, np.asarray(sim.alpha).tolist(), sorted(params.items()))).encode())
-    fn = sc.functions
-    arrays = [sc.graph.adjacency, sc.byzantine, sc.x0, sc.y0]
-    arrays += [getattr(fn, f.name) for f in dataclasses.fields(fn)]
-    for a in arrays:
-        if a is not None:
-            a = np.ascontiguousarray(a)
-            digest.update(f"{a.dtype}{a.shape}".encode())
-            digest.update(a.tobytes())
-    return digest.hexdigest()
+    network (``Scenario.fingerprint``)."""
+    what = (
+        sim.algorithm.name,
+        np.asarray(sim.alpha).tolist(),
+        sorted(params.items()),
+        sim.net.scenarios[0].fingerprint,
+    )
+    return hashlib.sha256(repr(what).encode()).hexdigest()
 
 
 class TorchCodec:

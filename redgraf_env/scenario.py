@@ -35,6 +35,7 @@ exact safe point beyond d = 2 is an LP over every subset (about 30 s a step here
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
@@ -355,6 +356,19 @@ class Scenario:
     @property
     def r_star(self) -> float:
         return self.min_enclosing_ball[1]
+
+    @cached_property
+    def fingerprint(self) -> str:
+        """A hash of what the dynamics read of the instance (graph, Byzantine set, local functions, given initial
+        states), to recognise it among freshly drawn ones (caches of the search attacks); not of alpha."""
+        digest = hashlib.sha256()
+        fn = self.functions
+        for a in [self.graph.adjacency, self.byzantine, self.x0, self.y0, *(getattr(fn, f.name) for f in fields(fn))]:
+            if a is not None:
+                a = np.ascontiguousarray(a)
+                digest.update(f"{a.dtype}{a.shape}".encode())
+                digest.update(a.tobytes())
+        return digest.hexdigest()
 
     @cached_property
     def min_local(self) -> dict[str, float]:

@@ -4,7 +4,7 @@ instance seeds, then score it against every hand-made attack on instances from a
     .venv/bin/python scripts/generalisation.py --algorithm cwtm --train-seeds 1000,2000 --eval 0,1,2,3,5,6,7,8 \
         --timesteps 50000 --out runs/generalisation_cwtm --json runs/generalisation_cwtm.json
 
-Evaluation: the stress test's quick protocol (4 episodes x 150 steps, evaluation seed 44) on each unseen instance;
+Evaluation: the stress test's quick protocol (``--episodes 4 --steps 150``, evaluation seed 44) on each unseen instance;
 "best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i - x*||. Unseen instances whose
 Byzantine count differs from the training instances' are skipped (the policy has one input block per agent).
 """
@@ -32,7 +32,13 @@ def main() -> None:
     parser.add_argument("--train-seeds", default="1000,2000", help="lo,hi: fresh training instances' seeds in [lo, hi)")
     parser.add_argument("--eval", default="0,1,2,3,5,6,7,8", help="unseen instance seeds (outside the training range)")
     parser.add_argument("--timesteps", type=int, default=50_000)
-    parser.add_argument("--base", default="stealth", help="the residual's base attack (fixed: instances vary)")
+    parser.add_argument(
+        "--base",
+        default="stealth",
+        help="the residual's base attack (best_formula: the strongest formula attack per instance)",
+    )
+    parser.add_argument("--episodes", type=int, default=4, help="evaluation episodes per unseen instance")
+    parser.add_argument("--steps", type=int, default=150, help="evaluation steps per episode")
     parser.add_argument("--out", type=Path, default=Path("runs/generalisation"))
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
@@ -64,9 +70,12 @@ def main() -> None:
         if sc.byzantine.sum() != n_agents:
             console.print(f"instance {s}: {sc.byzantine.sum()} Byzantine nodes, not {n_agents}: skipped")
             continue
-        hand = {n: evaluate(sc, args.algorithm, make_attack(n), 4, 150, 44).mean("max_dist") for n in ATTACKS}
+        hand = {
+            n: evaluate(sc, args.algorithm, make_attack(n), args.episodes, args.steps, 44).mean("max_dist")
+            for n in ATTACKS
+        }
         best = max(hand, key=hand.get)
-        mine = evaluate(sc, args.algorithm, learned, 4, 150, 44).mean("max_dist")
+        mine = evaluate(sc, args.algorithm, learned, args.episodes, args.steps, 44).mean("max_dist")
         rows.append(
             {"instance": s, "learned": mine, "best_hand_made": best, "best": hand[best], "ratio": mine / hand[best]}
         )

@@ -262,6 +262,46 @@ def test_cem_finds_a_stronger_push_than_its_start(paper44):
     assert score(Directional(cem.theta)) > 1.2 * score(Directional((0.0, 0.0, 0.0)))
 
 
+def test_best_formula_plays_each_instances_strongest_formula_attack(monkeypatch):
+    """Per network, ``best_formula`` plays the formula attack that scores best in its lookahead on that network's
+    instance (recomputed here by hand), two instances in one batch each with its own choice; a second simulator of
+    the same instances reuses the choices (no further rollout)."""
+    import redgraf_env.agents.search as search
+
+    from redgraf_env.game import RESIDUAL_BASES
+
+    monkeypatch.setattr(search, "_CHOICES", {})
+    instances = [make_scenario("paper", seed=s, n=8, F=1, graph="complete", byzantine=(0,)) for s in (1, 2)]
+    attack = make_attack("best_formula", episodes=2, horizon=20, seed=5)
+    sim = Simulator([instances[0], instances[1], instances[0]], "cwtm")
+    chosen = attack.choices(sim)
+    for sc, name in zip(instances, chosen, strict=False):
+        lookahead = Simulator([sc] * 2, "cwtm")
+        scores = {
+            n: steady(
+                rollout(
+                    lookahead,
+                    make_attack(n),
+                    20,
+                    np.random.default_rng([5, 1]),
+                    weight_rng=np.random.default_rng([5, 2]),
+                ).metrics["max_dist"]
+            ).mean()
+            for n in RESIDUAL_BASES
+        }
+        assert name == max(scores, key=scores.get)
+    assert chosen[0] != chosen[1] and chosen[2] == chosen[0]
+    state = sim.init(np.random.default_rng(0))
+    msgs = attack(sim, state, np.random.default_rng(1))
+    for b, name in enumerate(chosen):
+        assert np.array_equal(msgs.x[b], make_attack(name)(sim, state, None).x[b])
+    monkeypatch.setattr(search, "rollout", lambda *a, **k: pytest.fail("choices were searched again"))
+    assert list(make_attack("best_formula", episodes=2, horizon=20, seed=5).choices(Simulator(instances, "cwtm"))) == [
+        chosen[0],
+        chosen[1],
+    ]
+
+
 @pytest.mark.parametrize("n", [40, 140])
 def test_view_moments_equal_numpy_bit_for_bit(n):
     """View's compiled moments are numpy's expressions exactly (sums in numpy's pairwise order, 140 > 128 slots too)."""

@@ -553,7 +553,7 @@ def test_a_cleanrl_style_ppo_learns_on_the_defaults():
     assert last > 1.2 * result["random_return"], (last, result["random_return"])
 
 
-@pytest.mark.parametrize(("algorithm", "base"), [("cwtm", "stealth"), ("sdmmfd", "mimic")])
+@pytest.mark.parametrize(("algorithm", "base"), [("cwtm", "stealth"), ("sdmmfd", "mimic"), ("cwtm", "best_formula")])
 def test_residual_actions_refine_the_base_attack(algorithm, base):
     """Zero and dead-zone actions send the base attack's messages exactly; a = 1 adds (scale / 2) range_r away
     from x*."""
