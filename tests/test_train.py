@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 from redgraf_env.agents import load
 from redgraf_env.train import stress as stress_module
 from redgraf_env.train.cli import main
@@ -154,11 +155,16 @@ def test_stress_smoke(tmp_path, monkeypatch):
                 str(tmp_path / "s.json"),
                 "--seeds",
                 "0,1",
+                "--set",
+                "env.action_mode=rank",
             ]
         )
         == 0
     )
     payload = json.loads((tmp_path / "s.json").read_text())
+    assert payload["training_overrides"] == ["env.action_mode=rank"]
+    config = yaml.safe_load((out / "isotropic" / "models" / "cwtm" / "seed-1" / "config.yaml").read_text())
+    assert config["env"]["action_mode"] == "rank"  # --set reaches the learned attackers, after the stress test's own
     entry = payload["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["theory"]["R_star"] is not None and entry["assumptions_hold"] is True
     assert entry["strongest"] in {*entry["attacks"], "learned[0]", "learned[1]"}, entry["strongest"]

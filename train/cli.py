@@ -359,6 +359,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="clone the white-box attack into the learned attackers before RL (runs it, as --whitebox)",
     )
+    st.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override of the learned attackers' training configuration, applied last, e.g. env.action_mode=rank",
+    )
     st.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a stress run")
     _instance(st)
     _allow_weak_graph(st)
@@ -544,6 +551,7 @@ def main(argv: list[str] | None = None) -> int:
                 seeds=args.seeds,
                 scenario_options=dict(args.scenario_options),
                 warm_start=args.warm_start,
+                training=args.set,
             )
         elif args.command == "frontier":
             from redgraf_env.train.frontier import frontier

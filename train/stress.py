@@ -111,11 +111,13 @@ def stress_one(
     seeds: tuple[int, ...] = (0,),
     scenario_options: dict | None = None,
     warm_start: bool = False,
+    training: tuple[str, ...] = (),
 ) -> dict:
     """Every attack (and a PPO attacker trained within the budget per training seed in ``seeds``, the instance
-    unchanged; with ``warm_start``, cloned from the white-box attack first, which ``whitebox`` alone only scores) on
-    one (instance, filter), the verdict (``evaluation.verdict``, every seed's attacker a candidate) and the figures;
-    counterexamples are saved where a bound whose assumptions hold is broken."""
+    unchanged; with ``warm_start``, cloned from the white-box attack first, which ``whitebox`` alone only scores;
+    ``training``: ``redgraf train --set`` overrides of its configuration, applied last) on one (instance, filter),
+    the verdict (``evaluation.verdict``, every seed's attacker a candidate) and the figures; counterexamples are saved
+    where a bound whose assumptions hold is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
     attacks = {name: ATTACKS[name]() for name in results}
@@ -160,6 +162,7 @@ def stress_one(
                 f"eval.episodes={budget.episodes}",
                 f"eval.steps={budget.steps}",
                 *scenario_overrides(scenario_options or {}),
+                *training,
             ],
         )
         name = learned_name(s)
@@ -389,6 +392,7 @@ def stress(
     console: Console | None = None,
     scenario_options: dict | None = None,
     warm_start: bool = False,
+    training: tuple[str, ...] = (),
 ) -> dict:
     """Stress-test every algorithm on every scenario (or on ``instance``) into ``out``, a fresh folder
     (``fresh_folder``): OUT/<scenario>/ holds the figures, OUT/report.md and OUT/results.json everything.
@@ -420,6 +424,7 @@ def stress(
                 tuple(seeds),
                 scenario_options,
                 warm_start,
+                tuple(training),
             )
         for r in report.values():
             r.pop("_results")
@@ -429,6 +434,7 @@ def stress(
     atomic_write(out / "report.md", _markdown({n: r["algorithms"] for n, r in results.items()}, budget, seed))
     payload = {"budget": budget, "seed": seed, "training_seeds": list(seeds), "scenarios": results}
     payload["scenario_options"] = scenario_options or {}
+    payload["training_overrides"] = list(training)
     atomic_write(out / "results.json", to_json(payload))
     console.print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures under {out}/<scenario>/")
     write_json(json_path, payload, console)
