@@ -64,17 +64,16 @@ def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarr
     out = np.zeros((net.batch, game.n_agents, rows, game.d_msg))
     for c, values in enumerate([state.sim.x] + ([state.sim.y] if game.has_y else [])):
         wanted = np.asarray(teacher.x if c == 0 else teacher.y, dtype=float)[b, recv, slot]
-        if opt.action_mode != "residual":
-            target, weight = quantile_actions(inst, values, wanted), np.ones_like(wanted)
-        else:  # a residual message is the base's plus w per unit of (dead-zoned) action
+        if opt.action_mode != "residual":  # the mean of the edges' actions
+            moment, weight = quantile_actions(inst, values, wanted), np.ones_like(wanted)
+        else:  # a residual message is the base's plus w per unit of (dead-zoned) action: least squares
             sent = (base.x if c == 0 else base.y)[b, recv, slot]
             mid, spread = honest_spread(net, values)
             w = 0.5 * opt.scale * np.where(mid[b, recv] < net.x_star[b], -1.0, 1.0) * spread[b, recv]
             gap = wanted - sent
-            target = np.divide(gap, w, out=np.zeros_like(gap), where=np.isfinite(gap) & (w != 0))
-            weight = w * w
+            moment, weight = np.where(np.isfinite(gap), w * gap, 0.0), w * w
         num, den = np.zeros((net.batch, game.n_agents, rows, d)), np.zeros((net.batch, game.n_agents, rows, d))
-        np.add.at(num, key, weight * target)
+        np.add.at(num, key, moment)
         np.add.at(den, key, weight)
         fit = np.clip(np.divide(num, den, out=np.zeros_like(num), where=den > 0), -1.0, 1.0)
         if opt.action_mode == "residual":
