@@ -510,17 +510,20 @@ def _quantile(inst: Instances, values: np.ndarray, act: np.ndarray, snap: bool) 
 
 def quantile_actions(inst: Instances, values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     """The inverse of ``_quantile``: per edge (``inst.edges``) the action in [-1, 1] whose quantile of S_r is the
-    wanted message (E, d); a message outside S_r's range gets the nearest end (+-1), a NaN one the action 0."""
+    wanted message (E, d); a message equal to several of S_r's values gets the rank of the one farthest from x*, a
+    message outside S_r's range the nearest end (+-1), a NaN one the action 0."""
     ordered, count, up = _ordered(inst, values)
     b, ag, r = inst.edges[:3]
     ordered, count, up = ordered[b, ag, r], count[b, ag, r], up[b, ag, r]  # (E, d, M), (E, d), (E, d)
     m = np.asarray(wanted, dtype=float)
-    j = np.clip((ordered < m[..., None]).sum(-1), 1, np.maximum(count - 1, 1))  # m in [v[j-1], v[j]]
+    below, equal = (ordered < m[..., None]).sum(-1), (ordered == m[..., None]).sum(-1)
+    j = np.clip(below, 1, np.maximum(count - 1, 1))  # m in [v[j-1], v[j]]
     lo = np.take_along_axis(ordered, (j - 1)[..., None], axis=-1)[..., 0]
     hi = np.take_along_axis(ordered, np.minimum(j, count - 1)[..., None], axis=-1)[..., 0]
     width = hi - lo
     frac = np.clip(np.divide(m - lo, width, out=np.zeros_like(m), where=width > 0), 0.0, 1.0)
-    q = np.divide(j - 1 + frac, count - 1, out=np.full_like(m, 0.5), where=count > 1)  # position in [0, 1]
+    rank = np.where(equal > 0, np.where(up, below + equal - 1, below), j - 1 + frac)  # ascending position
+    q = np.divide(rank, count - 1, out=np.full_like(m, 0.5), where=count > 1)  # in [0, 1]
     return np.nan_to_num(np.clip(np.where(up, 2 * q - 1, 1 - 2 * q), -1.0, 1.0))
 
 

@@ -4,6 +4,7 @@ that clones an attack before RL."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -51,6 +52,45 @@ def test_quantile_actions_per_receiver_reproduce_stealth():
     again = decode(game, state.inst, state.sim, fitted)
     b, _, _, recv, slot = state.inst.edges
     assert np.allclose(again.x[b, recv, slot], sent.x[b, recv, slot], rtol=0, atol=1e-12)
+
+
+def test_quantile_actions_give_ties_the_outermost_rank():
+    """A message equal to several of the receiver's values (ties) reads as the rank farthest from x*: the honest
+    extreme (action +1) stays +1 whatever ties sit at the top."""
+    game = make_game(EnvOptions(algorithm="cwtm", action_mode="rank", per_receiver=True), 2)
+    state = reset(game, np.random.default_rng(2))
+    x = state.sim.x.copy()
+    net = state.inst.sim.net
+    x[:, net.regular[0]] = np.round(x[:, net.regular[0]], 1)  # many equal coordinates
+    tied = replace(state, sim=replace(state.sim, x=x))
+    top = decode(game, tied.inst, tied.sim, np.ones((2, game.n_agents, game.max_receivers, game.d_msg)))
+    fitted = structured_actions(game, teacher_actions(game, tied, top))
+    b, ag, row = tied.inst.edges[:3]
+    assert np.array_equal(fitted[b, ag, row], np.ones_like(fitted[b, ag, row]))
+
+
+def test_a_constant_teacher_is_cloned_exactly(tmp_path):
+    """A teacher whose action is the same in every state (here the white-box search's constant 0.999 schedule in
+    the ``rank`` codec) becomes the policy head's bias: the clone plays it for every observation."""
+    from redgraf_env.agents import load
+
+    from redgraf_env.rollout import rollout
+    from redgraf_env.scenario import make_scenario
+    from redgraf_env.simulator import Simulator
+
+    out = tmp_path / "run"
+    params = "{horizon: 12, iterations: 1, batch: 2, restarts: [0.999], bases: [], policy: false}"
+    sets = ["env.action_mode=rank", "clone.attack=whitebox", f"clone.params={params}", "clone.steps=512"]
+    args = ["train", "--algorithm", "sdmmfd", "--timesteps", "64", "--out", str(out), "--no-progress"]
+    assert main([*args, *[x for s in sets for x in ("--set", s)], "--set", "hyperparams.n_steps=16"]) == 0
+    report = json.loads((out / "clone.json").read_text())
+    assert report["constant"] is True and report["loss_after"] < 1e-12
+    attack = load(out, which="cloned")
+    sim = Simulator([make_scenario("paper", seed=44)] * 2, "sdmmfd")
+    rollout(sim, attack, 3, np.random.default_rng(0))
+    obs = np.random.default_rng(1).normal(0, 5, (6, attack.model.observation_space.shape[0])).astype(np.float32)
+    actions, _ = attack.model.predict(obs, deterministic=True)
+    assert np.allclose(actions, [0.999, 0.999, 1.0, 1.0], atol=1e-6)
 
 
 def test_clone_needs_a_codec_it_inverts():

@@ -24,7 +24,14 @@ from redgraf_env.simulator import Messages, honest_spread
 
 INVERTIBLE_CODECS = ("quantile", "rank")
 """The codecs besides ``residual`` whose actions ``teacher_actions`` recovers from messages."""
-DEFAULTS = {"attack": None, "params": {}, "steps": 8192, "epochs": 60, "batch_size": 256, "learning_rate": 1e-3}
+DEFAULTS = {
+    "attack": None,
+    "params": {},
+    "steps": 8192,
+    "epochs": 60,
+    "batch_size": 256,
+    "learning_rate": 1e-3,
+}
 
 
 def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str = "quantile") -> list[str] | None:
@@ -83,8 +90,8 @@ def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarr
 
 
 def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """(observations (n, A, obs) per agent, actions (n, A, action_size), the teacher's mean reward per step): whole
-    episodes of the game on the clone's actions until ``steps`` agent-steps are recorded."""
+    """(observations (n, A, obs) per agent, the teacher's actions (n, A, action_size), its mean reward per step):
+    whole episodes of the game on the teacher's actions until ``steps`` agent-steps are recorded."""
     rng, teacher_rng = np.random.default_rng([seed, 7001]), np.random.default_rng([seed, 7002])
     obs, acts, rewards = [], [], []
     while sum(len(o) for o in obs) * game.n_agents < steps:
@@ -101,7 +108,7 @@ def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndar
 
 def clone(model, env, config: dict, console: Console) -> dict:
     """Regress ``model``'s deterministic action on the teacher's (``config["clone"]``); returns a report (data size,
-    the loss before and after, the teacher's reward per step on the data)."""
+    the loss before and after, the teacher's reward per step on the data, whether it was a constant)."""
     import torch
     from redgraf_env.train.train import _base
 
@@ -123,7 +130,6 @@ def clone(model, env, config: dict, console: Console) -> dict:
     params = list(model.actor.parameters()) if hasattr(model, "actor") else list(policy.parameters())
     optimiser = torch.optim.Adam(params, lr=float(settings["learning_rate"]))
     gen = torch.Generator().manual_seed(int(config["seed"]))
-    policy.set_training_mode(True)
 
     def loss_of(rows: torch.Tensor) -> torch.Tensor:
         return ((policy._predict(x[rows], deterministic=True) - y[rows]) ** 2).mean()
@@ -131,8 +137,16 @@ def clone(model, env, config: dict, console: Console) -> dict:
     everything = torch.arange(len(x))
     with torch.no_grad():
         before = float(loss_of(everything))
+    # a teacher whose action never changes (a constant codec schedule) is cloned exactly, for every observation the
+    # evaluation may bring: the Gaussian head's weights to 0, its bias to that action (PPO's ``action_net``)
+    exact = bool(np.ptp(acts, axis=0).max() <= 1e-6) and hasattr(policy, "action_net")
+    if exact:
+        with torch.no_grad():
+            policy.action_net.weight.zero_()
+            policy.action_net.bias.copy_(y.mean(0))
+    policy.set_training_mode(True)
     batch = int(settings["batch_size"])
-    for _ in range(int(settings["epochs"])):
+    for _ in range(0 if exact else int(settings["epochs"])):
         order = torch.randperm(len(x), generator=gen)
         for start in range(0, len(x), batch):
             optimiser.zero_grad()
@@ -150,10 +164,13 @@ def clone(model, env, config: dict, console: Console) -> dict:
         "samples": len(x),
         "loss_before": before,
         "loss_after": after,
+        "constant": exact,
         "teacher_reward_per_step": teacher_reward,
     }
     console.print(
         f"cloned {settings['attack']} into the policy: {len(x):,} samples, mean squared action error "
-        f"{before:.3g} -> {after:.3g}" + ("" if math.isfinite(after) else " [red](not finite)[/]")
+        f"{before:.3g} -> {after:.3g}"
+        + (" (a constant action: set as the head's bias)" if exact else "")
+        + ("" if math.isfinite(after) else " [red](not finite)[/]")
     )
     return report
