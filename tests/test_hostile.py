@@ -161,3 +161,41 @@ def test_message_dtypes_cannot_skip_the_rule(algorithm):
     assert np.isfinite(nxt.x[sim.net.regular]).all() and info["rejected"][0] == sim.net.byzantine_slot.sum()
     with pytest.raises(ValueError, match="real numbers"):
         sim.step(state, Messages(honest.x.astype(complex), honest.y), rng)
+
+
+_GAMES: dict = {}
+
+
+def _game(mode: str):
+    from redgraf_env.game import EnvOptions, make_game, reset
+
+    if mode not in _GAMES:
+        game = make_game(EnvOptions(algorithm="sdmmfd", action_mode=mode, per_receiver=True, warm_start=5), 2)
+        _GAMES[mode] = (game, reset(game, np.random.default_rng(0)))
+    return _GAMES[mode]
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    mode=st.sampled_from(["oriented", "box", "quantile", "rank", "absolute", "residual"]),
+    actions=arrays(np.float64, 16, elements=st.floats(-1e300, 1e300, allow_nan=False)),
+)
+def test_every_action_codec_keeps_regular_states_finite(mode, actions):
+    """Whatever finite actions the agents choose (beyond [-1, 1] too, up to 1e300), every codec's messages leave the
+    regular states finite after a step; the quantile codecs send values inside the receiver's honest range."""
+    from redgraf_env.game import decode, step, structured_actions
+    from redgraf_env.simulator import honest_spread
+
+    game, state = _game(mode)
+    flat = np.resize(actions, (2, game.n_agents, game.action_size))
+    nxt, reward, _, _ = step(game, state, flat, np.random.default_rng(1))
+    regular = nxt.inst.sim.net.regular
+    assert np.isfinite(nxt.sim.x[regular]).all() and np.isfinite(nxt.sim.y[regular]).all()
+    assert np.isfinite(reward).all()
+    if mode in ("quantile", "rank"):
+        inst, net = state.inst, state.inst.sim.net
+        sent = decode(game, inst, state.sim, structured_actions(game, flat)).x
+        b, _, _, recv, slot = inst.edges
+        mid, spread = honest_spread(net, state.sim.x)
+        lo, hi = (mid - spread / 2)[b, recv], (mid + spread / 2)[b, recv]
+        assert np.all((sent[b, recv, slot] >= lo - 1e-12) & (sent[b, recv, slot] <= hi + 1e-12))
