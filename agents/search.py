@@ -11,6 +11,8 @@ coordinate standard deviation (see ``agents.attacks.View``). theta = (a, c, z) m
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 from redgraf_env.agents.attacks import Attack
 
@@ -116,6 +118,8 @@ class CEM(Attack):
 
 _CHOICES: dict[tuple, str] = {}
 """``BestFormula``'s choice per (filter, alpha, instance fingerprint, its parameters), for this process."""
+_BY_SIM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""The choices per simulator and parameters, so a step reads them without a loop over its networks."""
 
 
 class BestFormula(Attack):
@@ -129,7 +133,6 @@ class BestFormula(Attack):
 
     def __init__(self, episodes: int = 4, horizon: int = 150, seed: int = 0) -> None:
         self.episodes, self.horizon, self.seed = episodes, horizon, seed
-        self._chosen: tuple[Simulator, np.ndarray] | None = None
 
     def _key(self, sim: Simulator, scenario) -> tuple:
         return (sim.algorithm.name, float(sim.alpha), scenario.fingerprint, self.episodes, self.horizon, self.seed)
@@ -154,15 +157,14 @@ class BestFormula(Attack):
             _CHOICES.update({key: RESIDUAL_BASES[i] for (key, _), i in zip(new, best, strict=True)})
         return np.array([_CHOICES[k] for k in keys])
 
-    def reset(self, sim, state, rng):
-        if self._chosen is None or self._chosen[0] is not sim:
-            self._chosen = (sim, self.choices(sim))
-
     def __call__(self, sim, state, rng):
         from redgraf_env.agents import make_attack
 
-        self.reset(sim, state, rng)
-        names = self._chosen[1]
+        per_sim = _BY_SIM.setdefault(sim, {})  # the residual codec builds a fresh base attack every step
+        key = (self.episodes, self.horizon, self.seed)
+        if key not in per_sim:
+            per_sim[key] = self.choices(sim)
+        names = per_sim[key]
         out = None
         for name in np.unique(names):
             msgs = make_attack(name)(sim, state, rng)
