@@ -23,9 +23,8 @@ from redgraf_env.game import (
     Game,
     GameState,
     Instances,
-    bind,
+    bound_game,
     decode,
-    make_game,
     observe,
     structured_actions,
 )
@@ -165,9 +164,7 @@ class PolicyAttack(Attack):
         """Bind the policy's game to the simulator's networks (the same action rows and observations as in
         training, whichever options it was trained with)."""
         if self._bound is None or self._bound[0] is not sim:
-            first = sim.net.scenarios[0]
-            game = make_game(self.options, sim.net.batch, first=first)
-            self._bound = (sim, game, bind(sim, game.max_receivers))
+            self._bound = (sim, *bound_game(self.options, sim))
 
     def __call__(self, sim: Simulator, state: State, rng: np.random.Generator):
         self.reset(sim, state, rng)

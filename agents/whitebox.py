@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from redgraf_env.agents.attacks import Attack
 
-from redgraf_env.game import EnvOptions, bind, decode, make_game
+from redgraf_env.game import EnvOptions, bound_game, decode
 from redgraf_env.simulator import Messages, Simulator, State, honest_spread
 from redgraf_env.torch_dynamics import TorchDynamics
 
@@ -57,8 +57,7 @@ class TorchCodec:
 
     def __init__(self, sim: Simulator, mode: str, scale: float = 1.2) -> None:
         net = sim.net
-        game = make_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=mode), net.batch, first=net.scenarios[0])
-        inst = bind(sim, game.max_receivers)
+        game, inst = bound_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=mode), sim)
         self.game, self.regular_nodes = game, torch.as_tensor(inst.regular_nodes)
         self.r_star, self.out_mask = torch.as_tensor(inst.r_star), torch.as_tensor(inst.out_mask, dtype=torch.float64)
         self.mode, self.scale, self.d, self.shape = mode, scale, net.d, (net.batch, net.n, net.max_in_degree, net.d)
@@ -335,10 +334,9 @@ class _Replay:
 
     def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
         if self._bound is None or self._bound[0] is not sim:
-            options = EnvOptions(algorithm=sim.algorithm.name, action_mode=self.codec)
-            game = make_game(options, sim.net.batch, first=sim.net.scenarios[0])
+            game, inst = bound_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=self.codec), sim)
             torch_codec = TorchCodec(sim, self.codec) if self.closed_loop else None
-            self._bound = (sim, game, bind(sim, game.max_receivers), torch_codec)
+            self._bound = (sim, game, inst, torch_codec)
         _, game, inst, torch_codec = self._bound
         if self.closed_loop:
             obs = torch_codec.observe(

@@ -391,6 +391,13 @@ def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -
     )
 
 
+def bound_game(options: EnvOptions, sim: Simulator) -> tuple[Game, Instances]:
+    """The game of ``options`` on ``sim``'s own networks and its maps: how an attack outside the game (a trained
+    policy, a codec schedule) turns actions into messages for a simulator it is handed."""
+    game = make_game(options, sim.net.batch, first=sim.net.scenarios[0])
+    return game, bind(sim, game.max_receivers)
+
+
 def fresh_scenario(game: Game, rng: np.random.Generator) -> Scenario:
     """A new instance from the game's recipe with exactly the game's number of Byzantine nodes."""
     lo, hi = game.options.instance_seeds or (0, 2**31)

@@ -19,7 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.evaluation import evaluate
-from redgraf_env.game import EnvOptions, GameState, bind, decode, make_game, structured_actions
+from redgraf_env.game import EnvOptions, GameState, bound_game, decode, structured_actions
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
 
@@ -35,8 +35,7 @@ class ConstantCodec(Attack):
 
     def reset(self, sim, state, rng):
         if self._bound is None or self._bound[0] is not sim:
-            game = make_game(self.options, sim.net.batch, first=sim.net.scenarios[0])
-            self._bound = (sim, game, bind(sim, game.max_receivers))
+            self._bound = (sim, *bound_game(self.options, sim))
 
     def __call__(self, sim, state, rng):
         self.reset(sim, state, rng)
