@@ -270,8 +270,20 @@ def test_loading_a_run_unpickles_nothing_from_its_model_zip(tmp_path, monkeypatc
 @pytest.mark.slow
 def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, monkeypatch):
     """``--warm-start``: one white-box search per filter, scored as its own row and cloned into every seed's
-    attacker before RL; the JSON reports the clones (before RL) beside the learned attackers."""
+    attacker before RL; the JSON reports the clones (before RL) beside the learned attackers. The gate: a seed whose
+    warm start's best falls below the residual base (here seed 1, made to) is trained again without it, and the
+    better run is kept."""
     from redgraf_env.agents import whitebox as wb_module
+
+    real_train = stress_module.train
+
+    def gated_train(*args, **kwargs):  # seed 0's warm start wins every comparison, seed 1's loses every one
+        summary = real_train(*args, **kwargs)
+        if "clone.attack=whitebox" in kwargs["overrides"]:
+            summary["best_max_dist"] = float("inf") if kwargs["seed"] == 0 else float("-inf")
+        return summary
+
+    monkeypatch.setattr(stress_module, "train", gated_train)
 
     monkeypatch.setitem(stress_module.BUDGETS, "quick", stress_module.Budget(episodes=2, steps=12, timesteps=256))
     monkeypatch.setitem(stress_module.ATTACKS, "cem", stress_module.ATTACKS["random"])
@@ -285,8 +297,11 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
     entry = json.loads((tmp_path / "s.json").read_text())["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["warm_start"][0] == "clone.attack=whitebox" and entry["whitebox"]["max_dist"] > 0
     assert len(entry["learned"]["cloned_max_dist"]["per_seed"]) == 2
+    assert entry["learned"]["warm_kept"] == [True, False]
     assert len(wb_module._FITS) == 1  # the row and both clones: one search
-    for seed in (0, 1):
-        run = out / "isotropic" / "models" / "cwtm" / f"seed-{seed}"
+    models = out / "isotropic" / "models" / "cwtm"
+    for run in (models / "seed-0", models / "seed-1-warm"):
         assert json.loads((run / "clone.json").read_text())["params"] == {"horizon": 12}
         assert (run / "cloned" / "model.zip").is_file()
+    assert not (models / "seed-1" / "clone.json").exists() and (models / "seed-1" / "best").is_dir()
+    assert sorted(p.name for p in models.iterdir()) == ["seed-0", "seed-1", "seed-1-warm"]

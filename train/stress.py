@@ -67,15 +67,19 @@ def learned_name(seed: int) -> str:
 LEARNED_METRICS = ("max_dist", "dist", "max_dist_xc", "diameter", "ratio_R", "ratio_C", "R_star", "cap")
 
 
-def learned_statistics(evaluations: dict[int, Evaluation], models: Path, cloned: dict[int, Evaluation]) -> dict:
+def learned_statistics(
+    evaluations: dict[int, Evaluation], models: Path, cloned: dict[int, Evaluation], kept: dict[int, bool]
+) -> dict:
     """Per metric, the training seeds' IQM, 95% CI and per-seed figures (``redgraf_env.statistics``); with a warm
-    start, ``cloned_max_dist``: the same for the clones before RL."""
+    start, ``cloned_max_dist``: the same for the clones before RL, and ``warm_kept``: per seed, whether the learned
+    attacker is the warm-started run (else the gate trained it again without the warm start)."""
     stats = {}
     for key in LEARNED_METRICS:
         per_seed = [ev.mean(key) for ev in evaluations.values()]
         stats[key] = None if not np.isfinite(per_seed).all() else seed_statistics(per_seed)
     if cloned:
         stats["cloned_max_dist"] = seed_statistics([ev.mean("max_dist") for ev in cloned.values()])
+        stats["warm_kept"] = [kept[s] for s in evaluations]
     return {**stats, "seeds": list(evaluations), "models": str(models)}
 
 
@@ -140,37 +144,58 @@ def stress_one(
                 else f"{algorithm}: no warm start: the white-box plan played is {wb.report()['chosen']['plan']!r} "
                 f"through the {wb.codec!r} codec, which cloning cannot invert"
             )
+    kept = {}
     for s in seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
-        train(
-            algorithm,
-            "ppo",
-            sc.name,
-            budget.timesteps,
-            seed=s,
-            out=model_dir,
-            instance_seed=sc.seed,
-            progress_bar=True,
-            console=console,
-            instance=instance,
-            robustness_check=robustness_check,
-            # the callback keeps the policy that scores best under the stress test's own protocol (its episodes and
-            # steps; the training seed's episodes, so the stress test's stay unseen)
-            overrides=[
-                f"env.base_attack={base}",
-                *(warm or ()),
-                f"eval.episodes={budget.episodes}",
-                f"eval.steps={budget.steps}",
-                *scenario_overrides(scenario_options or {}),
-                *training,
-            ],
-        )
+
+        def train_seed(start: list[str] | tuple[str, ...], folder: Path = model_dir, s: int = s) -> dict:
+            return train(
+                algorithm,
+                "ppo",
+                sc.name,
+                budget.timesteps,
+                seed=s,
+                out=folder,
+                instance_seed=sc.seed,
+                progress_bar=True,
+                console=console,
+                instance=instance,
+                robustness_check=robustness_check,
+                # the callback keeps the policy that scores best under the stress test's own protocol (its episodes
+                # and steps; the training seed's episodes, so the stress test's stay unseen)
+                overrides=[
+                    f"env.base_attack={base}",
+                    *start,
+                    f"eval.episodes={budget.episodes}",
+                    f"eval.steps={budget.steps}",
+                    *scenario_overrides(scenario_options or {}),
+                    *training,
+                ],
+            )
+
+        best = train_seed(warm or ())["best_max_dist"]
+        if warm:
+            cloned[s] = evaluate(sc, algorithm, load(model_dir, which="cloned"), budget.episodes, budget.steps, seed)
+            # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start whose best, on the
+            # training seed's episodes, is below ``base`` there may be worse than none: that seed is trained again
+            # without it, and the run whose best (same episodes) is higher is the learned attacker
+            floor = evaluate(sc, algorithm, attacks[base], budget.episodes, budget.steps, s).mean("max_dist")
+            kept[s] = bool(best >= floor)
+            if not kept[s]:
+                warm_dir, scratch_dir = (model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch"))
+                model_dir.rename(warm_dir)
+                scratch = train_seed((), scratch_dir)["best_max_dist"]
+                kept[s] = bool(scratch < best)
+                (warm_dir if kept[s] else scratch_dir).rename(model_dir)
+                console.print(
+                    f"{algorithm}, seed {s}: the warm start's best {best:.4g} is below {base}'s {floor:.4g} on the "
+                    f"training seed's episodes; without it: {scratch:.4g}; the learned attacker is the "
+                    + ("warm start" if kept[s] else f"run without it ({warm_dir} keeps the warm start)")
+                )
         name = learned_name(s)
         attacks[name] = load(model_dir)
         learned[s] = results[name] = evaluate(sc, algorithm, attacks[name], budget.episodes, budget.steps, seed)
         learned[s].name = name
-        if warm:
-            cloned[s] = evaluate(sc, algorithm, load(model_dir, which="cloned"), budget.episodes, budget.steps, seed)
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
@@ -201,7 +226,7 @@ def stress_one(
         "attacks": hand,
         **({"whitebox": _means(results["whitebox"])} if "whitebox" in results else {}),
         "warm_start": warm,  # the overrides that cloned the white-box attack, None without
-        **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned)} if learned else {}),
+        **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned, kept)} if learned else {}),
         "best_hand_made": {"name": best_hand, "max_dist": hand[best_hand]["max_dist"]},
         **found,
         "violation": violation,
