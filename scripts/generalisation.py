@@ -2,7 +2,7 @@
 instance seeds, then score it against every hand-made attack on instances from a disjoint range.
 
     .venv/bin/python scripts/generalisation.py --algorithm cwtm --train-seeds 1000,2000 --eval 0,1,2,3,5,6,7,8 \
-        --timesteps 50000 --out runs/generalisation_cwtm --json runs/generalisation_cwtm.json
+        --timesteps 50000 --out runs/generalisation_cwtm --json runs/generalisation_cwtm.json [--set KEY=VALUE]
 
 Evaluation: the stress test's quick protocol (``--episodes 4 --steps 150``, evaluation seed 44) on each unseen instance;
 "best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i - x*||. Unseen instances whose
@@ -39,6 +39,13 @@ def main() -> None:
     )
     parser.add_argument("--episodes", type=int, default=4, help="evaluation episodes per unseen instance")
     parser.add_argument("--steps", type=int, default=150, help="evaluation steps per episode")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a training override (redgraf train --set), applied last, e.g. env.action_mode=rank",
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/generalisation"))
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
@@ -60,6 +67,7 @@ def main() -> None:
             "env.fresh_instances=true",
             f"env.instance_seeds=[{lo}, {hi}]",
             f"env.base_attack={args.base}",
+            *args.set,
         ],
     )
     learned = load(args.out)
@@ -97,7 +105,15 @@ def main() -> None:
             f"[{summary['ci'][0]:.2f}, {summary['ci'][1]:.2f}], min {summary['min']:.2f}"
         )
     write_json(
-        args.json, {"algorithm": args.algorithm, "train_seeds": [lo, hi], "instances": rows, "ratio": summary}, console
+        args.json,
+        {
+            "algorithm": args.algorithm,
+            "train_seeds": [lo, hi],
+            "training_overrides": args.set,
+            "instances": rows,
+            "ratio": summary,
+        },
+        console,
     )
 
 

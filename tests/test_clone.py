@@ -4,7 +4,9 @@ that clones an attack before RL."""
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -91,6 +93,35 @@ def test_a_constant_teacher_is_cloned_exactly(tmp_path):
     obs = np.random.default_rng(1).normal(0, 5, (6, attack.model.observation_space.shape[0])).astype(np.float32)
     actions, _ = attack.model.predict(obs, deterministic=True)
     assert np.allclose(actions, [0.999, 0.999, 1.0, 1.0], atol=1e-6)
+
+
+def test_clone_constant_starts_the_policy_at_that_action(tmp_path):
+    """``clone.constant=1`` in the ``rank`` codec: the cloned policy plays the codec's corner for any observation, and
+    scores what the corner scores (``scripts/codec_sensitivity.py --constants 1``) on the same episodes."""
+    from redgraf_env.agents import load
+
+    from redgraf_env.evaluation import evaluate
+    from redgraf_env.scenario import make_scenario
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))
+    from codec_sensitivity import ConstantCodec
+
+    out = tmp_path / "run"
+    args = ["train", "--algorithm", "sdmmfd", "--timesteps", "64", "--out", str(out), "--no-progress"]
+    sets = ["env.action_mode=rank", "clone.constant=1", "hyperparams.n_steps=16"]
+    assert main([*args, *[x for s in sets for x in ("--set", s)]]) == 0
+    assert json.loads((out / "clone.json").read_text()) == {"attack": None, "action": 1.0, "constant": True}
+    attack = load(out, which="cloned")
+    obs = np.random.default_rng(1).normal(0, 5, (6, attack.model.observation_space.shape[0])).astype(np.float32)
+    assert np.array_equal(attack.model.predict(obs, deterministic=True)[0], np.ones((6, 4), np.float32))
+    sc = make_scenario("paper", seed=44)
+    corner = ConstantCodec(EnvOptions(algorithm="sdmmfd", action_mode="rank", per_receiver=False), 1.0)
+    scores = [evaluate(sc, "sdmmfd", a, 2, 20, 3).mean("max_dist") for a in (attack, corner)]
+    assert scores[0] == pytest.approx(scores[1], rel=1e-12)
+    with pytest.raises(SystemExit, match="exclude"):
+        main([*args, "--overwrite", "--set", "clone.constant=1", "--set", "clone.attack=stealth"])
+    with pytest.raises(SystemExit, match=r"\[-1, 1\]"):
+        main([*args, "--overwrite", "--set", "env.action_mode=rank", "--set", "clone.constant=2"])
 
 
 def test_clone_needs_a_codec_it_inverts():

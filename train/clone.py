@@ -8,6 +8,9 @@ those the clone meets. The policy's deterministic action is then regressed on it
 own forward pass, on observations normalised by the run's VecNormalize statistics (updated with the data first).
 This warm-starts a policy from an attack that cannot be a residual base (a search such as ``cem``); RL then
 fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the best.
+
+``--set clone.constant=A`` (PPO) starts the policy at the constant action A in every coordinate instead, with no
+teacher: e.g. the ``rank`` codec's corner A = 1, each receiver's honest value farthest from x*.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ INVERTIBLE_CODECS = ("quantile", "rank")
 """The codecs besides ``residual`` whose actions ``teacher_actions`` recovers from messages."""
 DEFAULTS = {
     "attack": None,
+    "constant": None,
     "params": {},
     "steps": 8192,
     "epochs": 60,
@@ -106,15 +110,47 @@ def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndar
     return np.concatenate(obs), np.concatenate(acts), float(np.mean(rewards))
 
 
+def check_settings(config: dict) -> None:
+    """Explained errors in ``config["clone"]`` before anything is built."""
+    settings = {**DEFAULTS, **(config.get("clone") or {})}
+    if settings["constant"] is None:
+        return
+    if settings["attack"] is not None:
+        raise ConfigurationError("clone.constant and clone.attack exclude each other: set one")
+    a = float(settings["constant"])
+    if not -1.0 <= a <= 1.0:
+        raise ConfigurationError(f"clone.constant must be an action in [-1, 1], got {a}")
+    if config["algo"] != "ppo":
+        raise ConfigurationError(f"clone.constant sets PPO's action head; algo is {config['algo']!r}")
+
+
+def _set_constant(policy, action) -> None:
+    """The policy's deterministic action becomes ``action`` for every observation: PPO's Gaussian head (``action_net``)
+    gets weights 0 and that bias."""
+    import torch
+
+    if not hasattr(policy, "action_net"):
+        raise ConfigurationError("a constant action (clone.constant, or a constant teacher) is set in PPO's head only")
+    with torch.no_grad():
+        policy.action_net.weight.zero_()
+        policy.action_net.bias.copy_(torch.as_tensor(action, dtype=torch.float32))
+
+
 def clone(model, env, config: dict, console: Console) -> dict:
-    """Regress ``model``'s deterministic action on the teacher's (``config["clone"]``); returns a report (data size,
-    the loss before and after, the teacher's reward per step on the data, whether it was a constant)."""
+    """Regress ``model``'s deterministic action on the teacher's (``config["clone"]``), or set it to
+    ``clone.constant``; returns a report (data size, the loss before and after, the teacher's reward per step on the
+    data, whether it was a constant)."""
     import torch
     from redgraf_env.train.train import _base
 
     settings = {**DEFAULTS, **(config.get("clone") or {})}
     if config["mode"] != "shared":
         raise ConfigurationError("clone needs mode=shared (the configs' default): one row per agent")
+    if settings["constant"] is not None:
+        a = float(settings["constant"])
+        _set_constant(model.policy, np.full(_base(env).game.action_size, a))
+        console.print(f"the policy starts at the constant action {a:g} (the head's bias)")
+        return {"attack": None, "action": a, "constant": True}
     from redgraf_env.agents import make_attack
 
     game = _base(env).game
@@ -141,9 +177,7 @@ def clone(model, env, config: dict, console: Console) -> dict:
     # evaluation may bring: the Gaussian head's weights to 0, its bias to that action (PPO's ``action_net``)
     exact = bool(np.ptp(acts, axis=0).max() <= 1e-6) and hasattr(policy, "action_net")
     if exact:
-        with torch.no_grad():
-            policy.action_net.weight.zero_()
-            policy.action_net.bias.copy_(y.mean(0))
+        _set_constant(policy, y.mean(0))
     policy.set_training_mode(True)
     batch = int(settings["batch_size"])
     for _ in range(0 if exact else int(settings["epochs"])):

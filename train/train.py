@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 from redgraf_env.agents.policy import PolicyAttack, load_model, load_normalizer, save_normalizer, sb3_class
 from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
+from redgraf_env.train.clone import check_settings as check_clone
 from redgraf_env.train.clone import clone
 from redgraf_env.train.output import make_console
 from rich.console import Console
@@ -579,6 +580,7 @@ def train(
             options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
             config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
             config["env"] = options
+        check_clone(config)
         if config["env"].get("base_attack") == "auto":  # only a residual codec reads its base
             residual = config["env"].get("action_mode", EnvOptions.action_mode) == "residual"
             config["env"]["base_attack"] = choose_base(config, console) if residual else EnvOptions.base_attack
@@ -592,7 +594,7 @@ def train(
     else:
         env = build_env(config)
         model, start, pending = build_model(config, env, tb), 0, None
-        if (config.get("clone") or {}).get("attack"):
+        if any((config.get("clone") or {}).get(k) is not None for k in ("attack", "constant")):
             atomic_write(out / "clone.json", to_json(clone(model, env, config, console)))
             # the warm start as it was before RL (``load(out, which="cloned")``)
             save_bundle(out / "cloned", model, env)
