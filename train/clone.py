@@ -10,7 +10,9 @@ This warm-starts a policy from an attack that cannot be a residual base (a searc
 fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the best.
 
 ``--set clone.constant=A`` (PPO) starts the policy at the constant action A in every coordinate instead, with no
-teacher: e.g. the ``rank`` codec's corner A = 1, each receiver's honest value farthest from x*.
+teacher: e.g. the ``rank`` codec's corner A = 1, each receiver's honest value farthest from x*. ``--set
+clone.run=RUN [--set clone.which=best]`` distils another run's trained attacker (any algorithm, any codec: its
+messages are the teacher's); the run's model is loaded as for ``redgraf evaluate``, so only trusted runs.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ INVERTIBLE_CODECS = ("quantile", "rank")
 DEFAULTS = {
     "attack": None,
     "constant": None,
+    "run": None,
+    "which": "best",
     "params": {},
     "steps": 8192,
     "epochs": 60,
@@ -110,13 +114,18 @@ def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndar
     return np.concatenate(obs), np.concatenate(acts), float(np.mean(rewards))
 
 
+TEACHERS = ("attack", "constant", "run")
+"""The ``clone`` settings that name what the policy starts from (at most one)."""
+
+
 def check_settings(config: dict) -> None:
     """Explained errors in ``config["clone"]`` before anything is built."""
     settings = {**DEFAULTS, **(config.get("clone") or {})}
+    given = [k for k in TEACHERS if settings[k] is not None]
+    if len(given) > 1:
+        raise ConfigurationError(f"clone.{given[0]} and clone.{given[1]} exclude each other: set one")
     if settings["constant"] is None:
         return
-    if settings["attack"] is not None:
-        raise ConfigurationError("clone.constant and clone.attack exclude each other: set one")
     a = float(settings["constant"])
     if not -1.0 <= a <= 1.0:
         raise ConfigurationError(f"clone.constant must be an action in [-1, 1], got {a}")
@@ -151,10 +160,13 @@ def clone(model, env, config: dict, console: Console) -> dict:
         _set_constant(model.policy, np.full(_base(env).game.action_size, a))
         console.print(f"the policy starts at the constant action {a:g} (the head's bias)")
         return {"attack": None, "action": a, "constant": True}
-    from redgraf_env.agents import make_attack
+    from redgraf_env.agents import load, make_attack
 
     game = _base(env).game
-    teacher = make_attack(settings["attack"], **(settings["params"] or {}))
+    if settings["run"] is not None:
+        teacher = load(settings["run"], which=settings["which"])
+    else:
+        teacher = make_attack(settings["attack"], **(settings["params"] or {}))
     obs, acts, teacher_reward = collect(game, teacher, int(settings["steps"]), int(config["seed"]))
     obs, acts = obs.reshape(-1, obs.shape[-1]), acts.reshape(-1, game.action_size)  # the envs' order: agent minor
     if hasattr(env, "obs_rms"):  # VecNormalize: the statistics of the data, then the policy's view of it
@@ -194,6 +206,7 @@ def clone(model, env, config: dict, console: Console) -> dict:
         after = float(loss_of(everything))
     report = {
         "attack": settings["attack"],
+        **({"run": str(settings["run"]), "which": settings["which"]} if settings["run"] is not None else {}),
         "params": settings["params"] or {},
         "samples": len(x),
         "loss_before": before,
@@ -202,7 +215,7 @@ def clone(model, env, config: dict, console: Console) -> dict:
         "teacher_reward_per_step": teacher_reward,
     }
     console.print(
-        f"cloned {settings['attack']} into the policy: {len(x):,} samples, mean squared action error "
+        f"cloned {settings['attack'] or settings['run']} into the policy: {len(x):,} samples, mean squared action error "
         f"{before:.3g} -> {after:.3g}"
         + (" (a constant action: set as the head's bias)" if exact else "")
         + ("" if math.isfinite(after) else " [red](not finite)[/]")

@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 from redgraf_env.agents.policy import PolicyAttack, load_model, load_normalizer, save_normalizer, sb3_class
 from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
+from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
 from redgraf_env.train.clone import check_settings as check_clone
 from redgraf_env.train.clone import clone
 from redgraf_env.train.output import make_console
@@ -594,7 +595,7 @@ def train(
     else:
         env = build_env(config)
         model, start, pending = build_model(config, env, tb), 0, None
-        if any((config.get("clone") or {}).get(k) is not None for k in ("attack", "constant")):
+        if any((config.get("clone") or {}).get(k) is not None for k in CLONE_TEACHERS):
             atomic_write(out / "clone.json", to_json(clone(model, env, config, console)))
             # the warm start as it was before RL (``load(out, which="cloned")``)
             save_bundle(out / "cloned", model, env)
