@@ -124,6 +124,24 @@ def test_clone_constant_starts_the_policy_at_that_action(tmp_path):
         main([*args, "--overwrite", "--set", "env.action_mode=rank", "--set", "clone.constant=2"])
 
 
+def test_clone_run_distils_a_trained_attacker(tmp_path):
+    """``clone.run=RUN``: another run's attacker is the teacher; its messages are cloned into the new policy (here a
+    teacher whose policy sits at a constant action, so the clone must reach it: the error falls by 100x)."""
+    teacher = tmp_path / "teacher"
+    base = ["train", "--algorithm", "cwtm", "--timesteps", "64", "--no-progress", "--set", "hyperparams.n_steps=16"]
+    assert main([*base, "--out", str(teacher), "--set", "env.action_mode=rank", "--set", "clone.constant=0.5"]) == 0
+    student = tmp_path / "student"
+    sets = ["env.action_mode=rank", f"clone.run={teacher}", "clone.which=cloned", "clone.steps=1024", "clone.epochs=30"]
+    assert main([*base, "--out", str(student), *[x for s in sets for x in ("--set", s)]]) == 0
+    report = json.loads((student / "clone.json").read_text())
+    assert report["run"] == str(teacher) and report["which"] == "cloned" and report["attack"] is None
+    assert report["loss_after"] < report["loss_before"] / 100
+    with pytest.raises(SystemExit, match="exclude"):
+        main(
+            [*base, "--out", str(student), "--overwrite", "--set", f"clone.run={teacher}", "--set", "clone.constant=1"]
+        )
+
+
 def test_clone_needs_a_codec_it_inverts():
     game = make_game(EnvOptions(algorithm="cwtm", action_mode="oriented"), 1)
     state = reset(game, np.random.default_rng(0))
