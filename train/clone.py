@@ -12,12 +12,15 @@ fine-tunes it, and the evaluation callback, which scores the cloned policy at st
 ``--set clone.constant=A`` (PPO) starts the policy at the constant action A in every coordinate instead, with no
 teacher: e.g. the ``rank`` codec's corner A = 1, each receiver's honest value farthest from x*. ``--set
 clone.run=RUN [--set clone.which=best]`` distils another run's trained attacker (any algorithm, any codec: its
-messages are the teacher's); the run's model is loaded as for ``redgraf evaluate``, so only trusted runs.
+messages are the teacher's); the run's model is loaded as for ``redgraf evaluate``, so only trusted runs. ``--set
+clone.episodes=evaluation`` records the data on episodes as the evaluation plays them (from x[0], ``eval.steps``
+steps) rather than as training does (after the warm start, ``horizon`` steps).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from redgraf_env.agents.attacks import Attack
@@ -34,6 +37,7 @@ DEFAULTS = {
     "constant": None,
     "run": None,
     "which": "best",
+    "episodes": "env",
     "params": {},
     "steps": 8192,
     "epochs": 60,
@@ -97,19 +101,27 @@ def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarr
     return out.reshape(net.batch, game.n_agents, game.action_size)
 
 
-def collect(game: Game, teacher: Attack, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+def collect(
+    game: Game, teacher: Attack, steps: int, seed: int, length: int | None = None
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(observations (n, A, obs) per agent, the teacher's actions (n, A, action_size), its mean reward per step):
-    whole episodes of the game on the teacher's actions until ``steps`` agent-steps are recorded."""
+    whole episodes of the game on the teacher's actions until ``steps`` agent-steps are recorded. ``length``: episodes
+    as the evaluation plays them instead, from x[0] (no warm start) for ``length`` steps, the time feature read as
+    k mod horizon (as ``PolicyAttack`` reads it)."""
     rng, teacher_rng = np.random.default_rng([seed, 7001]), np.random.default_rng([seed, 7002])
+    horizon = game.options.horizon
+    if length is not None:
+        game = replace(game, options=replace(game.options, warm_start=0))
     obs, acts, rewards = [], [], []
     while sum(len(o) for o in obs) * game.n_agents < steps:
         state = reset(game, rng)
         teacher.reset(state.inst.sim, state.sim, teacher_rng)
-        for _ in range(game.options.horizon):
+        for _ in range(horizon if length is None else length):
             action = teacher_actions(game, state, teacher(state.inst.sim, state.sim, teacher_rng))
             obs.append(observe(game, state, joint=False))
             acts.append(action)
             state, reward, _, _ = step(game, state, action, rng)
+            state = replace(state, t=state.t % horizon)
             rewards.append(reward)
     return np.concatenate(obs), np.concatenate(acts), float(np.mean(rewards))
 
@@ -121,6 +133,11 @@ TEACHERS = ("attack", "constant", "run")
 def check_settings(config: dict) -> None:
     """Explained errors in ``config["clone"]`` before anything is built."""
     settings = {**DEFAULTS, **(config.get("clone") or {})}
+    if settings["episodes"] not in ("env", "evaluation"):
+        raise ConfigurationError(
+            "clone.episodes is 'env' (the data's episodes as training plays them: after the warm start, `horizon` "
+            f"steps) or 'evaluation' (from x[0], eval.steps steps), got {settings['episodes']!r}"
+        )
     given = [k for k in TEACHERS if settings[k] is not None]
     if len(given) > 1:
         raise ConfigurationError(f"clone.{given[0]} and clone.{given[1]} exclude each other: set one")
@@ -167,7 +184,8 @@ def clone(model, env, config: dict, console: Console) -> dict:
         teacher = load(settings["run"], which=settings["which"])
     else:
         teacher = make_attack(settings["attack"], **(settings["params"] or {}))
-    obs, acts, teacher_reward = collect(game, teacher, int(settings["steps"]), int(config["seed"]))
+    length = int(config["eval"]["steps"]) if settings["episodes"] == "evaluation" else None
+    obs, acts, teacher_reward = collect(game, teacher, int(settings["steps"]), int(config["seed"]), length)
     obs, acts = obs.reshape(-1, obs.shape[-1]), acts.reshape(-1, game.action_size)  # the envs' order: agent minor
     if hasattr(env, "obs_rms"):  # VecNormalize: the statistics of the data, then the policy's view of it
         env.obs_rms.update(obs)
