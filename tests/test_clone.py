@@ -142,6 +142,24 @@ def test_clone_run_distils_a_trained_attacker(tmp_path):
         )
 
 
+def test_collect_on_evaluation_episodes_starts_from_x0():
+    """``clone.episodes=evaluation``: the data's episodes start at x[0] (no warm start) and run ``length`` steps,
+    where the training's start after the warm start and run ``horizon`` steps."""
+    from redgraf_env.agents import make_attack
+    from redgraf_env.train.clone import collect
+
+    from redgraf_env.game import observe
+
+    game = make_game(EnvOptions(algorithm="cwtm", horizon=10, warm_start=5, action_mode="rank"), 2)
+    obs, acts, _ = collect(game, make_attack("stealth"), 1, 0, length=25)
+    assert obs.shape[0] == acts.shape[0] == 25 * 2  # one episode of 25 steps, 2 networks each
+    at_x0 = replace(game, options=replace(game.options, warm_start=0))
+    first = observe(at_x0, reset(at_x0, np.random.default_rng([0, 7001])), joint=False)
+    assert np.array_equal(obs[:2], first)
+    trained, _, _ = collect(game, make_attack("stealth"), 1, 0)
+    assert trained.shape[0] == 10 * 2 and not np.array_equal(trained[:2], first)
+
+
 def test_clone_needs_a_codec_it_inverts():
     game = make_game(EnvOptions(algorithm="cwtm", action_mode="oriented"), 1)
     state = reset(game, np.random.default_rng(0))
