@@ -212,13 +212,15 @@ def test_whitebox_overrides_contain_the_plans_pushes():
     assert whitebox_overrides(("mimic", rows), 300) == [
         "clone.attack=whitebox",
         "clone.params={horizon: 300}",
+        "clone.episodes=evaluation",
         "env.base_attack=mimic",
         "env.scale=4",
     ]
-    assert whitebox_overrides(("stealth", 0 * rows), 150)[2:] == ["env.base_attack=stealth", "env.scale=2.5"]
+    assert whitebox_overrides(("stealth", 0 * rows), 150)[3:] == ["env.base_attack=stealth", "env.scale=2.5"]
     codec = [
         "clone.attack=whitebox",
         "clone.params={horizon: 150}",
+        "clone.episodes=evaluation",
         "env.action_mode=quantile",
         "env.per_receiver=false",
     ]

@@ -53,9 +53,12 @@ def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str
     with a ``scale`` whose pushes contain the plan's: a residual row r moves a message by r ranges, an action a' by
     scale / 2 ranges, so scale = 2.5 max(1, max |r|) puts the largest row at a' = 0.8. A codec schedule or the
     closed-loop policy (one row per agent, the same quantile to every receiver) is cloned into that codec, where
-    ``teacher_actions`` inverts it exactly. None where neither holds (the ``oriented`` codec, which has no inverse)."""
+    ``teacher_actions`` inverts it exactly. The clone's data: episodes as the evaluation plays them
+    (``clone.episodes=evaluation``), where the plan's schedule starts. None where neither holds (the ``oriented`` codec,
+    which has no inverse)."""
     base, schedule = plan
-    clone = ["clone.attack=whitebox", f"clone.params={{horizon: {horizon}}}"]
+    # the plan is a schedule from x[0]: its data is recorded on episodes as the evaluation plays them
+    clone = ["clone.attack=whitebox", f"clone.params={{horizon: {horizon}}}", "clone.episodes=evaluation"]
     if base in RESIDUAL_BASES:
         return [*clone, f"env.base_attack={base}", f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}"]
     if base in (None, "policy") and codec in INVERTIBLE_CODECS:
