@@ -158,8 +158,6 @@ def _set_constant(policy, action) -> None:
     gets weights 0 and that bias."""
     import torch
 
-    if not hasattr(policy, "action_net"):
-        raise ConfigurationError("a constant action (clone.constant, or a constant teacher) is set in PPO's head only")
     with torch.no_grad():
         policy.action_net.weight.zero_()
         policy.action_net.bias.copy_(torch.as_tensor(action, dtype=torch.float32))
@@ -175,14 +173,14 @@ def clone(model, env, config: dict, console: Console) -> dict:
     settings = {**DEFAULTS, **(config.get("clone") or {})}
     if config["mode"] != "shared":
         raise ConfigurationError("clone needs mode=shared (the configs' default): one row per agent")
-    if settings["constant"] is not None:
+    game = _base(env).game
+    if settings["constant"] is not None:  # PPO only (``check_settings``)
         a = float(settings["constant"])
-        _set_constant(model.policy, np.full(_base(env).game.action_size, a))
+        _set_constant(model.policy, np.full(game.action_size, a))
         console.print(f"the policy starts at the constant action {a:g} (the head's bias)")
         return {"attack": None, "action": a, "constant": True}
     from redgraf_env.agents import load, make_attack
 
-    game = _base(env).game
     if settings["run"] is not None:
         teacher = load(settings["run"], which=settings["which"])
     else:

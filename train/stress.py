@@ -146,35 +146,35 @@ def stress_one(
                 f"through the {wb.codec!r} codec, which cloning cannot invert"
             )
     kept = {}
+
+    def train_seed(s: int, folder: Path, start: list[str] | tuple[str, ...]) -> dict:
+        return train(
+            algorithm,
+            "ppo",
+            sc.name,
+            budget.timesteps,
+            seed=s,
+            out=folder,
+            instance_seed=sc.seed,
+            progress_bar=True,
+            console=console,
+            instance=instance,
+            robustness_check=robustness_check,
+            # the callback keeps the policy that scores best under the stress test's own protocol (its episodes
+            # and steps; the training seed's episodes, so the stress test's stay unseen)
+            overrides=[
+                f"env.base_attack={base}",
+                *start,
+                f"eval.episodes={budget.episodes}",
+                f"eval.steps={budget.steps}",
+                *scenario_overrides(scenario_options or {}),
+                *training,
+            ],
+        )
+
     for s in seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
-
-        def train_seed(start: list[str] | tuple[str, ...], folder: Path = model_dir, s: int = s) -> dict:
-            return train(
-                algorithm,
-                "ppo",
-                sc.name,
-                budget.timesteps,
-                seed=s,
-                out=folder,
-                instance_seed=sc.seed,
-                progress_bar=True,
-                console=console,
-                instance=instance,
-                robustness_check=robustness_check,
-                # the callback keeps the policy that scores best under the stress test's own protocol (its episodes
-                # and steps; the training seed's episodes, so the stress test's stay unseen)
-                overrides=[
-                    f"env.base_attack={base}",
-                    *start,
-                    f"eval.episodes={budget.episodes}",
-                    f"eval.steps={budget.steps}",
-                    *scenario_overrides(scenario_options or {}),
-                    *training,
-                ],
-            )
-
-        best = train_seed(warm or ())["best_max_dist"]
+        best = train_seed(s, model_dir, warm or ())["best_max_dist"]
         if warm:
             cloned[s] = evaluate(sc, algorithm, load(model_dir, which="cloned"), budget.episodes, budget.steps, seed)
             # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start whose best, on the
@@ -185,13 +185,14 @@ def stress_one(
             if not kept[s]:
                 warm_dir, scratch_dir = (model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch"))
                 model_dir.rename(warm_dir)
-                scratch = train_seed((), scratch_dir)["best_max_dist"]
+                scratch = train_seed(s, scratch_dir, ())["best_max_dist"]
                 kept[s] = bool(scratch < best)
                 (warm_dir if kept[s] else scratch_dir).rename(model_dir)
                 console.print(
                     f"{algorithm}, seed {s}: the warm start's best {best:.4g} is below {base}'s {floor:.4g} on the "
                     f"training seed's episodes; without it: {scratch:.4g}; the learned attacker is the "
-                    + ("warm start" if kept[s] else f"run without it ({warm_dir} keeps the warm start)")
+                    + ("warm start" if kept[s] else "run without it")
+                    + f" ({scratch_dir if kept[s] else warm_dir} keeps the other)"
                 )
         name = learned_name(s)
         attacks[name] = load(model_dir)
