@@ -94,12 +94,38 @@ def _frame(points: np.ndarray, f: int) -> tuple[np.ndarray, float]:
     for l in range(d):
         for j in range(m):
             work[j] = points[j, l]
-        _sort_small(work)
-        centre[l] = work[m // 2] if m % 2 else (work[m // 2 - 1] + work[m // 2]) / 2
+        upper = work[_select(work, m, m // 2)]
+        centre[l] = upper if m % 2 else (work[_select(work, m, m // 2 - 1)] + upper) / 2
+    # the distances are ranked by their squares where no square under- or overflows, else by the scaled norm
+    squares = True
     for j in range(m):
-        work[j] = _norm(points[j], centre)
-    _sort_small(work)
-    return centre, work[m - f - 1]
+        total, big = 0.0, 0.0
+        for l in range(d):
+            diff = points[j, l] - centre[l]
+            total, big = total + diff * diff, max(big, abs(diff))
+        work[j] = total
+        squares &= big == 0.0 or _TINY < big < _HUGE
+    if not squares:
+        for j in range(m):
+            work[j] = _norm(points[j], centre)
+    return centre, _norm(points[_select(work, m, m - f - 1)], centre)
+
+
+_TINY, _HUGE = 1e-150, 1e150  # coordinate differences whose squares neither underflow nor overflow
+
+
+@njit(cache=True)
+def _select(a: np.ndarray, n: int, k: int) -> int:
+    """An index of the k-th smallest (from 0) of a[:n], no NaN: a value with at most k smaller and more than k not
+    larger. Counting is branch-free and vectorises: faster than sorting a few dozen values."""
+    for j in range(n):
+        less, most = 0, 0
+        for i in range(n):
+            less += a[i] < a[j]
+            most += a[i] <= a[j]
+        if less <= k < most:
+            return j
+    return 0  # unreachable without NaN
 
 
 @njit(cache=True)
@@ -136,10 +162,14 @@ frame radii away already lies on the same side of every line through the region 
 def _to_frame(points: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
     """(points - centre) / scale, with points farther than _FAR frame radii moved radially to _FAR."""
     q = np.empty_like(points)
-    for j in range(points.shape[0]):
-        length = _norm(points[j], centre)
+    m, d = points.shape
+    for j in range(m):
+        big = 0.0
+        for l in range(d):
+            big = max(big, abs(points[j, l] - centre[l]))
+        length = _norm(points[j], centre) if big * d > _FAR * scale else 0.0  # ||.|| <= d max |.|
         far = length > _FAR * scale
-        for l in range(points.shape[1]):  # divide, not multiply by 1 / scale: that overflows for subnormal scales
+        for l in range(d):  # divide, not multiply by 1 / scale: that overflows for subnormal scales
             diff = points[j, l] - centre[l]
             q[j, l] = diff * (_FAR / length) if far else diff / scale
     return q
@@ -271,6 +301,15 @@ def _normal_angles(x: np.ndarray, y: np.ndarray, n: int, p: int, out: np.ndarray
         out[r] = (ny if nx >= 0.0 else den - nx) / den
 
 
+@njit(cache=True, fastmath=True)
+def _min(a: np.ndarray, n: int) -> float:
+    """min(a[:n]) of finite values (fastmath lets the reduction vectorise; the minimum of finite values is exact)."""
+    best = np.inf
+    for r in range(n):
+        best = min(best, a[r])
+    return best
+
+
 @njit(cache=True)
 def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
     """The lines through two points with at most F points strictly beyond them that bound Safe, by a rotating sweep
@@ -314,28 +353,33 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
         above[pivot] = True
         total += weight[pivot]
     start_pivot, start_total = pivot, total
-    ang = np.full((n, n), np.nan)  # row p: pseudo-angle of the normal of q_r - q_p, filled when p is first a pivot
+    ang = np.empty((n, n))  # row p: pseudo-angle of the normal of q_r - q_p, filled when p is first a pivot
+    filled = np.zeros(n, dtype=np.bool_)
+    ahead = np.empty(n)
     half, turned, skip, count = 0, 0.0, -1, 0
     while True:
         row = ang[pivot]
-        if np.isnan(row[pivot]):
+        if not filled[pivot]:
             _normal_angles(x, y, n, pivot, row)
-        best, second, nxt = 9.0, 9.0, 0  # the pseudo-angle ahead of theta of each point's next crossing with the pivot
+            filled[pivot] = True
+        for r in range(n):  # the pseudo-angle ahead of theta of each point's next crossing with the pivot
+            g = row[r] - theta
+            g = g + 2.0 if g < 0.0 else g
+            g = 2.0 if r == skip else g  # the pair just crossed crosses again half a turn on
+            ahead[r] = 9.0 if r == pivot else g
+        best = _min(ahead, n)
+        nxt = 0
+        while ahead[nxt] != best:
+            nxt += 1
+        ties = 0
         for r in range(n):
-            gap = row[r] - theta
-            gap = gap + 2.0 if gap < 0.0 else gap
-            gap = 2.0 if r == skip else gap  # the pair just crossed crosses again half a turn on
-            gap = 9.0 if r == pivot else gap
-            lower = gap < best
-            second = best if lower else min(second, gap)
-            nxt = r if lower else nxt
-            best = gap if lower else best
+            ties += ahead[r] < best + _GAP
         if skip < 0:  # the start must not sit on a crossing
             for r in range(n):
                 gap = row[r] - theta
                 if r != pivot and abs(gap - np.round(gap / 2.0) * 2.0) < _GAP:
                     return -1
-        if second < best + _GAP or count >= keys.shape[0]:
+        if ties > 1 or count >= keys.shape[0]:
             return -1
         turned += best
         if turned >= 4.0:
