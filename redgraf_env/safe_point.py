@@ -413,14 +413,14 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
             skip = nxt
     if pivot != start_pivot or total != start_total:
         return -1
-    _sort_small(keys[:count])
     return count
 
 
 @njit(cache=True)
-def _clip_line(q: np.ndarray, a: int, c: int, side: int, poly: np.ndarray, nv: int, work: np.ndarray) -> int:
-    """Clip ``poly[:nv]`` to the closed side of the line through q_a and q_c (a < c) away from the side's points
-    (0: the normal (-t_1, t_0) of t = q_c - q_a points to them, 1: the opposite normal); returns the vertex count."""
+def _line(q: np.ndarray, a: int, c: int, side: int) -> tuple[float, float, float]:
+    """(nx, ny, offset): the closed half-plane {z : nx z_0 + ny z_1 <= offset}, (nx, ny) a unit normal, bounded by the
+    line through q_a and q_c (a < c) on the side away from the side's points (0: the normal (-t_1, t_0) of t = q_c -
+    q_a points to them, 1: the opposite normal); the offset is relaxed by its rounding error."""
     tx, ty = q[c, 0] - q[a, 0], q[c, 1] - q[a, 1]
     length = np.sqrt(tx * tx + ty * ty)
     base = a if abs(q[a, 0]) + abs(q[a, 1]) <= abs(q[c, 0]) + abs(q[c, 1]) else c
@@ -430,8 +430,112 @@ def _clip_line(q: np.ndarray, a: int, c: int, side: int, poly: np.ndarray, nv: i
     # rounding of the offset and of the (relatively exact) direction, felt up to |q_base| + 1 from the base
     offset_err = 8e-16 * (abs(bx) + abs(by) + 1.0)
     if side == 0:
-        return _clip(poly, nv, nx, ny, offset + offset_err, work)
-    return _clip(poly, nv, -nx, -ny, -offset + offset_err, work)
+        return nx, ny, offset + offset_err
+    return -nx, -ny, -offset + offset_err
+
+
+@njit(cache=True)
+def _clip_line(q: np.ndarray, a: int, c: int, side: int, poly: np.ndarray, nv: int, work: np.ndarray) -> int:
+    """Clip ``poly[:nv]`` to the half-plane ``_line(q, a, c, side)``; returns the vertex count."""
+    nx, ny, offset = _line(q, a, c, side)
+    return _clip(poly, nv, nx, ny, offset, work)
+
+
+@njit(cache=True)
+def _turn(nx: float, ny: float) -> float:
+    """Pseudo-angle in [0, 4) of the direction (nx, ny) over the full turn (0 along +x, 1 along +y, ...), monotone
+    in the angle and trig-free."""
+    if ny >= 0.0 and nx > 0.0:
+        return ny / (nx + ny)
+    if nx <= 0.0 and ny > 0.0:
+        return 1.0 + -nx / (ny - nx)
+    if ny <= 0.0 and nx < 0.0:
+        return 2.0 + -ny / (-nx - ny)
+    return 3.0 + nx / (nx - ny)
+
+
+@njit(cache=True)
+def _corner(h: np.ndarray, i: int, j: int) -> tuple[float, float, bool]:
+    """The point where the boundaries of half-planes i and j of ``h`` (rows nx, ny, offset) meet, and whether they
+    do: False where the normals are (nearly) parallel or j's is not within a half-turn counter-clockwise of i's."""
+    det = h[i, 0] * h[j, 1] - h[i, 1] * h[j, 0]  # sin of the angle from normal i to normal j
+    if not det > 1e-12:
+        return 0.0, 0.0, False
+    return (h[i, 2] * h[j, 1] - h[i, 1] * h[j, 2]) / det, (h[i, 0] * h[j, 2] - h[i, 2] * h[j, 0]) / det, True
+
+
+@njit(cache=True)
+def _beyond(h: np.ndarray, i: int, j: int, k: int) -> bool:
+    """Whether the corner of half-planes i and j lies outside half-plane k by more than _TOL (True where there is
+    none). The tolerance keeps the lines through one point (the sweep's lines share their pivots): rounding must not
+    drop one of them whose edge goes on elsewhere."""
+    x, y, meet = _corner(h, i, j)
+    return not meet or h[k, 0] * x + h[k, 1] * y - h[k, 2] > _TOL
+
+
+@njit(cache=True)
+def _intersect_in_order(h: np.ndarray, k: int, poly: np.ndarray, order: np.ndarray) -> int:
+    """The polygon ``poly[:count]`` of the half-planes ``h[:k]`` (rows nx, ny, offset, unit normals) in the order of
+    their normals round one turn, the box of the region's frame included (so the intersection is bounded): the deque
+    algorithm, O(k). Returns count, or 0 where it cannot vouch for the result (normals out of order, parallel
+    neighbours, fewer than three sides, a corner outside some half-plane by more than _TOL): the caller then clips.
+
+    Each half-plane drops from the back (front) of the deque the ones whose last (first) corner it cuts off; at the
+    end the two ends are trimmed against each other, and the corners of neighbours are the polygon."""
+    head, tail = 0, -1
+    for i in range(k):
+        while tail > head and _beyond(h, order[tail - 1], order[tail], i):
+            tail -= 1
+        while tail > head and _beyond(h, order[head], order[head + 1], i):
+            head += 1
+        tail += 1
+        order[tail] = i
+    while tail - head > 1 and _beyond(h, order[tail - 1], order[tail], order[head]):
+        tail -= 1
+    while tail - head > 1 and _beyond(h, order[head], order[head + 1], order[tail]):
+        head += 1
+    count = tail - head + 1
+    if count < 3:
+        return 0
+    for r in range(count):
+        i, j = order[head + r], order[head + (r + 1) % count]
+        x, y, meet = _corner(h, i, j)
+        if not meet:
+            return 0
+        poly[r, 0], poly[r, 1] = x, y
+    for i in range(k):  # the certificate: every corner inside every half-plane, up to the clipping's tolerance
+        for r in range(count):
+            if h[i, 0] * poly[r, 0] + h[i, 1] * poly[r, 1] - h[i, 2] > _TOL:
+                return 0
+    return count
+
+
+_BOX = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # the box's normals, at turns 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _sweep_polygon(q: np.ndarray, keys: np.ndarray, count: int, poly: np.ndarray) -> int:
+    """``_intersect_in_order`` of the sweep's lines (in its order: their normals' turns increase from the first
+    line's round one turn) and the box's sides (merged in at their turns); 0 where the lines are not in that order."""
+    h = np.empty((count + 4, 3))
+    k, box, last, start = 0, 0, -1.0, 0.0
+    for r in range(count + 1):
+        if r < count:
+            nx, ny, offset = _line(q, keys[r] >> 16, (keys[r] >> 1) & 0x7FFF, keys[r] & 1)
+            turn = _turn(nx, ny)
+            start = turn if r == 0 else start
+            turn = turn + 4.0 if turn < start else turn  # unwrapped past the first line's turn
+        while box < 4 and (r == count or np.ceil(start) + box <= turn):  # the sides from the first line's turn on
+            side = (int(np.ceil(start)) + box) % 4
+            h[k, 0], h[k, 1], h[k, 2] = _BOX[side, 0], _BOX[side, 1], 1.0 + _TOL
+            k, box = k + 1, box + 1
+        if r == count:
+            break
+        if turn < last:
+            return 0
+        h[k, 0], h[k, 1], h[k, 2] = nx, ny, offset
+        k, last = k + 1, turn
+    return _intersect_in_order(h, k, poly, np.empty(k, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -480,14 +584,18 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
     """
     if _thin_segment(q, m, f, poly):
         return 2
+    keys = np.empty(m * m, dtype=np.int64)
+    count = _sweep_lines(q, m, f, keys)
+    if count >= 0:
+        nv = _sweep_polygon(q, keys, count, poly)
+        if nv > 0:
+            return nv
+    else:
+        count = _every_line(q, m, f, keys)
     b = 1.0 + _TOL
     poly[0, 0], poly[0, 1], poly[1, 0], poly[1, 1] = -b, -b, b, -b
     poly[2, 0], poly[2, 1], poly[3, 0], poly[3, 1] = b, b, -b, b
     nv = 4
-    keys = np.empty(m * m, dtype=np.int64)
-    count = _sweep_lines(q, m, f, keys)
-    if count < 0:
-        count = _every_line(q, m, f, keys)
     for k in range(count):
         nv = _clip_line(q, keys[k] >> 16, (keys[k] >> 1) & 0x7FFF, keys[k] & 1, poly, nv, work)
         if nv == 0:
@@ -549,9 +657,12 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
     opposite (the normals come in opposite pairs), is enough."""
     m = q.shape[0]
     cx, cy, key = np.empty(m), np.empty(m), np.empty(m)  # the normals, in the upper half-plane, unit length
+    dx, dy = np.empty(m), np.empty(m)  # q_j - p, contiguous: the counting loop below vectorises
+    for j in range(m):
+        dx[j], dy[j] = q[j, 0] - px, q[j, 1] - py
     k = 0
     for j in range(m):
-        vx, vy = q[j, 0] - px, q[j, 1] - py
+        vx, vy = dx[j], dy[j]
         if abs(vx) + abs(vy) > tol:  # a point at p lies in every half-plane
             sign = -1.0 if vx < 0.0 or (vx == 0.0 and vy > 0.0) else 1.0  # (-vy, vx) into the upper half-plane
             nx, ny = -sign * vy, sign * vx
@@ -581,7 +692,7 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
         bx, by = bx / length, by / length
         plus, minus = 0, 0
         for j in range(m):
-            s = bx * (q[j, 0] - px) + by * (q[j, 1] - py)
+            s = bx * dx[j] + by * dy[j]
             plus += s >= -tol
             minus += s <= tol
         if plus < need or minus < need:

@@ -283,8 +283,9 @@ def unit_frame(pts: np.ndarray, f: int) -> np.ndarray:
 @settings(max_examples=120, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_sweep_finds_the_lines_that_bound_safe(f, seed):
-    """The rotating sweep's lines are among the exhaustive loop's, and the lines it leaves out do not cut the region:
-    both give the same polygon. Where it gives up (ties), the caller uses the exhaustive loop."""
+    """The rotating sweep's lines are among the exhaustive loop's, in turn order, and the lines it leaves out do not
+    cut the region: clipping by either and the deque's intersection give the same polygon. Where the sweep gives up
+    (ties), the caller uses the exhaustive loop."""
     rng = np.random.default_rng(seed)
     m = int(rng.integers(3 * f + 1, 30))
     pts = rng.normal(size=(m, 2)) * 10.0 ** rng.uniform(-6, 6)
@@ -302,12 +303,36 @@ def test_sweep_finds_the_lines_that_bound_safe(f, seed):
     if count < 0:
         return
     assert set(keys[:count]) <= set(every[:total])
-    assert list(keys[:count]) == sorted(keys[:count])
+    normals = np.array([sp._line(q, int(k) >> 16, (int(k) >> 1) & 0x7FFF, int(k) & 1)[:2] for k in keys[:count]])
+    angles = np.unwrap(np.arctan2(normals[:, 1], normals[:, 0]))
+    assert (np.diff(angles) > 0).all() and angles[-1] - angles[0] < 2 * np.pi  # in turn order, once round
     swept, exhaustive = lines_polygon(q, keys[:count]), lines_polygon(q, every[:total])
+    poly = np.empty((4 + m * m, 2))
+    nv = sp._sweep_polygon(q, keys, count, poly)  # the deque's polygon of the same lines, where it vouches for it
+    polygons = [swept, exhaustive] + ([poly[:nv]] if nv else [])
     assert len(swept) > 0 and len(exhaustive) > 0
-    for axis in range(2):
-        assert abs(swept[:, axis].max() - exhaustive[:, axis].max()) <= 1e-9
-        assert abs(swept[:, axis].min() - exhaustive[:, axis].min()) <= 1e-9
+    for other in polygons[1:]:
+        for axis in range(2):
+            assert abs(swept[:, axis].max() - other[:, axis].max()) <= 1e-9
+            assert abs(swept[:, axis].min() - other[:, axis].min()) <= 1e-9
+
+
+def test_the_ordered_intersection_rarely_hands_over_to_clipping():
+    """The deque's polygon of the sweep's lines is the one used (not the clipping) on all but rare sets, and it holds
+    the lines through a pivot (concurrent lines that rounding could drop)."""
+    rng = np.random.default_rng(5)
+    handed, swept = 0, 0
+    for trial in range(400):
+        f = 1 + trial % 3
+        m = int(rng.integers(3 * f + 1, 30))
+        q = unit_frame(rng.normal(size=(m, 2)), f)
+        keys = np.empty(m * m, np.int64)
+        count = sp._sweep_lines(q, m, f, keys)
+        if count < 0:
+            continue
+        swept += 1
+        handed += sp._sweep_polygon(q, keys, count, np.empty((4 + m * m, 2))) == 0
+    assert swept > 350 and handed <= 0.01 * swept
 
 
 def test_sweep_gives_up_on_ties():
