@@ -94,8 +94,7 @@ def _frame(points: np.ndarray, f: int) -> tuple[np.ndarray, float]:
     for l in range(d):
         for j in range(m):
             work[j] = points[j, l]
-        upper = work[_select(work, m, m // 2)]
-        centre[l] = upper if m % 2 else (work[_select(work, m, m // 2 - 1)] + upper) / 2
+        centre[l] = _median(work, m)
     # the distances are ranked by their squares where no square under- or overflows, else by the scaled norm
     squares = True
     for j in range(m):
@@ -129,14 +128,19 @@ def _select(a: np.ndarray, n: int, k: int) -> int:
 
 
 @njit(cache=True)
-def _sort_small(a: np.ndarray) -> None:
-    """Sort a short array in place (insertion sort: faster than np.sort for a few dozen values; no NaN)."""
-    for k in range(1, a.shape[0]):
-        key, j = a[k], k - 1
-        while j >= 0 and a[j] > key:
-            a[j + 1] = a[j]
-            j -= 1
-        a[j + 1] = key
+def _median(a: np.ndarray, n: int) -> float:
+    """The median of a[:n], no NaN, by the counting of ``_select`` (both middle values in one pass where n is even)."""
+    lower, upper = -1, -1
+    for j in range(n):
+        less, most = 0, 0
+        for i in range(n):
+            less += a[i] < a[j]
+            most += a[i] <= a[j]
+        upper = j if less <= n // 2 < most else upper
+        lower = j if less <= (n - 1) // 2 < most else lower
+        if lower >= 0 and upper >= 0:
+            break
+    return a[upper] if n % 2 else (a[lower] + a[upper]) / 2
 
 
 @njit(cache=True)
@@ -324,15 +328,19 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
     half-turn (in [0, 2): y / (|x| + y) on the upper half-plane, monotone in the angle) and the half it lies in.
     Points within _SAME of each other are one point of that multiplicity (no line is drawn through them).
     """
-    x, y = np.empty(m), np.empty(m)  # the distinct points, their multiplicity, and which lie above the pivot
-    weight = np.zeros(m, dtype=np.int64)
-    index = np.empty(m, dtype=np.int64)
+    # the distinct points, their multiplicity and first index, which lie above the pivot, which pivots' rows of
+    # angles are filled, and how far ahead each crossing is (a few allocations: these sets are small)
+    reals, ints, flags = np.empty((3, m)), np.zeros((2, m), dtype=np.int64), np.zeros((2, m), dtype=np.bool_)
+    x, y, ahead, weight, index, above, filled = reals[0], reals[1], reals[2], ints[0], ints[1], flags[0], flags[1]
     n = 0
     for j in range(m):
+        close = 0
+        for r in range(n):  # no early exit, so it vectorises: duplicates are rare
+            close += (q[j, 0] - x[r]) ** 2 + (q[j, 1] - y[r]) ** 2 <= _SAME * _SAME
         r = 0
-        while r < n and (q[j, 0] - x[r]) ** 2 + (q[j, 1] - y[r]) ** 2 > _SAME * _SAME:
+        while close and (q[j, 0] - x[r]) ** 2 + (q[j, 1] - y[r]) ** 2 > _SAME * _SAME:
             r += 1
-        if r < n:
+        if close:
             weight[r] += 1
         else:
             x[n], y[n], weight[n], index[n] = q[j, 0], q[j, 1], 1, j
@@ -340,7 +348,6 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
     if n < 2:
         return -1
     theta = 0.3183098861837907  # the start: the normal (1 - t, t) has pseudo-angle t
-    above = np.zeros(n, dtype=np.bool_)
     total = 0  # the multiplicity strictly above the pivot
     while True:  # take the largest projections until rank F + 1
         pivot, top = 0, -np.inf
@@ -354,8 +361,6 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
         total += weight[pivot]
     start_pivot, start_total = pivot, total
     ang = np.empty((n, n))  # row p: pseudo-angle of the normal of q_r - q_p, filled when p is first a pivot
-    filled = np.zeros(n, dtype=np.bool_)
-    ahead = np.empty(n)
     half, turned, skip, count = 0, 0.0, -1, 0
     while True:
         row = ang[pivot]
@@ -369,7 +374,7 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
             ahead[r] = 9.0 if r == pivot else g
         best = _min(ahead, n)
         nxt = 0
-        while ahead[nxt] != best:
+        while nxt < n - 1 and ahead[nxt] != best:
             nxt += 1
         ties = 0
         for r in range(n):
@@ -442,26 +447,13 @@ def _clip_line(q: np.ndarray, a: int, c: int, side: int, poly: np.ndarray, nv: i
 
 
 @njit(cache=True)
-def _turn(nx: float, ny: float) -> float:
-    """Pseudo-angle in [0, 4) of the direction (nx, ny) over the full turn (0 along +x, 1 along +y, ...), monotone
-    in the angle and trig-free."""
-    if ny >= 0.0 and nx > 0.0:
-        return ny / (nx + ny)
-    if nx <= 0.0 and ny > 0.0:
-        return 1.0 + -nx / (ny - nx)
-    if ny <= 0.0 and nx < 0.0:
-        return 2.0 + -ny / (-nx - ny)
-    return 3.0 + nx / (nx - ny)
-
-
-@njit(cache=True)
 def _corner(h: np.ndarray, i: int, j: int) -> tuple[float, float, bool]:
     """The point where the boundaries of half-planes i and j of ``h`` (rows nx, ny, offset) meet, and whether they
     do: False where the normals are (nearly) parallel or j's is not within a half-turn counter-clockwise of i's."""
-    det = h[i, 0] * h[j, 1] - h[i, 1] * h[j, 0]  # sin of the angle from normal i to normal j
+    det = h[0, i] * h[1, j] - h[1, i] * h[0, j]  # sin of the angle from normal i to normal j
     if not det > 1e-12:
         return 0.0, 0.0, False
-    return (h[i, 2] * h[j, 1] - h[i, 1] * h[j, 2]) / det, (h[i, 0] * h[j, 2] - h[i, 2] * h[j, 0]) / det, True
+    return (h[2, i] * h[1, j] - h[1, i] * h[2, j]) / det, (h[0, i] * h[2, j] - h[2, i] * h[0, j]) / det, True
 
 
 @njit(cache=True)
@@ -469,16 +461,19 @@ def _beyond(h: np.ndarray, i: int, j: int, k: int) -> bool:
     """Whether the corner of half-planes i and j lies outside half-plane k by more than _TOL (True where there is
     none). The tolerance keeps the lines through one point (the sweep's lines share their pivots): rounding must not
     drop one of them whose edge goes on elsewhere."""
-    x, y, meet = _corner(h, i, j)
-    return not meet or h[k, 0] * x + h[k, 1] * y - h[k, 2] > _TOL
+    det = h[0, i] * h[1, j] - h[1, i] * h[0, j]  # the corner is (x, y) / det (``_corner``): no division here
+    if not det > 1e-12:
+        return True
+    x, y = h[2, i] * h[1, j] - h[1, i] * h[2, j], h[0, i] * h[2, j] - h[2, i] * h[0, j]
+    return h[0, k] * x + h[1, k] * y - h[2, k] * det > _TOL * det
 
 
 @njit(cache=True)
 def _intersect_in_order(h: np.ndarray, k: int, poly: np.ndarray, order: np.ndarray) -> int:
-    """The polygon ``poly[:count]`` of the half-planes ``h[:k]`` (rows nx, ny, offset, unit normals) in the order of
-    their normals round one turn, the box of the region's frame included (so the intersection is bounded): the deque
-    algorithm, O(k). Returns count, or 0 where it cannot vouch for the result (normals out of order, parallel
-    neighbours, fewer than three sides, a corner outside some half-plane by more than _TOL): the caller then clips.
+    """The polygon ``poly[:count]`` of the half-planes ``h[:, :k]`` (rows nx, ny, offset, unit normals) in the order of
+    their normals round one turn, neighbours less than a half-turn apart (the intersection is bounded): the deque
+    algorithm, O(k). Returns count, or 0 where it cannot vouch for the result (parallel or out-of-order neighbours,
+    fewer than three sides, a corner outside some half-plane by more than _TOL): the caller then clips.
 
     Each half-plane drops from the back (front) of the deque the ones whose last (first) corner it cuts off; at the
     end the two ends are trimmed against each other, and the corners of neighbours are the polygon."""
@@ -503,39 +498,22 @@ def _intersect_in_order(h: np.ndarray, k: int, poly: np.ndarray, order: np.ndarr
         if not meet:
             return 0
         poly[r, 0], poly[r, 1] = x, y
-    for i in range(k):  # the certificate: every corner inside every half-plane, up to the clipping's tolerance
-        for r in range(count):
-            if h[i, 0] * poly[r, 0] + h[i, 1] * poly[r, 1] - h[i, 2] > _TOL:
-                return 0
-    return count
-
-
-_BOX = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # the box's normals, at turns 0, 1, 2, 3
+    outside = 0
+    for r in range(count):  # the certificate: every corner inside every half-plane, up to the clipping's tolerance
+        x, y = poly[r, 0], poly[r, 1]
+        for i in range(k):
+            outside += h[0, i] * x + h[1, i] * y - h[2, i] > _TOL
+    return count if outside == 0 else 0
 
 
 @njit(cache=True)
 def _sweep_polygon(q: np.ndarray, keys: np.ndarray, count: int, poly: np.ndarray) -> int:
-    """``_intersect_in_order`` of the sweep's lines (in its order: their normals' turns increase from the first
-    line's round one turn) and the box's sides (merged in at their turns); 0 where the lines are not in that order."""
-    h = np.empty((count + 4, 3))
-    k, box, last, start = 0, 0, -1.0, 0.0
-    for r in range(count + 1):
-        if r < count:
-            nx, ny, offset = _line(q, keys[r] >> 16, (keys[r] >> 1) & 0x7FFF, keys[r] & 1)
-            turn = _turn(nx, ny)
-            start = turn if r == 0 else start
-            turn = turn + 4.0 if turn < start else turn  # unwrapped past the first line's turn
-        while box < 4 and (r == count or np.ceil(start) + box <= turn):  # the sides from the first line's turn on
-            side = (int(np.ceil(start)) + box) % 4
-            h[k, 0], h[k, 1], h[k, 2] = _BOX[side, 0], _BOX[side, 1], 1.0 + _TOL
-            k, box = k + 1, box + 1
-        if r == count:
-            break
-        if turn < last:
-            return 0
-        h[k, 0], h[k, 1], h[k, 2] = nx, ny, offset
-        k, last = k + 1, turn
-    return _intersect_in_order(h, k, poly, np.empty(k, dtype=np.int64))
+    """``_intersect_in_order`` of the sweep's lines, in its order (their normals turn once round, consecutive ones
+    less than a half-turn apart: the intersection is bounded)."""
+    h = np.empty((3, count))
+    for r in range(count):
+        h[0, r], h[1, r], h[2, r] = _line(q, keys[r] >> 16, (keys[r] >> 1) & 0x7FFF, keys[r] & 1)
+    return _intersect_in_order(h, count, poly, np.empty(count, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -656,23 +634,25 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
     perpendicular to some q_j - p, so testing the bisector of each arc between consecutive such normals, and its
     opposite (the normals come in opposite pairs), is enough."""
     m = q.shape[0]
-    cx, cy, key = np.empty(m), np.empty(m), np.empty(m)  # the normals, in the upper half-plane, unit length
-    dx, dy = np.empty(m), np.empty(m)  # q_j - p, contiguous: the counting loop below vectorises
+    rows = np.empty((5, m))  # one allocation: the normals (in the upper half-plane, unit length), their angle, q_j - p
+    cx, cy, key, dx, dy = rows[0], rows[1], rows[2], rows[3], rows[4]  # contiguous: the counting loop vectorises
     for j in range(m):
         dx[j], dy[j] = q[j, 0] - px, q[j, 1] - py
+    for j in range(m):  # branch-free, so it vectorises; the points at p are left out below
+        vx, vy = dx[j], dy[j]
+        sign = -1.0 if vx < 0.0 or (vx == 0.0 and vy > 0.0) else 1.0  # (-vy, vx) into the upper half-plane
+        nx, ny = -sign * vy, sign * vx
+        length = np.sqrt(nx * nx + ny * ny)  # |q_j - p| <= 2 _FAR: no overflow
+        cx[j], cy[j] = nx / length, ny / length
+        key[j] = (cy[j] if cx[j] >= 0.0 else abs(cx[j]) + cy[j] - cx[j]) / (abs(cx[j]) + cy[j])
+    order = np.empty(m, dtype=np.int64)
     k = 0
     for j in range(m):
-        vx, vy = dx[j], dy[j]
-        if abs(vx) + abs(vy) > tol:  # a point at p lies in every half-plane
-            sign = -1.0 if vx < 0.0 or (vx == 0.0 and vy > 0.0) else 1.0  # (-vy, vx) into the upper half-plane
-            nx, ny = -sign * vy, sign * vx
-            length = np.sqrt(nx * nx + ny * ny)  # |q_j - p| <= 2 _FAR: no overflow
-            cx[k], cy[k] = nx / length, ny / length
-            key[k] = (cy[k] if cx[k] >= 0.0 else abs(cx[k]) + cy[k] - cx[k]) / (abs(cx[k]) + cy[k])
+        if abs(dx[j]) + abs(dy[j]) > tol:  # a point at p lies in every half-plane
+            order[k] = j
             k += 1
     if k == 0:
         return m >= need
-    order = np.arange(k)
     for i in range(1, k):  # insertion sort of the normals by angle (a few dozen: faster here than np.argsort)
         item, j = order[i], i - 1
         while j >= 0 and key[order[j]] > key[item]:
@@ -705,12 +685,15 @@ def _frame_region(
     pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray
 ) -> tuple[np.ndarray, float, np.ndarray, int]:
     """(centre, scale, q, count): the unit frame of ``pts``, the points in it and Safe_F as ``poly[:count]`` in it
-    (count 0: empty). At least |X| - F copies of one point (scale 0): Safe is that point, the frame's origin."""
+    (count 0: empty, also where a coordinate is not finite). At least |X| - F copies of one point (scale 0): Safe is
+    that point, the frame's origin."""
     centre, scale = _frame(pts, f)
     if scale == 0.0:
         poly[0, 0], poly[0, 1] = 0.0, 0.0
         return centre, scale, pts, 1
     q = _to_frame(pts, centre, scale)
+    if not np.isfinite(q.sum()):  # NaN or an infinite coordinate: no region is trusted (the kernels assume finite q)
+        return centre, scale, q, 0
     return centre, scale, q, _safe_region_2d(q, pts.shape[0], f, poly, work)
 
 
