@@ -14,19 +14,22 @@ Two exact methods:
 - ``"lp"`` (any d): each extreme is a linear programme over z and, for every S, convex weights lambda_S with
   sum_j lambda_S,j x_j = z (HiGHS through ``scipy.optimize.linprog``). C(|X|, F) subsets: exact, but slow.
 - ``"2d"`` (d = 2, the default there): Safe is the intersection of the closed half-planes bounded by a line through
-  two of the points with at most F points strictly on the other side; a compiled kernel clips a box by each of them
-  (Sutherland-Hodgman) and reads the extremes off the polygon. The lines that matter are found by a rotating sweep
-  of the (F+1)-th largest projection, O(m) per line (``_sweep_lines``); on sets with ties (collinear triples) it
-  gives up and every pair's sides are counted, O(m^3) (``_every_line``). Point sets within 1e-6 (in the frame
-  below) of a line are handled on that line: clipping such slivers is ill-conditioned.
+  two of the points with at most F points strictly on the other side; compiled kernels build that polygon and read
+  the extremes off it. The lines that matter are found by a rotating sweep of the (F+1)-th largest projection, O(m)
+  per line (``_sweep_lines``), in the turn order of their normals, so the polygon is their intersection by the deque
+  algorithm, O(lines) (``_intersect_in_order``, which certifies its corners). On sets with ties (collinear triples)
+  the sweep gives up and every pair's sides are counted, O(m^3) (``_every_line``); those lines, and the sweep's where
+  the certificate fails, clip a box one by one (Sutherland-Hodgman). Point sets within 1e-6 (in the frame below) of a
+  line are handled on that line: clipping such slivers is ill-conditioned.
 
 Numerics: each point set is centred on its coordinate-wise median and scaled by r, the (|X| - F)-th smallest distance
 to it (Safe lies in that unit ball; norms are computed without underflow, and points more than 1e100 frame radii away
 are pulled in along their direction, so nothing overflows). Points within 1e-11 of a line (plus its rounding error)
 count as on it, no line is drawn through two points closer than 1e-11 (their direction would be rounding noise), and
-clipping keeps vertices up to 1e-10 outside a half-plane: the result is the safe region of a point set moved by about
-that much, so it stays in the regular hull up to about 1e-10 r, and a region that is exactly a point or a segment
-does not come out empty. A set within 1e-6 r of a line is projected onto it (the answer is then within about the
+clipping keeps vertices up to 1e-10 outside a half-plane (the deque keeps a line whose corner is that close, and its
+corners must lie within it of every half-plane): the result is the safe region of a point set moved by about that
+much, so it stays in the regular hull up to about 1e-10 r, and a region that is exactly a point or a segment does not
+come out empty. A set within 1e-6 r of a line is projected onto it (the answer is then within about the
 set's width of the regular hull; clipping is accurate again above that width). The 2-D point is then checked: its Tukey depth in the
 unit frame must be at least F + 1 up to 5e-10 (``_depth_at_least``), which certifies it a convex combination of
 regular values whichever F are Byzantine; near-degenerate sets (a sliver of regular points with Byzantine points just
