@@ -637,8 +637,8 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
     perpendicular to some q_j - p, so testing the bisector of each arc between consecutive such normals, and its
     opposite (the normals come in opposite pairs), is enough."""
     m = q.shape[0]
-    rows = np.empty((5, m))  # one allocation: the normals (in the upper half-plane, unit length), their angle, q_j - p
-    cx, cy, key, dx, dy = rows[0], rows[1], rows[2], rows[3], rows[4]  # contiguous: the counting loop vectorises
+    rows = np.empty((6, m))  # one allocation: the normals (upper half-plane, unit length), their angle, q_j - p, |.|
+    cx, cy, key, dx, dy, size = rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]  # contiguous: loops vectorise
     for j in range(m):
         dx[j], dy[j] = q[j, 0] - px, q[j, 1] - py
     for j in range(m):  # branch-free, so it vectorises; the points at p are left out below
@@ -646,7 +646,7 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
         sign = -1.0 if vx < 0.0 or (vx == 0.0 and vy > 0.0) else 1.0  # (-vy, vx) into the upper half-plane
         nx, ny = -sign * vy, sign * vx
         length = np.sqrt(nx * nx + ny * ny)  # |q_j - p| <= 2 _FAR: no overflow
-        cx[j], cy[j] = nx / length, ny / length
+        cx[j], cy[j], size[j] = nx / length, ny / length, length
         key[j] = (cy[j] if cx[j] >= 0.0 else abs(cx[j]) + cy[j] - cx[j]) / (abs(cx[j]) + cy[j])
     order = np.empty(m, dtype=np.int64)
     k = 0
@@ -662,6 +662,10 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
             order[j + 1] = order[j]
             j -= 1
         order[j + 1] = item
+    nearest = np.inf  # the shortest |q_j - p| among the points not at p
+    for i in range(k):
+        nearest = min(nearest, size[order[i]])
+    plus, minus, clean, last_x, last_y = 0, 0, False, 0.0, 0.0
     for i in range(k):
         a = order[i]
         if i + 1 < k:
@@ -673,14 +677,37 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
             bx, by = -cy[a], cx[a]
         length = np.sqrt(bx * bx + by * by)
         bx, by = bx / length, by / length
-        plus, minus = 0, 0
-        for j in range(m):
-            s = bx * dx[j] + by * dy[j]
-            plus += s >= -tol
-            minus += s <= tol
+        # |b.(q_j - p)| >= |q_j - p| sin(half the arc) for every j: where that clears tol (rounding allowed for), only
+        # the points at p are within tol of the boundary, and from one such arc to the next exactly one point, the
+        # one whose normal lies between them, changes side: the counts follow in O(1), the same as counting afresh
+        if (abs(bx * cy[a] - by * cx[a]) - 1e-15) * nearest > tol:
+            if clean:
+                j = a
+                if last_x * dx[j] + last_y * dy[j] > 0.0:
+                    plus, minus = plus - 1, minus + 1
+                else:
+                    plus, minus = plus + 1, minus - 1
+            else:
+                plus, minus = _sides(dx, dy, bx, by, tol)
+            clean = True
+        else:
+            plus, minus = _sides(dx, dy, bx, by, tol)
+            clean = False
+        last_x, last_y = bx, by
         if plus < need or minus < need:
             return False
     return True
+
+
+@njit(cache=True)
+def _sides(dx: np.ndarray, dy: np.ndarray, bx: float, by: float, tol: float) -> tuple[int, int]:
+    """How many of the vectors (dx, dy) lie in the closed half-planes b.v >= -tol and b.v <= tol."""
+    plus, minus = 0, 0
+    for j in range(dx.shape[0]):
+        s = bx * dx[j] + by * dy[j]
+        plus += s >= -tol
+        minus += s <= tol
+    return plus, minus
 
 
 @njit(cache=True)

@@ -355,3 +355,47 @@ def test_non_finite_and_huge_points_never_raise_or_leak(seed):
     X[0, rng.integers(0, 2, k), rng.integers(1, m, k)] = rng.choice([np.nan, np.inf, -np.inf, 1e300, -1e300], k)
     p, _ = safe_point(np.ones((1, m), bool), X, 2)
     assert np.isfinite(p).all()
+
+
+def depth_by_every_arc(q: np.ndarray, p: np.ndarray, need: int, tol: float) -> bool:
+    """``_depth_at_least`` by counting both sides afresh at the bisector of every arc between sorted normals."""
+    v = q - p
+    flip = (v[:, 0] < 0) | ((v[:, 0] == 0) & (v[:, 1] > 0))
+    n = np.stack([-v[:, 1], v[:, 0]], axis=1) * np.where(flip, -1.0, 1.0)[:, None]
+    n = n / np.sqrt(n[:, 0] * n[:, 0] + n[:, 1] * n[:, 1])[:, None]
+    n = n[np.abs(v[:, 0]) + np.abs(v[:, 1]) > tol]
+    if not len(n):
+        return len(q) >= need
+    key = np.where(n[:, 0] >= 0, n[:, 1], np.abs(n[:, 0]) + n[:, 1] - n[:, 0]) / (np.abs(n[:, 0]) + n[:, 1])
+    n = n[np.argsort(key, kind="stable")]
+    for a, w in zip(n, np.vstack([n[1:], -n[:1]]), strict=True):
+        b = a + w
+        b = b if b[0] * b[0] + b[1] * b[1] >= 1e-12 else np.array([-a[1], a[0]])
+        b = b / np.sqrt(b[0] * b[0] + b[1] * b[1])
+        s = b[0] * v[:, 0] + b[1] * v[:, 1]
+        if (s >= -tol).sum() < need or (s <= tol).sum() < need:
+            return False
+    return True
+
+
+@settings(max_examples=400, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_depth_check_counts_as_every_arc_afresh(seed):
+    """The depth check follows the side counts from arc to arc where no point but those at p is near the boundary;
+    it answers as counting every arc afresh, also at data points, on segments, 1e-10 off them, with ties."""
+    rng = np.random.default_rng(seed)
+    m, f = int(rng.integers(4, 30)), int(rng.integers(1, 4))
+    q = rng.normal(size=(m, 2))
+    kind = seed % 4
+    if kind == 1:
+        q[rng.integers(0, m, m // 3)] = q[0]  # duplicates
+    elif kind == 2:
+        q = np.round(q * 2) / 2  # a grid: collinear triples, equal angles
+    elif kind == 3:
+        q[:, 1] = 0.5 * q[:, 0] + rng.normal(size=m) * 1e-11  # a sliver
+    a, b = q[rng.integers(m)], q[rng.integers(m)]
+    p = [a, a + rng.random() * (b - a), a + rng.random() * (b - a) + rng.normal(size=2) * 1e-10, rng.normal(size=2)][
+        int(rng.integers(4))
+    ]
+    tol = sp._DEPTH_TOL
+    assert sp._depth_at_least(q, p[0], p[1], f + 1, tol) == depth_by_every_arc(q, p, f + 1, tol)
