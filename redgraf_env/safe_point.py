@@ -117,14 +117,21 @@ _TINY, _HUGE = 1e-150, 1e150  # coordinate differences whose squares neither und
 
 
 @njit(cache=True)
+def _rank(a: np.ndarray, n: int, j: int) -> tuple[int, int]:
+    """How many of a[:n] are smaller than a[j], and how many are not larger (branch-free: the count vectorises)."""
+    less, most = 0, 0
+    for i in range(n):
+        less += a[i] < a[j]
+        most += a[i] <= a[j]
+    return less, most
+
+
+@njit(cache=True)
 def _select(a: np.ndarray, n: int, k: int) -> int:
     """An index of the k-th smallest (from 0) of a[:n], no NaN: a value with at most k smaller and more than k not
-    larger. Counting is branch-free and vectorises: faster than sorting a few dozen values."""
+    larger. Rank counting is faster than sorting a few dozen values."""
     for j in range(n):
-        less, most = 0, 0
-        for i in range(n):
-            less += a[i] < a[j]
-            most += a[i] <= a[j]
+        less, most = _rank(a, n, j)
         if less <= k < most:
             return j
     return 0  # unreachable without NaN
@@ -132,13 +139,10 @@ def _select(a: np.ndarray, n: int, k: int) -> int:
 
 @njit(cache=True)
 def _median(a: np.ndarray, n: int) -> float:
-    """The median of a[:n], no NaN, by the counting of ``_select`` (both middle values in one pass where n is even)."""
+    """The median of a[:n], no NaN, by ``_rank`` (both middle values in one pass where n is even)."""
     lower, upper = -1, -1
     for j in range(n):
-        less, most = 0, 0
-        for i in range(n):
-            less += a[i] < a[j]
-            most += a[i] <= a[j]
+        less, most = _rank(a, n, j)
         upper = j if less <= n // 2 < most else upper
         lower = j if less <= (n - 1) // 2 < most else lower
         if lower >= 0 and upper >= 0:
@@ -450,24 +454,31 @@ def _clip_line(q: np.ndarray, a: int, c: int, side: int, poly: np.ndarray, nv: i
 
 
 @njit(cache=True)
+def _corner_parts(h: np.ndarray, i: int, j: int) -> tuple[float, float, float]:
+    """(x, y, det): the boundaries of half-planes i and j of ``h`` (rows nx, ny, offset) meet at (x, y) / det; det is
+    the sine of the angle from normal i to normal j."""
+    det = h[0, i] * h[1, j] - h[1, i] * h[0, j]
+    return h[2, i] * h[1, j] - h[1, i] * h[2, j], h[0, i] * h[2, j] - h[2, i] * h[0, j], det
+
+
+@njit(cache=True)
 def _corner(h: np.ndarray, i: int, j: int) -> tuple[float, float, bool]:
-    """The point where the boundaries of half-planes i and j of ``h`` (rows nx, ny, offset) meet, and whether they
-    do: False where the normals are (nearly) parallel or j's is not within a half-turn counter-clockwise of i's."""
-    det = h[0, i] * h[1, j] - h[1, i] * h[0, j]  # sin of the angle from normal i to normal j
+    """The point where the boundaries of half-planes i and j meet, and whether they do: False where the normals are
+    (nearly) parallel or j's is not within a half-turn counter-clockwise of i's."""
+    x, y, det = _corner_parts(h, i, j)
     if not det > 1e-12:
         return 0.0, 0.0, False
-    return (h[2, i] * h[1, j] - h[1, i] * h[2, j]) / det, (h[0, i] * h[2, j] - h[2, i] * h[0, j]) / det, True
+    return x / det, y / det, True
 
 
 @njit(cache=True)
 def _beyond(h: np.ndarray, i: int, j: int, k: int) -> bool:
     """Whether the corner of half-planes i and j lies outside half-plane k by more than _TOL (True where there is
     none). The tolerance keeps the lines through one point (the sweep's lines share their pivots): rounding must not
-    drop one of them whose edge goes on elsewhere."""
-    det = h[0, i] * h[1, j] - h[1, i] * h[0, j]  # the corner is (x, y) / det (``_corner``): no division here
+    drop one of them whose edge goes on elsewhere. Tested on (x, y) and det, without the division."""
+    x, y, det = _corner_parts(h, i, j)
     if not det > 1e-12:
         return True
-    x, y = h[2, i] * h[1, j] - h[1, i] * h[2, j], h[0, i] * h[2, j] - h[2, i] * h[0, j]
     return h[0, k] * x + h[1, k] * y - h[2, k] * det > _TOL * det
 
 
