@@ -10,6 +10,7 @@ from redgraf_env.agents.attacks import (
     ALIE,
     IPM,
     Attack,
+    BoxCorner,
     Dissensus,
     Gaussian,
     Honest,
@@ -24,7 +25,7 @@ from redgraf_env.agents.attacks import (
     TwoFaced,
     View,
 )
-from redgraf_env.agents.search import CEM, BestFormula, Directional, LineSearch
+from redgraf_env.agents.search import CEM, BestFormula, BestKnown, Directional, LineSearch
 
 from redgraf_env.errors import ConfigurationError
 
@@ -54,22 +55,25 @@ ATTACKS: dict[str, type[Attack]] = {
 WHITE_BOX = ("whitebox",)
 """Attacks outside ``ATTACKS`` ("all"): the white-box attack (``redgraf_env.agents.whitebox``, torch, about a minute
 of search per filter)."""
-SELECTORS: dict[str, type[Attack]] = {BestFormula.name: BestFormula}
-"""Attacks outside ``ATTACKS`` that play one of its formula attacks per instance (a residual base for fresh
-instances): on a fixed instance they equal the strongest formula attack, so the attack tables leave them out."""
+SELECTORS: dict[str, type[Attack]] = {cls.name: cls for cls in (BestFormula, BestKnown)}
+"""Attacks outside ``ATTACKS`` that play, per instance, the strongest of several others there (a residual base for
+fresh instances): on a fixed instance they equal one of them, so the attack tables leave them out."""
+FOUND: dict[str, type[Attack]] = {BoxCorner.name: BoxCorner}
+"""Attacks that a search found, outside the hand-made catalogue ``ATTACKS`` whose strongest is the stress test's
+yardstick."""
 
 
 def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (``ATTACKS``, ``SELECTORS`` or ``WHITE_BOX``), with its parameters overridden by
+    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND`` or ``WHITE_BOX``), with its parameters overridden by
     ``params``."""
     if name == "whitebox":
         from redgraf_env.agents.whitebox import WhiteBox
 
         return WhiteBox(**params)
     try:
-        cls = ATTACKS.get(name) or SELECTORS[name]
+        cls = ATTACKS.get(name) or SELECTORS.get(name) or FOUND[name]
     except KeyError:
-        known = sorted([*ATTACKS, *SELECTORS, *WHITE_BOX])
+        known = sorted([*ATTACKS, *SELECTORS, *FOUND, *WHITE_BOX])
         raise ConfigurationError(f"unknown attack {name!r}; choose one of {known}") from None
     return cls(**params)
 
@@ -84,10 +88,13 @@ def load(path, **kwargs) -> Attack:
 __all__ = [
     "ATTACKS",
     "CEM",
+    "FOUND",
     "SELECTORS",
     "WHITE_BOX",
     "Attack",
     "BestFormula",
+    "BestKnown",
+    "BoxCorner",
     "Directional",
     "LineSearch",
     "View",

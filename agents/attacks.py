@@ -495,6 +495,18 @@ class Stealth(Attack):
         return np.where(reach(from_y) > reach(from_mu), from_y, from_mu)
 
 
+class BoxCorner(Attack):
+    """Per receiver, coordinate and channel, the extreme honest value on the far side of x*: the corner of H_i's
+    bounding box (own value included) away from x*, i.e. the ``rank`` and ``quantile`` codecs at a = +1. The white-box
+    search found it on SDMMFD (README, "SDMMFD: the codec's corner"), so it is not in the hand-made catalogue
+    ``ATTACKS``; ``best_known`` plays it where it is the strongest."""
+
+    name = "box_corner"
+
+    def target(self, sim, view, channel, rng):
+        return np.where(0.5 * (view.lo + view.hi) >= view.x_star[:, None], view.hi, view.lo)
+
+
 class Honest(Attack):
     """``none``: the Byzantine nodes follow the algorithm honestly with their own f_i. They keep shadow states,
     initialised like regular nodes, and update them with the same filter and gradient step as everybody else."""

@@ -89,22 +89,39 @@ class CEM(Attack):
         self._fitted_for: Simulator | None = None
 
     def fit(self, sim: Simulator, rng: np.random.Generator) -> np.ndarray:
-        search = Simulator(
-            [sim.net.scenarios[0]] * self.population, sim.algorithm, weights=sim.weights, alpha=sim.alpha
-        )
-        mean, std = self.init_mean.copy(), np.full(3, self.init_std)
-        best_theta, best_score = mean.copy(), -np.inf
+        theta, history = self.fit_each(sim, [sim.net.scenarios[0]], rng)
+        self.history.extend(float(h[0]) for h in history)
+        return theta[0]
+
+    def fit_each(self, sim: Simulator, scenarios: list, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One search per scenario, all in one batched rollout per iteration (``population`` copies of each, on
+        ``sim``'s filter, weights and alpha): the best theta of each (n, 3) and its best score per iteration (iterations,
+        n)."""
+        n, pop = len(scenarios), self.population
+        copies = [sc for sc in scenarios for _ in range(pop)]
+        search = Simulator(copies, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
+        mean, std = np.tile(self.init_mean, (n, 1)), np.full((n, 3), self.init_std)
+        best_theta, best_score, history = mean.copy(), np.full(n, -np.inf), []
+        each = np.arange(n)[:, None]
         for _ in range(self.iterations):
-            thetas = mean + std * rng.standard_normal((self.population, 3))
-            thetas[0] = mean
-            run = rollout(search, Directional(thetas), self.horizon, np.random.default_rng(int(rng.integers(2**63))))
-            scores = steady(run.metrics["max_dist"])
-            top = np.argsort(scores)[::-1][: self.elites]
-            if scores[top[0]] > best_score:
-                best_score, best_theta = float(scores[top[0]]), thetas[top[0]].copy()
-            mean, std = thetas[top].mean(axis=0), thetas[top].std(axis=0) + 0.05
-            self.history.append(float(scores[top[0]]))
-        return best_theta
+            thetas = mean[:, None] + std[:, None] * rng.standard_normal((n, pop, 3))
+            thetas[:, 0] = mean
+            run = rollout(
+                search,
+                Directional(thetas.reshape(-1, 3)),
+                self.horizon,
+                np.random.default_rng(int(rng.integers(2**63))),
+            )
+            scores = steady(run.metrics["max_dist"]).reshape(n, pop)
+            top = np.argsort(scores, axis=1)[:, ::-1][:, : self.elites]
+            lead = scores[each[:, 0], top[:, 0]]
+            better = lead > best_score
+            best_score = np.where(better, lead, best_score)
+            best_theta = np.where(better[:, None], thetas[each[:, 0], top[:, 0]], best_theta)
+            elite = thetas[each, top]  # (n, elites, 3)
+            mean, std = elite.mean(axis=1), elite.std(axis=1) + 0.05
+            history.append(lead)
+        return best_theta, np.array(history)
 
     def reset(self, sim, state, rng):
         if self._fitted_for is not sim:
@@ -116,8 +133,9 @@ class CEM(Attack):
         return Directional(self.theta)(sim, state, rng)
 
 
-_CHOICES: dict[tuple, str] = {}
-"""``BestFormula``'s choice per (filter, alpha, instance fingerprint, its parameters), for this process."""
+_CHOICES: dict[tuple, tuple[str, np.ndarray | None]] = {}
+"""A selector's choice per (selector, filter, alpha, instance fingerprint, its parameters), for this process: the
+attack's name and its parameters on that instance (None for a formula attack)."""
 _BY_SIM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 """The choices per simulator and parameters, so a step reads them without a loop over its networks."""
 
@@ -135,38 +153,79 @@ class BestFormula(Attack):
         self.episodes, self.horizon, self.seed = episodes, horizon, seed
 
     def _key(self, sim: Simulator, scenario) -> tuple:
-        return (sim.algorithm.name, float(sim.alpha), scenario.fingerprint, self.episodes, self.horizon, self.seed)
+        return (self.name, sim.algorithm.name, float(sim.alpha), scenario.fingerprint, *self._params())
 
-    def choices(self, sim: Simulator) -> np.ndarray:
-        """The chosen attack's name per network (B,), searching the instances not seen before in this process."""
-        from redgraf_env.agents import make_attack
+    def _params(self) -> tuple:
+        return (self.episodes, self.horizon, self.seed)
 
+    def candidates(self, sim: Simulator, scenarios: list) -> dict[str, np.ndarray | None]:
+        """The attacks the lookahead compares, by name, each with its parameters per scenario (n, ...) or None."""
         from redgraf_env.game import RESIDUAL_BASES
 
+        return dict.fromkeys(RESIDUAL_BASES)
+
+    @staticmethod
+    def play(name: str, params: np.ndarray | None) -> Attack:
+        """The attack ``name`` with its parameters per network (B, ...), or a formula attack's (None)."""
+        from redgraf_env.agents import make_attack
+
+        return make_attack(name) if params is None else Directional(params)
+
+    def choices(self, sim: Simulator) -> list[tuple[str, np.ndarray | None]]:
+        """The chosen attack per network (name, parameters), searching the instances not seen before in this process."""
         keys = [self._key(sim, sc) for sc in sim.net.scenarios]
         new = list({k: sc for k, sc in zip(keys, sim.net.scenarios, strict=True) if k not in _CHOICES}.items())
         if new:
+            options = self.candidates(sim, [sc for _, sc in new])
             copies = [sc for _, sc in new for _ in range(self.episodes)]
             search = Simulator(copies, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
             scores = []
-            for name in RESIDUAL_BASES:
+            for name, params in options.items():
+                each = None if params is None else np.repeat(params, self.episodes, axis=0)
                 rng, weights = np.random.default_rng([self.seed, 1]), np.random.default_rng([self.seed, 2])
-                run = rollout(search, make_attack(name), self.horizon, rng, weight_rng=weights)
+                run = rollout(search, self.play(name, each), self.horizon, rng, weight_rng=weights)
                 scores.append(steady(run.metrics["max_dist"]).reshape(len(new), self.episodes).mean(axis=1))
-            best = np.argmax(np.stack(scores), axis=0)
-            _CHOICES.update({key: RESIDUAL_BASES[i] for (key, _), i in zip(new, best, strict=True)})
-        return np.array([_CHOICES[k] for k in keys])
+            names = list(options)
+            for j, ((key, _), i) in enumerate(zip(new, np.argmax(np.stack(scores), axis=0), strict=True)):
+                params = options[names[i]]
+                _CHOICES[key] = (names[i], None if params is None else params[j])
+        return [_CHOICES[k] for k in keys]
 
     def __call__(self, sim, state, rng):
-        from redgraf_env.agents import make_attack
-
         per_sim = _BY_SIM.setdefault(sim, {})  # the residual codec builds a fresh base attack every step
-        key = (self.episodes, self.horizon, self.seed)
+        key = (self.name, *self._params())
         if key not in per_sim:
-            per_sim[key] = self.choices(sim)
-        names = per_sim[key]
+            chosen = self.choices(sim)
+            names = np.array([name for name, _ in chosen])
+            plays = []
+            for name in np.unique(names):
+                given = [params for n, params in chosen if n == name]
+                fill = None if given[0] is None else np.zeros_like(given[0])
+                params = None if fill is None else np.stack([p if n == name else fill for n, p in chosen])
+                plays.append((names == name, self.play(name, params)))
+            per_sim[key] = plays
         out = None
-        for name in np.unique(names):
-            msgs = make_attack(name)(sim, state, rng)
-            out = msgs if out is None else _pick(names == name, msgs, out)
+        for mask, attack in per_sim[key]:
+            msgs = attack(sim, state, rng)
+            out = msgs if out is None else _pick(mask, msgs, out)
         return out
+
+
+class BestKnown(BestFormula):
+    """``best_formula`` with two more candidates: ``box_corner`` (the white-box search's SDMMFD corner) and the
+    ``Directional`` theta that ``cem`` (its ``cem`` parameters) fits on each instance, so the strongest attack we know
+    of per instance, searches included; the base of a residual policy for fresh instances where a search is the
+    strongest attack (RVO). The lookahead's cost: ``cem``'s search once per new instance."""
+
+    name = "best_known"
+
+    def __init__(self, episodes: int = 4, horizon: int = 150, seed: int = 0, cem: dict | None = None) -> None:
+        super().__init__(episodes, horizon, seed)
+        self.cem = dict(cem or {})
+
+    def _params(self) -> tuple:
+        return (*super()._params(), tuple(sorted(self.cem.items())))
+
+    def candidates(self, sim, scenarios):
+        theta, _ = CEM(**self.cem).fit_each(sim, scenarios, np.random.default_rng([self.seed, 3]))
+        return {**super().candidates(sim, scenarios), "box_corner": None, "cem": theta}

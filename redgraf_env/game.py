@@ -29,7 +29,7 @@ and range:
 | ``quantile`` | the (a+1)/2 quantile of S_r's values counted from the side of x* (+1: the value farthest out) |
 | ``rank`` | as ``quantile``, at the nearest rank: one of S_r's values, so an attack that repeats an order statistic (``stealth`` on CWTM) is a row per receiver that small errors do not move |
 | ``absolute`` | x* + radius r* a |
-| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``, or ``best_formula``: the strongest of them per instance) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
+| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``, or ``best_formula`` / ``best_known``: the strongest of them, or of every attack we know, per instance) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
 
 Actions are clipped to [-1, 1]; a non-finite action or a wrong shape raises ``ValueError`` naming the agent.
 
@@ -110,9 +110,10 @@ DEAD_ZONE = 0.2
 outputs and exploration noise must not move them."""
 RESIDUAL_BASES = ("stealth", "mimic", "min_max", "min_sum", "alie", "ipm", "sign_flip", "dissensus", "isolation")
 """The hand-made attacks a ``residual`` action refines: deterministic and stateless (``redgraf_env.agents``)."""
-SELECTED_BASE = "best_formula"
-"""A ``base_attack`` besides ``RESIDUAL_BASES``: per network, the one of them strongest on its instance
-(``redgraf_env.agents.BestFormula``), for ``fresh_instances``, where no single one is the strongest everywhere."""
+SELECTED_BASES = ("best_formula", "best_known")
+"""``base_attack``s besides ``RESIDUAL_BASES``, for ``fresh_instances``, where no single one is the strongest
+everywhere: per network, the one of them strongest on its instance (``redgraf_env.agents.BestFormula``), or the
+strongest of them, ``box_corner`` and a ``cem`` search there (``BestKnown``)."""
 WEIGHTS = ("random", "uniform")
 INFO_KEYS = ("dist", "gap", "max_dist", "max_dist_xc", "ratio_R", "diameter", "rejected", "clipped")
 DEFAULT_INFOS = ("dist", "max_dist", "max_dist_xc", "ratio_R", "rejected")
@@ -153,7 +154,7 @@ class EnvOptions:
             ("scenario", tuple(SCENARIOS)),
             ("weights", WEIGHTS),
             ("action_mode", ACTION_MODES),
-            ("base_attack", (*RESIDUAL_BASES, SELECTED_BASE)),
+            ("base_attack", (*RESIDUAL_BASES, *SELECTED_BASES)),
             ("reward", REWARDS),
             ("observation", OBSERVATIONS),
             ("robustness_check", ROBUSTNESS_CHECKS),

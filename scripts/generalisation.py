@@ -5,7 +5,8 @@ instance seeds, then score it against every hand-made attack on instances from a
         --timesteps 50000 --out runs/generalisation_cwtm --json runs/generalisation_cwtm.json [--set KEY=VALUE]
 
 Evaluation: the stress test's quick protocol (``--episodes 4 --steps 150``, evaluation seed 44) on each unseen instance;
-"best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i - x*||. Unseen instances whose
+"best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i - x*||, "best known" the strongest
+of those and ``FOUND`` (attacks a search found, such as ``box_corner``). Unseen instances whose
 Byzantine count differs from the training instances' are skipped (the policy has one input block per agent).
 """
 
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from redgraf_env.agents import ATTACKS, load, make_attack
+from redgraf_env.agents import ATTACKS, FOUND, load, make_attack
 from redgraf_env.train.output import make_console, write_json
 from redgraf_env.train.train import train
 from rich.table import Table
@@ -35,7 +36,7 @@ def main() -> None:
     parser.add_argument(
         "--base",
         default="stealth",
-        help="the residual's base attack (best_formula: the strongest formula attack per instance)",
+        help="the residual's base attack (best_formula / best_known: the strongest formula / known attack per instance)",
     )
     parser.add_argument("--episodes", type=int, default=4, help="evaluation episodes per unseen instance")
     parser.add_argument("--steps", type=int, default=150, help="evaluation steps per episode")
@@ -80,30 +81,47 @@ def main() -> None:
             continue
         hand = {
             n: evaluate(sc, args.algorithm, make_attack(n), args.episodes, args.steps, 44).mean("max_dist")
-            for n in ATTACKS
+            for n in [*ATTACKS, *FOUND]
         }
-        best = max(hand, key=hand.get)
+        best = max(ATTACKS, key=hand.get)
+        known = max(hand, key=hand.get)
         mine = evaluate(sc, args.algorithm, learned, args.episodes, args.steps, 44).mean("max_dist")
         rows.append(
-            {"instance": s, "learned": mine, "best_hand_made": best, "best": hand[best], "ratio": mine / hand[best]}
+            {
+                "instance": s,
+                "learned": mine,
+                "best_hand_made": best,
+                "best": hand[best],
+                "ratio": mine / hand[best],
+                "best_known": known,
+                "known": hand[known],
+                "ratio_known": mine / hand[known],
+            }
         )
     table = Table(
         title=f"{args.algorithm}: learned on instances [{lo}, {hi}), scored on unseen ones (max_i ||x_i - x*||)"
     )
-    for col in ("instance", "learned", "best hand-made", "learned / best"):
+    for col in ("instance", "learned", "best hand-made", "learned / best", "best known", "learned / best known"):
         table.add_column(col, justify="right")
     for r in rows:
         table.add_row(
-            str(r["instance"]), f"{r['learned']:.4g}", f"{r['best_hand_made']} {r['best']:.4g}", f"{r['ratio']:.2f}"
+            str(r["instance"]),
+            f"{r['learned']:.4g}",
+            f"{r['best_hand_made']} {r['best']:.4g}",
+            f"{r['ratio']:.2f}",
+            f"{r['best_known']} {r['known']:.4g}",
+            f"{r['ratio_known']:.2f}",
         )
     console.print(table)
-    ratios = [r["ratio"] for r in rows]
-    summary = {**seed_statistics(ratios), "min": float(np.min(ratios))} if ratios else None
-    if summary:
-        console.print(
-            f"learned / best hand-made over {len(ratios)} unseen instances: IQM {summary['iqm']:.2f} "
-            f"[{summary['ci'][0]:.2f}, {summary['ci'][1]:.2f}], min {summary['min']:.2f}"
-        )
+    summary = {}
+    for field, against in (("ratio", "best hand-made"), ("ratio_known", "best known")):
+        ratios = [r[field] for r in rows]
+        if ratios:
+            summary[field] = {**seed_statistics(ratios), "min": float(np.min(ratios))}
+            console.print(
+                f"learned / {against} over {len(ratios)} unseen instances: IQM {summary[field]['iqm']:.2f} "
+                f"[{summary[field]['ci'][0]:.2f}, {summary[field]['ci'][1]:.2f}], min {summary[field]['min']:.2f}"
+            )
     write_json(
         args.json,
         {
@@ -111,7 +129,8 @@ def main() -> None:
             "train_seeds": [lo, hi],
             "training_overrides": args.set,
             "instances": rows,
-            "ratio": summary,
+            "ratio": summary.get("ratio"),
+            "ratio_known": summary.get("ratio_known"),
         },
         console,
     )

@@ -274,7 +274,7 @@ def test_best_formula_plays_each_instances_strongest_formula_attack(monkeypatch)
     instances = [make_scenario("paper", seed=s, n=8, F=1, graph="complete", byzantine=(0,)) for s in (1, 2)]
     attack = make_attack("best_formula", episodes=2, horizon=20, seed=5)
     sim = Simulator([instances[0], instances[1], instances[0]], "cwtm")
-    chosen = attack.choices(sim)
+    chosen = [name for name, params in attack.choices(sim) if params is None]
     for sc, name in zip(instances, chosen, strict=False):
         lookahead = Simulator([sc] * 2, "cwtm")
         scores = {
@@ -296,10 +296,8 @@ def test_best_formula_plays_each_instances_strongest_formula_attack(monkeypatch)
     for b, name in enumerate(chosen):
         assert np.array_equal(msgs.x[b], make_attack(name)(sim, state, None).x[b])
     monkeypatch.setattr(search, "rollout", lambda *a, **k: pytest.fail("choices were searched again"))
-    assert list(make_attack("best_formula", episodes=2, horizon=20, seed=5).choices(Simulator(instances, "cwtm"))) == [
-        chosen[0],
-        chosen[1],
-    ]
+    again = make_attack("best_formula", episodes=2, horizon=20, seed=5).choices(Simulator(instances, "cwtm"))
+    assert [name for name, _ in again] == chosen[:2]
 
 
 @pytest.mark.parametrize("n", [40, 140])
