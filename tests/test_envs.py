@@ -306,6 +306,21 @@ def test_quantile_actions_reach_the_honest_extremes():
         np.testing.assert_allclose(sent, away if sign > 0 else toward)
 
 
+@pytest.mark.parametrize("algorithm", ["sdmmfd", "rvo"])
+def test_box_corner_is_the_codecs_corner(algorithm):
+    """``box_corner`` sends, on every edge and channel, exactly what the ``rank`` codec sends at a = +1."""
+    from redgraf_env.agents import make_attack
+
+    game, state = started(algorithm=algorithm, action_mode="rank", per_receiver=True, warm_start=5)
+    inst, s = state.inst, state.sim
+    corner = decode(game, inst, s, np.ones((2, game.n_agents, game.max_receivers, game.d_msg)))
+    formula = make_attack("box_corner")(inst.sim, s, None)
+    b, _, _, recv, slot = inst.edges
+    for channel in ("x", "y") if algorithm == "sdmmfd" else ("x",):
+        sent, expected = getattr(formula, channel)[b, recv, slot], getattr(corner, channel)[b, recv, slot]
+        assert np.array_equal(sent, expected)
+
+
 def test_rank_actions_send_one_of_the_receivers_values():
     """``rank`` sends, per edge and coordinate, one of S_r's values (r's own or an honest in-neighbour's): the
     ``quantile`` message of the nearest rank, so actions between two ranks' midpoints send the same value."""
