@@ -89,39 +89,22 @@ class CEM(Attack):
         self._fitted_for: Simulator | None = None
 
     def fit(self, sim: Simulator, rng: np.random.Generator) -> np.ndarray:
-        theta, history = self.fit_each(sim, [sim.net.scenarios[0]], rng)
-        self.history.extend(float(h[0]) for h in history)
-        return theta[0]
-
-    def fit_each(self, sim: Simulator, scenarios: list, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """One search per scenario, all in one batched rollout per iteration (``population`` copies of each, on
-        ``sim``'s filter, weights and alpha): the best theta of each (n, 3) and its best score per iteration (iterations,
-        n)."""
-        n, pop = len(scenarios), self.population
-        copies = [sc for sc in scenarios for _ in range(pop)]
-        search = Simulator(copies, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
-        mean, std = np.tile(self.init_mean, (n, 1)), np.full((n, 3), self.init_std)
-        best_theta, best_score, history = mean.copy(), np.full(n, -np.inf), []
-        each = np.arange(n)[:, None]
+        search = Simulator(
+            [sim.net.scenarios[0]] * self.population, sim.algorithm, weights=sim.weights, alpha=sim.alpha
+        )
+        mean, std = self.init_mean.copy(), np.full(3, self.init_std)
+        best_theta, best_score = mean.copy(), -np.inf
         for _ in range(self.iterations):
-            thetas = mean[:, None] + std[:, None] * rng.standard_normal((n, pop, 3))
-            thetas[:, 0] = mean
-            run = rollout(
-                search,
-                Directional(thetas.reshape(-1, 3)),
-                self.horizon,
-                np.random.default_rng(int(rng.integers(2**63))),
-            )
-            scores = steady(run.metrics["max_dist"]).reshape(n, pop)
-            top = np.argsort(scores, axis=1)[:, ::-1][:, : self.elites]
-            lead = scores[each[:, 0], top[:, 0]]
-            better = lead > best_score
-            best_score = np.where(better, lead, best_score)
-            best_theta = np.where(better[:, None], thetas[each[:, 0], top[:, 0]], best_theta)
-            elite = thetas[each, top]  # (n, elites, 3)
-            mean, std = elite.mean(axis=1), elite.std(axis=1) + 0.05
-            history.append(lead)
-        return best_theta, np.array(history)
+            thetas = mean + std * rng.standard_normal((self.population, 3))
+            thetas[0] = mean
+            run = rollout(search, Directional(thetas), self.horizon, np.random.default_rng(int(rng.integers(2**63))))
+            scores = steady(run.metrics["max_dist"])
+            top = np.argsort(scores)[::-1][: self.elites]
+            if scores[top[0]] > best_score:
+                best_score, best_theta = float(scores[top[0]]), thetas[top[0]].copy()
+            mean, std = thetas[top].mean(axis=0), thetas[top].std(axis=0) + 0.05
+            self.history.append(float(scores[top[0]]))
+        return best_theta
 
     def reset(self, sim, state, rng):
         if self._fitted_for is not sim:
@@ -158,8 +141,9 @@ class BestFormula(Attack):
     def _params(self) -> tuple:
         return (self.episodes, self.horizon, self.seed)
 
-    def candidates(self, sim: Simulator, scenarios: list) -> dict[str, np.ndarray | None]:
-        """The attacks the lookahead compares, by name, each with its parameters per scenario (n, ...) or None."""
+    def candidates(self, search: Simulator) -> dict[str, np.ndarray | None]:
+        """The attacks the lookahead ``search`` (copies of one instance) compares, by name, each with its parameters
+        on that instance or None."""
         from redgraf_env.game import RESIDUAL_BASES
 
         return dict.fromkeys(RESIDUAL_BASES)
@@ -172,23 +156,20 @@ class BestFormula(Attack):
         return make_attack(name) if params is None else Directional(params)
 
     def choices(self, sim: Simulator) -> list[tuple[str, np.ndarray | None]]:
-        """The chosen attack per network (name, parameters), searching the instances not seen before in this process."""
+        """The chosen attack per network (name, parameters), searching the instances not seen before in this process,
+        each in a lookahead of its own (so a choice depends on the instance and the parameters only)."""
         keys = [self._key(sim, sc) for sc in sim.net.scenarios]
-        new = list({k: sc for k, sc in zip(keys, sim.net.scenarios, strict=True) if k not in _CHOICES}.items())
-        if new:
-            options = self.candidates(sim, [sc for _, sc in new])
-            copies = [sc for _, sc in new for _ in range(self.episodes)]
-            search = Simulator(copies, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
-            scores = []
+        for key, sc in {k: sc for k, sc in zip(keys, sim.net.scenarios, strict=True) if k not in _CHOICES}.items():
+            search = Simulator([sc] * self.episodes, sim.algorithm, weights=sim.weights, alpha=sim.alpha)
+            options, scores = self.candidates(search), {}
             for name, params in options.items():
-                each = None if params is None else np.repeat(params, self.episodes, axis=0)
+                played = self.play(name, None if params is None else np.tile(params, (self.episodes, 1)))
                 rng, weights = np.random.default_rng([self.seed, 1]), np.random.default_rng([self.seed, 2])
-                run = rollout(search, self.play(name, each), self.horizon, rng, weight_rng=weights)
-                scores.append(steady(run.metrics["max_dist"]).reshape(len(new), self.episodes).mean(axis=1))
-            names = list(options)
-            for j, ((key, _), i) in enumerate(zip(new, np.argmax(np.stack(scores), axis=0), strict=True)):
-                params = options[names[i]]
-                _CHOICES[key] = (names[i], None if params is None else params[j])
+                scores[name] = steady(
+                    rollout(search, played, self.horizon, rng, weight_rng=weights).metrics["max_dist"]
+                )
+            best = max(scores, key=lambda name: scores[name].mean())
+            _CHOICES[key] = (best, options[best])
         return [_CHOICES[k] for k in keys]
 
     def __call__(self, sim, state, rng):
@@ -213,9 +194,9 @@ class BestFormula(Attack):
 
 class BestKnown(BestFormula):
     """``best_formula`` with two more candidates: ``box_corner`` (the white-box search's SDMMFD corner) and the
-    ``Directional`` theta that ``cem`` (its ``cem`` parameters) fits on each instance, so the strongest attack we know
-    of per instance, searches included; the base of a residual policy for fresh instances where a search is the
-    strongest attack (RVO). The lookahead's cost: ``cem``'s search once per new instance."""
+    ``Directional`` theta that ``cem`` (with the parameters ``cem``) fits on each instance, so the strongest attack we
+    know of per instance, searches included: the base of a residual policy for fresh instances where a search is the
+    strongest attack (RVO). Its lookahead's cost: ``cem``'s search once per new instance."""
 
     name = "best_known"
 
@@ -226,6 +207,6 @@ class BestKnown(BestFormula):
     def _params(self) -> tuple:
         return (*super()._params(), tuple(sorted(self.cem.items())))
 
-    def candidates(self, sim, scenarios):
-        theta, _ = CEM(**self.cem).fit_each(sim, scenarios, np.random.default_rng([self.seed, 3]))
-        return {**super().candidates(sim, scenarios), "box_corner": None, "cem": theta}
+    def candidates(self, search):
+        theta = CEM(**self.cem).fit(search, np.random.default_rng([self.seed, 3]))
+        return {**super().candidates(search), "box_corner": None, "cem": theta}

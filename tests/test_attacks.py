@@ -301,10 +301,10 @@ def test_best_formula_plays_each_instances_strongest_formula_attack(monkeypatch)
 
 
 def test_best_known_adds_box_corner_and_a_cem_search_per_instance(monkeypatch):
-    """``best_known`` compares the formula attacks, ``box_corner`` and the ``Directional`` theta that one batched
-    ``cem`` fits on each instance, in the same lookahead (recomputed here by hand), and plays each network's choice:
-    a ``cem`` choice is ``Directional`` with that instance's theta. Two weak formula attacks only, so that the search
-    wins somewhere."""
+    """``best_known`` compares the formula attacks, ``box_corner`` and the ``Directional`` theta that ``cem`` fits on
+    each instance, in that instance's own lookahead (recomputed here by hand: the choice does not depend on the other
+    instances of the batch), and plays each network's choice: a ``cem`` choice is ``Directional`` with that instance's
+    theta. Two weak formula attacks only, so that the search wins somewhere."""
     import redgraf_env.agents.search as search
     from redgraf_env.agents import BestKnown, Directional
 
@@ -315,20 +315,20 @@ def test_best_known_adds_box_corner_and_a_cem_search_per_instance(monkeypatch):
     instances = [make_scenario("paper", seed=s, n=8, F=1, graph="complete", byzantine=(0,)) for s in (1, 2, 3)]
     attack = BestKnown(episodes=2, horizon=20, seed=5, cem=FAST["cem"])
     sim = Simulator(instances, "sdmmfd")
-    theta, _ = search.CEM(**FAST["cem"]).fit_each(sim, instances, np.random.default_rng([5, 3]))
-    options = attack.candidates(sim, instances)
-    assert list(options) == ["sign_flip", "ipm", "box_corner", "cem"]
-    assert np.array_equal(options["cem"], theta) and theta.shape == (3, 3)
     chosen = attack.choices(sim)
-    lookahead = Simulator([sc for sc in instances for _ in range(2)], "sdmmfd")  # two episodes of each instance
-    scores = {}
-    for name, params in options.items():
-        played = attack.play(name, None if params is None else np.repeat(params, 2, axis=0))
-        run = rollout(lookahead, played, 20, np.random.default_rng([5, 1]), weight_rng=np.random.default_rng([5, 2]))
-        scores[name] = steady(run.metrics["max_dist"]).reshape(3, 2).mean(axis=1)
-    for j, (name, params) in enumerate(chosen):
-        assert name == max(scores, key=lambda n: scores[n][j])
-        assert (params is None) == (name != "cem") and (name != "cem" or np.array_equal(params, theta[j]))
+    for sc, (name, params) in zip(instances, chosen, strict=True):
+        lookahead = Simulator([sc] * 2, "sdmmfd")
+        theta = search.CEM(**FAST["cem"]).fit(lookahead, np.random.default_rng([5, 3]))
+        options = {"sign_flip": None, "ipm": None, "box_corner": None, "cem": theta}
+        scores = {}
+        for n, p in options.items():
+            played = make_attack(n) if p is None else Directional(np.tile(p, (2, 1)))
+            run = rollout(
+                lookahead, played, 20, np.random.default_rng([5, 1]), weight_rng=np.random.default_rng([5, 2])
+            )
+            scores[n] = steady(run.metrics["max_dist"]).mean()
+        assert name == max(scores, key=scores.get)
+        assert (params is None) == (name != "cem") and (name != "cem" or np.array_equal(params, theta))
     assert {name for name, _ in chosen} == {"cem", "box_corner"}
     state = sim.init(np.random.default_rng(0))
     msgs = attack(sim, state, np.random.default_rng(1))
