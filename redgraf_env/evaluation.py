@@ -94,7 +94,7 @@ def r_star_per_episode(sim: Simulator, run: Rollout) -> np.ndarray:
 
 
 def evaluate(
-    scenario: Scenario,
+    scenario: Scenario | list[Scenario],
     algorithm: str,
     attack,
     episodes: int,
@@ -104,10 +104,11 @@ def evaluate(
     record: bool = False,
     progress=None,
 ) -> Evaluation:
-    """Run ``attack`` (``attack(sim, state, rng) -> Messages``) on ``episodes`` copies of ``scenario``. x[0] and the
-    averaging weights of every step come from ``seed`` alone (common random numbers), so attacks differ only by their
-    messages; the attack's own randomness comes from ``seed`` and its name."""
-    sim = Simulator([scenario] * episodes, algorithm, weights=weights)
+    """Run ``attack`` (``attack(sim, state, rng) -> Messages``) on ``episodes`` copies of ``scenario`` (of each, for a
+    list of instances). x[0] and the averaging weights of every step come from ``seed`` alone (common random numbers),
+    so attacks differ only by their messages; the attack's own randomness comes from ``seed`` and its name."""
+    scenarios = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+    sim = Simulator([sc for sc in scenarios for _ in range(episodes)], algorithm, weights=weights)
     start = sim.init(derive_rng(seed, "init", algorithm))
     run = rollout(
         sim,

@@ -410,6 +410,24 @@ def fresh_scenario(game: Game, rng: np.random.Generator) -> Scenario:
     raise ConfigurationError(f"could not draw an instance with {game.n_agents} Byzantine nodes in 100 tries")
 
 
+def validation_scenarios(game: Game, k: int) -> list[Scenario]:
+    """The first ``k`` instances of the fresh-instance range (seeds lo, lo + 1, ...) with the game's number of
+    Byzantine nodes: where a fresh-instance run's training callback scores its policies (``eval.instances``), so that
+    it keeps a policy for what it does on many instances, not on one."""
+    lo, hi = game.options.instance_seeds or (0, 2**31)
+    found: list[Scenario] = []
+    for seed in range(lo, hi):
+        s = game.spec.build(seed)
+        if s.byzantine.sum() == game.n_agents:
+            get_algorithm(game.options.algorithm).check(s)
+            found.append(s)
+            if len(found) == k:
+                return found
+    raise ConfigurationError(
+        f"eval.instances={k}, but only {len(found)} instances in [{lo}, {hi}) have {game.n_agents} Byzantine nodes"
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class GameState:
     """The batch at agent step ``t``: the networks played, the simulator state, the reward quantity of that state

@@ -4,10 +4,11 @@ instance seeds, then score it against every hand-made attack on instances from a
     .venv/bin/python scripts/generalisation.py --algorithm cwtm --train-seeds 1000,2000 --eval 0,1,2,3,5,6,7,8 \
         --timesteps 50000 --out runs/generalisation_cwtm --json runs/generalisation_cwtm.json [--set KEY=VALUE]
 
-Evaluation: the stress test's quick protocol (``--episodes 4 --steps 150``, evaluation seed 44) on each unseen instance;
-"best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i - x*||, "best known" the strongest
-of those and ``FOUND`` (attacks a search found, such as ``box_corner``). Unseen instances whose
-Byzantine count differs from the training instances' are skipped (the policy has one input block per agent).
+The training callback keeps the policy that scores best on the first ``--validation`` instances of the training
+range (``eval.instances``). Evaluation: the stress test's quick protocol (``--episodes 4 --steps 150``, evaluation seed
+44) on each unseen instance; "best hand-made" is the strongest attack of ``ATTACKS`` there by steady max_i ||x_i -
+x*||, "best known" the strongest of those and ``FOUND`` (attacks a search found, such as ``box_corner``). Unseen
+instances whose Byzantine count differs from the training instances' are skipped (the policy has one input block per agent).
 """
 
 from __future__ import annotations
@@ -37,6 +38,12 @@ def main() -> None:
         "--base",
         default="stealth",
         help="the residual's base attack (best_formula / best_known: the strongest formula / known attack per instance)",
+    )
+    parser.add_argument(
+        "--validation",
+        type=int,
+        default=8,
+        help="the training callback keeps the policy best on this many training-range instances (eval.instances)",
     )
     parser.add_argument("--episodes", type=int, default=4, help="evaluation episodes per unseen instance")
     parser.add_argument("--steps", type=int, default=150, help="evaluation steps per episode")
@@ -68,6 +75,7 @@ def main() -> None:
             "env.fresh_instances=true",
             f"env.instance_seeds=[{lo}, {hi}]",
             f"env.base_attack={args.base}",
+            f"eval.instances={args.validation}",
             *args.set,
         ],
     )

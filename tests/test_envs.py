@@ -25,6 +25,7 @@ from redgraf_env.game import (
     step,
     step_messages,
     structured_actions,
+    validation_scenarios,
 )
 from redgraf_env.rollout import Rollout
 from redgraf_env.simulator import MESSAGE_LIMIT, Messages, honest_spread, random_messages
@@ -625,3 +626,15 @@ def test_fresh_instances_come_from_their_seed_range():
         EnvOptions(instance_seeds=(0, 10))
     with pytest.raises(ConfigurationError, match="instance_seeds"):
         EnvOptions(fresh_instances=True, instance_seeds=(5, 5))
+
+
+def test_validation_instances_are_the_first_of_the_range_with_the_games_byzantine_count():
+    """``eval.instances``' instances: seeds lo, lo + 1, ... skipping those whose Byzantine count differs; a range too
+    small for k of them is a ConfigurationError naming the option."""
+    game = make_game(EnvOptions(**FAST, fresh_instances=True, instance_seeds=(1000, 1040)), 1)
+    found = validation_scenarios(game, 5)
+    expected = [s for s in range(1000, 1040) if game.spec.build(s).byzantine.sum() == game.n_agents][:5]
+    assert [sc.seed for sc in found] == expected and len(expected) == 5
+    narrow = make_game(EnvOptions(**FAST, fresh_instances=True, instance_seeds=(1000, 1002)), 1)
+    with pytest.raises(ConfigurationError, match=r"eval\.instances=5"):
+        validation_scenarios(narrow, 5)

@@ -188,6 +188,23 @@ def test_stress_smoke(tmp_path, monkeypatch):
     assert make_scenario("isotropic", seed=44).r_star > 0
 
 
+def test_a_fresh_instance_run_is_scored_on_its_validation_instances(tmp_path, monkeypatch):
+    """With ``eval.instances: K`` the callback scores every policy on the first K instances of the training range
+    (``validation_scenarios``), ``eval.episodes`` episodes each; without fresh instances the option is refused."""
+    import redgraf_env.train.train as train_module
+
+    seen = []
+    real = train_module.evaluate
+    monkeypatch.setattr(train_module, "evaluate", lambda sc, *a, **k: seen.append(sc) or real(sc, *a, **k))
+    fresh = ["--set", "env.fresh_instances=true", "--set", "env.instance_seeds=[1000, 1040]"]
+    main([*train_args(tmp_path / "run", 64, *fresh, "--set", "eval.instances=3"), "--set", "eval.freq=1000"])
+    scored = [[sc.seed for sc in group] for group in seen if isinstance(group, list)]  # (base_attack: auto is not)
+    assert scored and all(seeds == scored[0] for seeds in scored)
+    assert len(scored[0]) == 3 and scored[0] == sorted(scored[0]) and scored[0][0] >= 1000
+    with pytest.raises(SystemExit, match=r"eval\.instances=3 .* needs env\.fresh_instances"):
+        main(train_args(tmp_path / "fixed", 64, "--set", "eval.instances=3"))
+
+
 def test_a_run_folder_is_never_mixed(tmp_path):
     out = tmp_path / "run"
     every = ("--set", "checkpoint_freq=64", "--set", "hyperparams.n_steps=16", "--set", "hyperparams.batch_size=16")

@@ -40,7 +40,7 @@ from rich.console import Console
 from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
-from redgraf_env.game import EnvOptions, GameState, scenario_of
+from redgraf_env.game import EnvOptions, GameState, make_game, scenario_of, validation_scenarios
 from redgraf_env.io import atomic_write, bad_file, load_npz, npz_bytes, to_json, write_checksums
 from redgraf_env.simulator import State
 from redgraf_env.tasks import get_task
@@ -76,7 +76,10 @@ def _read_yaml(path: Path, what: str) -> dict:
 
 RUN_KEYS = ("algorithm", "scenario", "seed", "instance_seed", "timesteps", "task")
 """Top-level configuration keys set from the command line beside the YAML's own."""
-EVAL_KEYS = ("freq", "episodes", "steps")
+EVAL_KEYS = ("freq", "episodes", "steps", "instances")
+"""``eval``: every ``freq`` steps the callback scores the policy on ``episodes`` x ``steps`` (steady max_i ||x_i -
+x*||) and keeps the best; on the run's instance, or with ``fresh_instances`` and ``instances: K`` on K instances of the
+training range (``redgraf_env.game.validation_scenarios``)."""
 
 
 def _check_keys(config: dict, defaults: dict) -> None:
@@ -428,8 +431,16 @@ def _callback(
     from stable_baselines3.common.callbacks import BaseCallback
 
     options = EnvOptions.from_config(config)
-    scenario = scenario_of(options)  # the game trained on: the same instance, options and weights
     ev = config["eval"]
+    scenario = scenario_of(options)  # the game trained on: the same instance, options and weights
+    k = ev.get("instances")
+    if k is not None:
+        if not options.fresh_instances or isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ConfigurationError(
+                f"eval.instances={k!r} scores a fresh-instance run on that many (an integer >= 1) instances of its "
+                "training range: it needs env.fresh_instances"
+            )
+        scenario = validation_scenarios(make_game(options, 1), k)
 
     class RunCallback(BaseCallback):
         def __init__(self) -> None:
