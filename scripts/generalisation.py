@@ -43,7 +43,8 @@ def main() -> None:
         "--validation",
         type=int,
         default=8,
-        help="the training callback keeps the policy best on this many training-range instances (eval.instances)",
+        help="the training callback keeps the policy best on this many training-range instances (eval.instances; 0: on "
+        "the run's instance_seed, as redgraf train)",
     )
     parser.add_argument("--episodes", type=int, default=4, help="evaluation episodes per unseen instance")
     parser.add_argument("--steps", type=int, default=150, help="evaluation steps per episode")
@@ -75,7 +76,7 @@ def main() -> None:
             "env.fresh_instances=true",
             f"env.instance_seeds=[{lo}, {hi}]",
             f"env.base_attack={args.base}",
-            f"eval.instances={args.validation}",
+            *([f"eval.instances={args.validation}"] if args.validation else []),
             *args.set,
         ],
     )
