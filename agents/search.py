@@ -205,7 +205,7 @@ class BestKnown(BestFormula):
         self.cem = dict(cem or {})
 
     def _params(self) -> tuple:
-        return (*super()._params(), tuple(sorted(self.cem.items())))
+        return (*super()._params(), repr(sorted(self.cem.items())))  # a key, whatever the values' types
 
     def candidates(self, search):
         theta = CEM(**self.cem).fit(search, np.random.default_rng([self.seed, 3]))
