@@ -180,9 +180,8 @@ class BestFormula(Attack):
             names = np.array([name for name, _ in chosen])
             plays = []
             for name in np.unique(names):
-                given = [params for n, params in chosen if n == name]
-                fill = None if given[0] is None else np.zeros_like(given[0])
-                params = None if fill is None else np.stack([p if n == name else fill for n, p in chosen])
+                first = chosen[int(np.argmax(names == name))][1]  # the others' rows are masked out: any will do
+                params = None if first is None else np.stack([p if n == name else first for n, p in chosen])
                 plays.append((names == name, self.play(name, params)))
             per_sim[key] = plays
         out = None

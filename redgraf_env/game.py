@@ -399,13 +399,22 @@ def bound_game(options: EnvOptions, sim: Simulator) -> tuple[Game, Instances]:
     return game, bind(sim, game.max_receivers)
 
 
+def _recipe_instance(game: Game, seed: int) -> Scenario | None:
+    """The game's recipe drawn from ``seed`` (checked for the filter) if it has the game's number of Byzantine nodes,
+    else None."""
+    s = game.spec.build(seed)
+    if s.byzantine.sum() != game.n_agents:
+        return None
+    get_algorithm(game.options.algorithm).check(s)
+    return s
+
+
 def fresh_scenario(game: Game, rng: np.random.Generator) -> Scenario:
     """A new instance from the game's recipe with exactly the game's number of Byzantine nodes."""
     lo, hi = game.options.instance_seeds or (0, 2**31)
     for _ in range(100):
-        s = game.spec.build(int(rng.integers(lo, hi)))
-        if s.byzantine.sum() == game.n_agents:
-            get_algorithm(game.options.algorithm).check(s)
+        s = _recipe_instance(game, int(rng.integers(lo, hi)))
+        if s is not None:
             return s
     raise ConfigurationError(f"could not draw an instance with {game.n_agents} Byzantine nodes in 100 tries")
 
@@ -417,12 +426,10 @@ def validation_scenarios(game: Game, k: int) -> list[Scenario]:
     lo, hi = game.options.instance_seeds or (0, 2**31)
     found: list[Scenario] = []
     for seed in range(lo, hi):
-        s = game.spec.build(seed)
-        if s.byzantine.sum() == game.n_agents:
-            get_algorithm(game.options.algorithm).check(s)
-            found.append(s)
-            if len(found) == k:
-                return found
+        s = _recipe_instance(game, seed)
+        found += [] if s is None else [s]
+        if len(found) == k:
+            return found
     raise ConfigurationError(
         f"eval.instances={k}, but only {len(found)} instances in [{lo}, {hi}) have {game.n_agents} Byzantine nodes"
     )
