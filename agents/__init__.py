@@ -61,19 +61,21 @@ fresh instances): on a fixed instance they equal one of them, so the attack tabl
 FOUND: dict[str, type[Attack]] = {BoxCorner.name: BoxCorner}
 """Attacks that a search found, outside the hand-made catalogue ``ATTACKS`` whose strongest is the stress test's
 yardstick."""
+FAMILIES: dict[str, type[Attack]] = {Directional.name: Directional}
+"""Parameterised attack families, played with the parameters a search fitted (``cem``'s theta of ``directional``)."""
 
 
 def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND`` or ``WHITE_BOX``), with its parameters overridden by
+    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND``, ``FAMILIES`` or ``WHITE_BOX``), with its parameters overridden by
     ``params``."""
     if name == "whitebox":
         from redgraf_env.agents.whitebox import WhiteBox
 
         return WhiteBox(**params)
     try:
-        cls = ATTACKS.get(name) or SELECTORS.get(name) or FOUND[name]
+        cls = ATTACKS.get(name) or SELECTORS.get(name) or FOUND.get(name) or FAMILIES[name]
     except KeyError:
-        known = sorted([*ATTACKS, *SELECTORS, *FOUND, *WHITE_BOX])
+        known = sorted([*ATTACKS, *SELECTORS, *FOUND, *FAMILIES, *WHITE_BOX])
         raise ConfigurationError(f"unknown attack {name!r}; choose one of {known}") from None
     return cls(**params)
 
@@ -88,6 +90,7 @@ def load(path, **kwargs) -> Attack:
 __all__ = [
     "ATTACKS",
     "CEM",
+    "FAMILIES",
     "FOUND",
     "SELECTORS",
     "WHITE_BOX",

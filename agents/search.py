@@ -16,6 +16,7 @@ import weakref
 import numpy as np
 from redgraf_env.agents.attacks import Attack
 
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.rollout import rollout, steady
 from redgraf_env.simulator import Messages, Simulator
 
@@ -27,6 +28,10 @@ class Directional(Attack):
 
     def __init__(self, theta: np.ndarray | list[float] = (1.0, 0.0, 0.0)) -> None:
         self.theta = np.asarray(theta, dtype=float)
+        if self.theta.ndim not in (1, 2) or self.theta.shape[-1] != 3 or not np.isfinite(self.theta).all():
+            raise ConfigurationError(
+                f"directional: theta must be 3 finite numbers (a, c, z) or (B, 3) of them, got {theta!r}"
+            )
 
     def target(self, sim, view, channel, rng):
         theta = np.broadcast_to(self.theta, (sim.net.batch, 3))[:, None, None, :]  # (B, 1, 1, 3)

@@ -29,7 +29,7 @@ and range:
 | ``quantile`` | the (a+1)/2 quantile of S_r's values counted from the side of x* (+1: the value farthest out) |
 | ``rank`` | as ``quantile``, at the nearest rank: one of S_r's values, so an attack that repeats an order statistic (``stealth`` on CWTM) is a row per receiver that small errors do not move |
 | ``absolute`` | x* + radius r* a |
-| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``, or ``best_formula`` / ``best_known``: the strongest of them, or of every attack we know, per instance) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
+| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``, ``FOUND_BASES`` with its ``base_params``, or ``best_formula`` / ``best_known``: the strongest of them, or of every attack we know, per instance) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
 
 Actions are clipped to [-1, 1]; a non-finite action or a wrong shape raises ``ValueError`` naming the agent.
 
@@ -110,6 +110,10 @@ DEAD_ZONE = 0.2
 outputs and exploration noise must not move them."""
 RESIDUAL_BASES = ("stealth", "mimic", "min_max", "min_sum", "alie", "ipm", "sign_flip", "dissensus", "isolation")
 """The hand-made attacks a ``residual`` action refines: deterministic and stateless (``redgraf_env.agents``)."""
+FOUND_BASES = ("box_corner", "directional")
+"""``base_attack``s that a search found, deterministic and stateless like ``RESIDUAL_BASES``: ``box_corner`` (the
+white-box search's corner, ``redgraf_env.agents.FOUND``) and ``directional`` with ``base_params`` {theta: [a, c, z]},
+the family ``cem`` searches (``redgraf stress`` passes the theta its ``cem`` fitted)."""
 SELECTED_BASES = ("best_formula", "best_known")
 """``base_attack``s besides ``RESIDUAL_BASES``, for ``fresh_instances``, where no single one is the strongest
 everywhere: per network, the one of them strongest on its instance (``redgraf_env.agents.BestFormula``), or the
@@ -139,6 +143,7 @@ class EnvOptions:
     warm_start: int = 100
     action_mode: str = "oriented"
     base_attack: str = "stealth"
+    base_params: dict[str, Any] = field(default_factory=dict)  # the base attack's parameters (``make_attack``)
     per_receiver: bool = False
     scale: float = 1.2
     radius: float = 5.0
@@ -154,7 +159,7 @@ class EnvOptions:
             ("scenario", tuple(SCENARIOS)),
             ("weights", WEIGHTS),
             ("action_mode", ACTION_MODES),
-            ("base_attack", (*RESIDUAL_BASES, *SELECTED_BASES)),
+            ("base_attack", (*RESIDUAL_BASES, *FOUND_BASES, *SELECTED_BASES)),
             ("reward", REWARDS),
             ("observation", OBSERVATIONS),
             ("robustness_check", ROBUSTNESS_CHECKS),
@@ -176,6 +181,14 @@ class EnvOptions:
                 or not (math.isfinite(value) and value > 0)
             ):
                 raise ConfigurationError(f"option {name}={value!r} must be a finite number > 0")
+        if not isinstance(self.base_params, dict):
+            raise ConfigurationError(f"option base_params must be a dict, got {self.base_params!r}")
+        try:
+            make_base(self)
+        except TypeError as e:
+            raise ConfigurationError(
+                f"option base_params={self.base_params!r} do not fit {self.base_attack!r}: {e}"
+            ) from None
         if not isinstance(self.scenario_options, dict):
             raise ConfigurationError(f"option scenario_options must be a dict, got {self.scenario_options!r}")
         known = {f.name for f in fields(ScenarioSpec)} - {"name"}
@@ -227,6 +240,13 @@ class EnvOptions:
         if "infos" in values:
             values["infos"] = tuple(values["infos"])
         return cls(**values)
+
+
+def make_base(options: EnvOptions):
+    """The ``residual`` codec's base attack: ``base_attack`` with its ``base_params`` (``redgraf_env.agents``)."""
+    from redgraf_env.agents import make_attack
+
+    return make_attack(options.base_attack, **options.base_params)
 
 
 # --- instances: the networks a batch plays on, and the agent -> receiver -> slot maps --------------------------------
@@ -610,9 +630,7 @@ def decode(
     inboxes = out or tuple(np.zeros((B, net.n, net.max_in_degree, d)) for _ in channels)
     residual = opt.action_mode == "residual"
     if residual:  # the base attack's messages, then the push is added on the edges
-        from redgraf_env.agents import make_attack
-
-        base = make_attack(opt.base_attack)(inst.sim, state, None)
+        base = make_base(opt)(inst.sim, state, None)
         for inbox, sent in zip(inboxes, (base.x, base.y), strict=False):
             np.copyto(inbox, sent)
     for c, (values, inbox) in enumerate(zip(channels, inboxes, strict=True)):

@@ -214,9 +214,14 @@ def test_whitebox_overrides_contain_the_plans_pushes():
         "clone.params={horizon: 300}",
         "clone.episodes=evaluation",
         "env.base_attack=mimic",
+        "env.base_params={}",
         "env.scale=4",
     ]
-    assert whitebox_overrides(("stealth", 0 * rows), 150)[3:] == ["env.base_attack=stealth", "env.scale=2.5"]
+    assert whitebox_overrides(("stealth", 0 * rows), 150)[3:] == [
+        "env.base_attack=stealth",
+        "env.base_params={}",
+        "env.scale=2.5",
+    ]
     codec = [
         "clone.attack=whitebox",
         "clone.params={horizon: 150}",

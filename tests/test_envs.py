@@ -569,18 +569,28 @@ def test_a_cleanrl_style_ppo_learns_on_the_defaults():
     assert last > 1.2 * result["random_return"], (last, result["random_return"])
 
 
-@pytest.mark.parametrize(("algorithm", "base"), [("cwtm", "stealth"), ("sdmmfd", "mimic"), ("cwtm", "best_formula")])
-def test_residual_actions_refine_the_base_attack(algorithm, base):
-    """Zero and dead-zone actions send the base attack's messages exactly; a = 1 adds (scale / 2) range_r away
-    from x*."""
+@pytest.mark.parametrize(
+    ("algorithm", "base", "params"),
+    [
+        ("cwtm", "stealth", {}),
+        ("sdmmfd", "mimic", {}),
+        ("cwtm", "best_formula", {}),
+        ("sdmmfd", "box_corner", {}),
+        ("rvo", "directional", {"theta": [0.7, -0.3, 0.2]}),
+    ],
+)
+def test_residual_actions_refine_the_base_attack(algorithm, base, params):
+    """Zero and dead-zone actions send the base attack's messages exactly (with its ``base_params``); a = 1 adds
+    (scale / 2) range_r away from x*."""
     from redgraf_env.agents import make_attack
 
     from redgraf_env.game import DEAD_ZONE
 
-    game, state = started(algorithm=algorithm, action_mode="residual", base_attack=base, scale=0.2)
+    options = dict(algorithm=algorithm, action_mode="residual", base_attack=base, base_params=params, scale=0.2)
+    game, state = started(**options)
     inst, s = state.inst, state.sim
     net = inst.sim.net
-    sent = make_attack(base)(inst.sim, s, None)
+    sent = make_attack(base, **params)(inst.sim, s, None)
     shape = (2, game.n_agents, game.action_rows, game.d_msg)
     for a in (0.0, DEAD_ZONE, -DEAD_ZONE):
         msgs = decode(game, inst, s, np.full(shape, a))
@@ -593,6 +603,15 @@ def test_residual_actions_refine_the_base_attack(algorithm, base):
     pushed = decode(game, inst, s, np.ones(shape)).x[b, recv, slot]
     away = np.where(mid[b, recv] >= net.x_star[b], 1.0, -1.0)
     np.testing.assert_allclose(pushed, sent.x[b, recv, slot] + 0.1 * away * spread[b, recv], rtol=1e-12, atol=1e-12)
+
+
+def test_base_params_are_checked_against_their_attack():
+    with pytest.raises(ConfigurationError, match="base_params"):
+        EnvOptions(base_attack="stealth", base_params={"theta": [1.0, 0.0, 0.0]})
+    with pytest.raises(ConfigurationError, match="3 finite numbers"):
+        EnvOptions(base_attack="directional", base_params={"theta": [1.0, float("nan"), 0.0]})
+    with pytest.raises(ConfigurationError, match="must be a dict"):
+        EnvOptions(base_params=[1.0])
 
 
 def test_an_untrained_residual_policy_scores_as_its_base():

@@ -188,6 +188,34 @@ def test_stress_smoke(tmp_path, monkeypatch):
     assert make_scenario("isotropic", seed=44).r_star > 0
 
 
+def test_the_residual_base_is_the_strongest_attack_a_residual_can_start_from():
+    """``residual_base``: the run's strongest of the formula attacks, ``box_corner`` and ``cem``; a ``cem`` base is
+    its fitted theta as a ``directional`` base whose overrides read back as the same doubles; ``line_search`` (no
+    fixed parameters) is never one."""
+    from redgraf_env.agents import make_attack
+
+    from redgraf_env.game import EnvOptions, make_base
+
+    class Scored:
+        def __init__(self, v):
+            self.v = v
+
+        def mean(self, key):
+            return self.v
+
+    cem = make_attack("cem")
+    cem.theta = np.array([1 / 3, -2e-7, 12345.678901234567])
+    attacks = {"stealth": make_attack("stealth"), "box_corner": make_attack("box_corner"), "cem": cem}
+    scores = {"stealth": 0.3, "box_corner": 0.2, "cem": 0.31, "line_search": 0.5}
+    name, attack, sets = stress_module.residual_base({k: Scored(v) for k, v in scores.items()}, attacks)
+    assert name == "cem" and sets[0] == "env.base_attack=directional"
+    options = EnvOptions.from_config(load_config("ppo", overrides=sets))
+    assert np.array_equal(make_base(options).theta, cem.theta) and np.array_equal(attack.theta, cem.theta)
+    scores["box_corner"] = 0.4
+    name, attack, sets = stress_module.residual_base({k: Scored(v) for k, v in scores.items()}, attacks)
+    assert (name, sets) == ("box_corner", ["env.base_attack=box_corner"]) and attack is attacks["box_corner"]
+
+
 def test_a_fresh_instance_run_is_scored_on_its_validation_instances(tmp_path, monkeypatch):
     """With ``eval.instances: K`` the callback scores every policy on the first K instances of the training range
     (``validation_scenarios``), ``eval.episodes`` episodes each; without fresh instances the option is refused."""

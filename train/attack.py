@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, make_attack
+from redgraf_env.agents import ATTACKS, Attack, make_attack
 from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
@@ -45,16 +45,19 @@ def run_attacks(
     steps: int = 300,
     seed: int = 44,
     console: Console | None = None,
+    played: dict[str, Attack] | None = None,
 ) -> dict[str, Evaluation]:
-    """Evaluate the named attacks on one instance with a progress bar."""
+    """Evaluate the named attacks on one instance with a progress bar; ``played``, if given, keeps each attack as it
+    played (a search with the parameters it fitted)."""
     console = console or make_console()
-    results = {}
+    results, played = {}, {} if played is None else played
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task(algorithm, total=len(attacks) * steps)
         for name in attacks:
             bar.update(task, description=f"{algorithm}: {name}")
+            played[name] = make_attack(name)
             results[name] = evaluate(
-                sc, algorithm, make_attack(name), episodes, steps, seed, progress=lambda n: bar.advance(task, n)
+                sc, algorithm, played[name], episodes, steps, seed, progress=lambda n: bar.advance(task, n)
             )
     return results
 

@@ -27,7 +27,17 @@ from redgraf_env.agents.attacks import Attack
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import DEAD_ZONE, RESIDUAL_BASES, Game, GameState, observe, quantile_actions, reset, step
+from redgraf_env.game import (
+    DEAD_ZONE,
+    RESIDUAL_BASES,
+    Game,
+    GameState,
+    make_base,
+    observe,
+    quantile_actions,
+    reset,
+    step,
+)
 from redgraf_env.simulator import Messages, honest_spread
 
 INVERTIBLE_CODECS = ("quantile", "rank")
@@ -49,18 +59,23 @@ DEFAULTS = {
 def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str = "quantile") -> list[str] | None:
     """``redgraf train`` overrides that warm-start a policy from a fitted white-box attack whose played plan is
     ``plan`` (``WhiteBox.theta``: (base, schedule)) through the search's ``codec``: clone it (the same search,
-    ``horizon`` steps, found again in the process's cache). A residual over a ``RESIDUAL_BASES`` attack keeps that base,
-    with a ``scale`` whose pushes contain the plan's: a residual row r moves a message by r ranges, an action a' by
-    scale / 2 ranges, so scale = 2.5 max(1, max |r|) puts the largest row at a' = 0.8. A codec schedule or the
-    closed-loop policy (one row per agent, the same quantile to every receiver) is cloned into that codec, where
-    ``teacher_actions`` inverts it exactly. The clone's data: episodes as the evaluation plays them
-    (``clone.episodes=evaluation``), where the plan's schedule starts. None where neither holds (the ``oriented`` codec,
-    which has no inverse)."""
+    ``horizon`` steps, found again in the process's cache). A residual over a ``RESIDUAL_BASES`` attack keeps that
+    base (with no parameters: it replaces a ``directional`` base), with a ``scale`` whose pushes contain the plan's: a
+    residual row r moves a message by r ranges, an action a' by scale / 2 ranges, so scale = 2.5 max(1, max |r|) puts
+    the largest row at a' = 0.8. A codec schedule or the closed-loop policy (one row per agent, the same quantile to
+    every receiver) is cloned into that codec, where ``teacher_actions`` inverts it exactly. The clone's data: episodes
+    as the evaluation plays them (``clone.episodes=evaluation``), where the plan's schedule starts. None where neither
+    holds (the ``oriented`` codec, which has no inverse)."""
     base, schedule = plan
     # the plan is a schedule from x[0]: its data is recorded on episodes as the evaluation plays them
     clone = ["clone.attack=whitebox", f"clone.params={{horizon: {horizon}}}", "clone.episodes=evaluation"]
     if base in RESIDUAL_BASES:
-        return [*clone, f"env.base_attack={base}", f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}"]
+        return [
+            *clone,
+            f"env.base_attack={base}",
+            "env.base_params={}",
+            f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}",
+        ]
     if base in (None, "policy") and codec in INVERTIBLE_CODECS:
         return [*clone, f"env.action_mode={codec}", "env.per_receiver=false"]
     return None
@@ -76,11 +91,9 @@ def teacher_actions(game: Game, state: GameState, teacher: Messages) -> np.ndarr
             "clone needs env.action_mode=residual (the push over a base attack) or quantile (an order statistic of "
             f"the receiver's values), got {opt.action_mode!r}"
         )
-    from redgraf_env.agents import make_attack
-
     net, d = inst.sim.net, game.d
     b, ag, row, recv, slot = inst.edges
-    base = make_attack(opt.base_attack)(inst.sim, state.sim, None) if opt.action_mode == "residual" else None
+    base = make_base(opt)(inst.sim, state.sim, None) if opt.action_mode == "residual" else None
     rows = game.max_receivers if opt.per_receiver else 1
     key = (b, ag, row if opt.per_receiver else np.zeros_like(row))
     out = np.zeros((net.batch, game.n_agents, rows, game.d_msg))

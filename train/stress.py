@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, load, make_attack
+from redgraf_env.agents import ATTACKS, FOUND, Attack, Directional, load, make_attack
 from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
 from redgraf_env.train.clone import whitebox_overrides
 from redgraf_env.train.output import make_console, write_json
@@ -103,6 +103,19 @@ def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad: np.ndarray,
     )
 
 
+def residual_base(results: dict[str, Evaluation], attacks: dict[str, Attack]) -> tuple[str, Attack, list[str]]:
+    """The learned attackers' ``residual`` base: the strongest attack of the run (steady max_i ||x_i - x*||) that a
+    residual can start from, a formula attack (``RESIDUAL_BASES``), one a search found (``FOUND``) or the
+    ``directional`` theta that ``cem`` fitted; its name, the attack it plays and the ``redgraf train`` overrides."""
+    startable = [name for name in (*RESIDUAL_BASES, *FOUND, "cem") if name in results]
+    name = max(startable, key=lambda n: results[n].mean("max_dist"))
+    if name != "cem":
+        return name, attacks[name], [f"env.base_attack={name}"]
+    theta = attacks[name].theta
+    exact = ", ".join(f"{float(t):.17e}" for t in theta)  # a YAML float that reads back as the same double
+    return name, Directional(theta), ["env.base_attack=directional", f"env.base_params.theta=[{exact}]"]
+
+
 def stress_one(
     sc: Scenario,
     algorithm: str,
@@ -124,11 +137,10 @@ def stress_one(
     the verdict (``evaluation.verdict``, every seed's attacker a candidate) and the figures; counterexamples are saved
     where a bound whose assumptions hold is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
-    results = run_attacks(sc, algorithm, list(ATTACKS), budget.episodes, budget.steps, seed, console)
-    attacks = {name: ATTACKS[name]() for name in results}
+    attacks: dict[str, Attack] = {}
+    results = run_attacks(sc, algorithm, [*ATTACKS, *FOUND], budget.episodes, budget.steps, seed, console, attacks)
     learned, cloned = {}, {}
-    formula = [name for name in RESIDUAL_BASES if name in results]
-    base = max(formula, key=lambda n: results[n].mean("max_dist"))  # the residual's base: the strongest formula attack
+    base, base_attack, base_sets = residual_base(results, attacks)
     warm = None
     if whitebox or warm_start:
         with console.status(f"{algorithm}: white-box search"):
@@ -163,7 +175,7 @@ def stress_one(
             # the callback keeps the policy that scores best under the stress test's own protocol (its episodes
             # and steps; the training seed's episodes, so the stress test's stay unseen)
             overrides=[
-                f"env.base_attack={base}",
+                *base_sets,
                 *start,
                 f"eval.episodes={budget.episodes}",
                 f"eval.steps={budget.steps}",
@@ -180,7 +192,7 @@ def stress_one(
             # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start whose best, on the
             # training seed's episodes, is below ``base`` there may be worse than none: that seed is trained again
             # without it, and the run whose best (same episodes) is higher is the learned attacker
-            floor = evaluate(sc, algorithm, attacks[base], budget.episodes, budget.steps, s).mean("max_dist")
+            floor = evaluate(sc, algorithm, base_attack, budget.episodes, budget.steps, s).mean("max_dist")
             kept[s] = bool(best >= floor)
             if not kept[s]:
                 warm_dir, scratch_dir = (model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch"))
@@ -226,6 +238,8 @@ def stress_one(
         else {**rob.to_dict(), "needed": theory["robustness_needed"], "holds": robust},
         "assumptions_hold": assumptions,
         "attacks": hand,
+        "found": {name: _means(ev) for name, ev in results.items() if name in FOUND},
+        "residual_base": base,
         **({"whitebox": _means(results["whitebox"])} if "whitebox" in results else {}),
         "warm_start": warm,  # the overrides that cloned the white-box attack, None without
         **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned, kept)} if learned else {}),
@@ -245,6 +259,7 @@ def _rows(r: dict) -> dict[str, dict]:
     """Every attack's figures of one filter, the learned attacker as its IQM over seeds."""
     return {
         **r["attacks"],
+        **r["found"],
         **({"whitebox": r["whitebox"]} if "whitebox" in r else {}),
         **({"learned (IQM)": _iqms(r["learned"])} if "learned" in r else {}),
     }
