@@ -6,8 +6,9 @@ teacher's (``teacher_actions``: one action row per agent and channel, so a per-r
 unless ``per_receiver``) is recorded with the observation, and the game steps with that action, so the states are
 those the clone meets. The policy's deterministic action is then regressed on it by Adam through SB3's
 own forward pass, on observations normalised by the run's VecNormalize statistics (updated with the data first).
-This warm-starts a policy from an attack that cannot be a residual base (a search such as ``cem``); RL then
-fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the best.
+This warm-starts a policy from an attack that is no fixed residual base (a search such as ``cem``, fitted afresh
+on every run); RL then fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the
+best.
 
 ``--set clone.constant=A`` (PPO) starts the policy at the constant action A in every coordinate instead, with no
 teacher: e.g. the ``rank`` codec's corner A = 1, each receiver's honest value farthest from x*. ``--set
