@@ -167,7 +167,9 @@ def test_stress_smoke(tmp_path, monkeypatch):
     assert config["env"]["action_mode"] == "rank"  # --set reaches the learned attackers, after the stress test's own
     entry = payload["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["theory"]["R_star"] is not None and entry["assumptions_hold"] is True
-    assert entry["strongest"] in {*entry["attacks"], "learned[0]", "learned[1]"}, entry["strongest"]
+    scored = {**entry["attacks"], **entry["found"]}
+    assert "box_corner" in entry["found"] and entry["residual_base"] in scored
+    assert entry["strongest"] in {*scored, "learned[0]", "learned[1]"}, entry["strongest"]
     assert isinstance(entry["violation"], bool) and entry["tightness"] is not None
     assert entry["anytime_violation"] is False and entry["cap"] is not None and entry["floor"] is not None
     learned = entry["learned"]["max_dist_xc"]
@@ -175,7 +177,7 @@ def test_stress_smoke(tmp_path, monkeypatch):
     if entry["strongest"].startswith("learned"):
         achieved = learned["per_seed"][int(entry["strongest"][8])]
     else:
-        achieved = entry["attacks"][entry["strongest"]]["max_dist_xc"]
+        achieved = scored[entry["strongest"]]["max_dist_xc"]
     assert entry["tightness"] * entry["R_star"] == pytest.approx(achieved)
     best = max(entry["attacks"], key=lambda n: entry["attacks"][n]["max_dist"])
     assert entry["best_hand_made"] == {"name": best, "max_dist": entry["attacks"][best]["max_dist"]}

@@ -1,8 +1,8 @@
 """``redgraf frontier``: how loose is R*, and where can an attacker actually use it?
 
 A sweep over the conditioning kappa (eigenvalues of Q_i in [1, kappa], the ``isotropic`` family) and the step size as a
-fraction of 1/L~, on the ``paper`` graph and Byzantine set of one seed. At each point every attack of the library
-(and, with ``--learned``, a PPO attacker trained within the budget) runs on every filter, and the stress test's
+fraction of 1/L~, on the ``paper`` graph and Byzantine set of one seed. At each point every attack of the library and
+``box_corner`` (``FOUND``) (and, with ``--learned``, a PPO attacker trained within the budget) runs on every filter, and the stress test's
 verdict (``evaluation.verdict``) is kept: best achieved / R*, best / C, the attack-free floor, the attack effect
 (best - floor) / (C - floor), and which attack won. Writes JSON, a markdown table and a figure.
 """
@@ -128,7 +128,7 @@ def frontier(
                     "assumptions_hold": r["assumptions_hold"],
                     "anytime_violation": r["anytime_violation"],
                     "violation": r["violation"],
-                    "attacks": {n: e["max_dist_xc"] for n, e in r["attacks"].items()},
+                    "attacks": {n: e["max_dist_xc"] for n, e in {**r["attacks"], **r["found"]}.items()},
                     **({"learned": r["learned"]["max_dist_xc"]["iqm"]} if learned else {}),
                 }
             points.append(point)
