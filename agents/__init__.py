@@ -66,8 +66,8 @@ FAMILIES: dict[str, type[Attack]] = {Directional.name: Directional}
 
 
 def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND``, ``FAMILIES`` or ``WHITE_BOX``), with its parameters overridden by
-    ``params``."""
+    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND``, ``FAMILIES`` or ``WHITE_BOX``), with its
+    parameters overridden by ``params``."""
     if name == "whitebox":
         from redgraf_env.agents.whitebox import WhiteBox
 

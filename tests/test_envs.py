@@ -614,6 +614,21 @@ def test_base_params_are_checked_against_their_attack():
         EnvOptions(base_params=[1.0])
 
 
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd", "sdmmfd", "rvo"])
+@pytest.mark.parametrize("theta", [[1e300, -1e300, 1e300], [-1e-300, 0.0, 1e300]])
+def test_an_extreme_directional_base_keeps_the_regular_states_finite(algorithm, theta):
+    """Finite but extreme ``base_params`` (messages near 1e302) and full pushes: the step neither raises nor lets a
+    non-finite value reach a regular node."""
+    game, state = started(
+        algorithm=algorithm, action_mode="residual", base_attack="directional", base_params={"theta": theta}
+    )
+    shape = (2, game.n_agents, game.action_rows * game.d_msg)
+    for t, a in enumerate((0.0, 1.0, -1.0)):
+        state, reward, _, _ = step(game, state, np.full(shape, a), rng(t))
+        regular = state.inst.sim.net.regular
+        assert np.isfinite(state.sim.x[regular]).all() and np.isfinite(reward).all()
+
+
 def test_an_untrained_residual_policy_scores_as_its_base():
     """The residual's warm start: an untrained PPO policy over ``stealth`` scores within 10% of ``stealth`` under the
     evaluation protocol (its outputs sit in the dead zone)."""

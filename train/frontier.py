@@ -2,9 +2,9 @@
 
 A sweep over the conditioning kappa (eigenvalues of Q_i in [1, kappa], the ``isotropic`` family) and the step size as a
 fraction of 1/L~, on the ``paper`` graph and Byzantine set of one seed. At each point every attack of the library and
-``box_corner`` (``FOUND``) (and, with ``--learned``, a PPO attacker trained within the budget) runs on every filter, and the stress test's
-verdict (``evaluation.verdict``) is kept: best achieved / R*, best / C, the attack-free floor, the attack effect
-(best - floor) / (C - floor), and which attack won. Writes JSON, a markdown table and a figure.
+``box_corner`` (``FOUND``), and with ``--learned`` a PPO attacker trained within the budget, runs on every filter; the
+stress test's verdict (``evaluation.verdict``) is kept: best achieved / R*, best / C, the attack-free floor, the attack
+effect (best - floor) / (C - floor), and which attack won. Writes JSON, a markdown table and a figure.
 """
 
 from __future__ import annotations

@@ -4,11 +4,12 @@ Per scenario (``paper`` and ``tight`` by default) and algorithm: (1) the theory'
 assumptions hold, (2) every attack of the library and those a search found (``FOUND``), (3) a PPO attacker trained
 within the budget, ``residual`` actions over the strongest attack of (2) that a residual can start from
 (``residual_base``: ``cem`` as its fitted theta; with ``warm_start``, cloned first from the white-box attack,
-``redgraf_env.train.clone.whitebox_overrides``, and trained again without it where it falls below the residual base,
-the gate of ``stress_one``), all evaluated like ``redgraf attack`` (``redgraf_env.evaluation``), and (4) the verdict (``evaluation.verdict``): the strongest attack, its
-tightness achieved / R*, achieved / C, the attack-free floor and the attack effect, and a violation flag when, where
-the assumptions hold, an episode's steady state exceeds R* (or max_i ||x_i - x*|| exceeds 2R*), or, for CWTM and RVO,
-any step breaks the any-time bound or the cap; its trajectory is then saved for inspection.
+``redgraf_env.train.clone.whitebox_overrides``, and trained again without it where it falls below the residual base, the
+gate of ``stress_one``), all evaluated like ``redgraf attack`` (``redgraf_env.evaluation``), and (4) the verdict
+(``evaluation.verdict``): the strongest attack, its tightness achieved / R*, achieved / C, the attack-free floor and the
+attack effect, and a violation flag when, where the assumptions hold, an episode's steady state exceeds R* (or max_i
+||x_i - x*|| exceeds 2R*), or, for CWTM and RVO, any step breaks the any-time bound or the cap; its trajectory is then
+saved for inspection.
 """
 
 from __future__ import annotations
