@@ -226,3 +226,16 @@ def test_wandb_logs_offline_when_installed(tmp_path):
         return
     assert main([*args, "--no-progress"]) == 0
     assert list((tmp_path / "r" / "wandb").glob("offline-run-*/run-*.wandb"))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_tune_search_space_is_valid_config(algo):
+    """Every algorithm's sampled hyperparameters are keys its SB3 class (or our action noise) accepts."""
+    import optuna
+    from redgraf_env.train.train import load_config
+    from redgraf_env.train.tune import _overrides, sample
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(4):
+        params = sample(study.ask(), algo)
+        assert load_config(algo, overrides=_overrides(params))["hyperparams"].items() >= params.items()

@@ -54,8 +54,11 @@ def sample(trial, algo: str) -> dict[str, Any]:
         "tau": trial.suggest_categorical("tau", [0.005, 0.02, 0.05]),
         "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
     }
+    # exploration is how the off-policy learners leave a strong residual base (README, baselines): search its size
     if algo == "td3":
-        params["action_noise_std"] = trial.suggest_categorical("action_noise_std", [0.05, 0.1, 0.2])
+        params["action_noise_std"] = trial.suggest_categorical("action_noise_std", [0.02, 0.05, 0.1, 0.2])
+    if algo == "sac":
+        params["ent_coef"] = trial.suggest_categorical("ent_coef", ["auto", "auto_0.01", "auto_0.001"])
     return params
 
 
