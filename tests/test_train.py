@@ -19,6 +19,7 @@ from redgraf_env.train import stress as stress_module
 from redgraf_env.train.cli import main
 from redgraf_env.train.train import load_config
 
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
@@ -352,3 +353,23 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
         assert (run / "cloned" / "model.zip").is_file()
     assert not (models / "seed-1" / "clone.json").exists() and (models / "seed-1" / "best").is_dir()
     assert sorted(p.name for p in models.iterdir()) == ["seed-0", "seed-1", "seed-1-warm"]
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_zero_actor_init_starts_on_the_residual_base(tmp_path, algo):
+    """``hyperparams.actor_init=zero``: the untrained policy's deterministic action is exactly 0 (the residual base);
+    SB3's own initialisation of the off-policy actors is not; another value is refused, naming the option."""
+    from redgraf_env.train.train import build_env, build_model
+
+    def actions(init: str) -> np.ndarray:
+        overrides = ["n_envs=2", "env.base_attack=stealth", f"hyperparams.actor_init={init}"]
+        config = load_config(algo, overrides=overrides)
+        config.update(algorithm="cwtm", scenario="paper", seed=0, instance_seed=44, timesteps=64)
+        env = build_env(config)
+        return build_model(config, env, tmp_path / init).predict(env.reset(), deterministic=True)[0]
+
+    assert np.array_equal(actions("zero"), np.zeros_like(actions("zero")))
+    if algo != "ppo":  # PPO's action layer starts near zero, the others' do not
+        assert np.abs(actions("sb3")).max() > 0.01
+    with pytest.raises(ConfigurationError, match="actor_init"):
+        load_config(algo, overrides=["hyperparams.actor_init=small"])

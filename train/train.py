@@ -81,6 +81,12 @@ EVAL_KEYS = ("freq", "episodes", "steps", "instances")
 x*||) and keeps the best; on the run's instance, or with ``fresh_instances`` and ``instances: K`` on K instances of the
 training range (``redgraf_env.game.validation_scenarios``)."""
 
+ACTOR_INITS = ("sb3", "zero")
+"""``hyperparams.actor_init``: ``sb3``, SB3's own initialisation (PPO's action layer near zero, SAC's and TD3's
+actors anywhere in the action box); ``zero``, the actor's output layer set to zero, so the untrained policy's
+deterministic action is 0, in ``action_mode: residual`` the base attack itself (residual policy learning starts from
+the base; SAC still explores round it)."""
+
 
 def _check_keys(config: dict, defaults: dict) -> None:
     """Unknown keys, at the top level, under ``eval`` and ``normalize`` and among the SB3 algorithm's arguments, are a
@@ -96,7 +102,8 @@ def _check_keys(config: dict, defaults: dict) -> None:
         "normalize.": (config.get("normalize") or {}, set(inspect.signature(VecNormalize).parameters) - {"venv"}),
         "hyperparams.": (
             config.get("hyperparams") or {},
-            set(inspect.signature(sb3_class(config["algo"])).parameters) - {"policy", "env"} | {"action_noise_std"},
+            set(inspect.signature(sb3_class(config["algo"])).parameters) - {"policy", "env"}
+            | {"action_noise_std", "actor_init"},
         ),
     }
     for prefix, (values, known) in sections.items():
@@ -107,6 +114,9 @@ def _check_keys(config: dict, defaults: dict) -> None:
             raise ConfigurationError(
                 f"unknown configuration keys {[prefix + k for k in unknown]}; valid ones are {sorted(known)}"
             )
+    init = (config.get("hyperparams") or {}).get("actor_init", "sb3")
+    if init not in ACTOR_INITS:
+        raise ConfigurationError(f"hyperparams.actor_init must be one of {ACTOR_INITS}, got {init!r}")
 
 
 def eval_every(timesteps: int) -> str:
@@ -194,17 +204,35 @@ def build_env(config: dict):
     return VecNormalize(VecMonitor(venv), **norm) if norm else VecMonitor(venv)
 
 
+def _zero_output(module) -> None:
+    """Set the last linear layer of ``module`` (an actor's mean or action head) to zero."""
+    import torch
+
+    last = [m for m in module.modules() if isinstance(m, torch.nn.Linear)][-1]
+    torch.nn.init.zeros_(last.weight)
+    torch.nn.init.zeros_(last.bias)
+
+
 def build_model(config: dict, env, tb: Path):
     hyper = dict(config["hyperparams"])
+    init = hyper.pop("actor_init", "sb3")
     if config["algo"] == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 
         std = hyper.pop("action_noise_std", 0.1)
         shape = env.action_space.shape
         hyper["action_noise"] = NormalActionNoise(np.zeros(shape), std * np.ones(shape))
-    return sb3_class(config["algo"])(
+    model = sb3_class(config["algo"])(
         "MlpPolicy", env, seed=config["seed"], tensorboard_log=str(tb), device="cpu", verbose=0, **hyper
     )
+    if init == "zero":
+        if config["algo"] == "ppo":
+            _zero_output(model.policy.action_net)
+        else:
+            _zero_output(model.actor.mu)
+            if config["algo"] == "td3":  # the target actor starts as the actor
+                model.actor_target.load_state_dict(model.actor.state_dict())
+    return model
 
 
 def _base(env):
