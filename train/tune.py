@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 from redgraf_env.train.output import claim_folder, make_console
-from redgraf_env.train.train import eval_every, load_config, train
+from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
@@ -38,10 +38,12 @@ def sample(trial, algo: str) -> dict[str, Any]:
     """The search space: hyperparameters of ``algo`` (SB3 argument names; ``policy_kwargs`` whole)."""
     lr = trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True)
     gamma = trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.999])
+    init = trial.suggest_categorical("actor_init", list(ACTOR_INITS))  # start on the residual base or not
     if algo == "ppo":
         return {
             "learning_rate": lr,
             "gamma": gamma,
+            "actor_init": init,
             "n_steps": trial.suggest_categorical("n_steps", [64, 128, 256]),
             "n_epochs": trial.suggest_categorical("n_epochs", [3, 5, 10]),
             "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.95]),
@@ -51,6 +53,7 @@ def sample(trial, algo: str) -> dict[str, Any]:
     params = {
         "learning_rate": lr,
         "gamma": gamma,
+        "actor_init": init,
         "tau": trial.suggest_categorical("tau", [0.005, 0.02, 0.05]),
         "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
     }
