@@ -312,13 +312,12 @@ def _normal_angles(x: np.ndarray, y: np.ndarray, n: int, p: int, out: np.ndarray
         out[r] = (ny if nx >= 0.0 else den - nx) / den
 
 
-@njit(cache=True, fastmath=True)
-def _min(a: np.ndarray, n: int) -> float:
-    """min(a[:n]) of finite values (fastmath lets the reduction vectorise; the minimum of finite values is exact)."""
-    best = np.inf
-    for r in range(n):
-        best = min(best, a[r])
-    return best
+_LOW = np.int64(0xFFFF)
+_HIGH = ~_LOW
+_NO_CODE = np.int64(0x7FFFFFFFFFFFFFFF)
+"""The sweep's argmin: non-negative doubles order as their bits do, so (bits & _HIGH) | index, minimised as integers,
+gives the index of the smallest (m < 65536). Dropping 16 mantissa bits merges values closer than 2^-36 (3e-11 below
+2.0), far inside _GAP, which then counts them as a tie: the result is the exact argmin wherever the sweep goes on."""
 
 
 @njit(cache=True)
@@ -368,21 +367,23 @@ def _sweep_lines(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
         total += weight[pivot]
     start_pivot, start_total = pivot, total
     ang = np.empty((n, n))  # row p: pseudo-angle of the normal of q_r - q_p, filled when p is first a pivot
+    bits = ahead.view(np.int64)
     half, turned, skip, count = 0, 0.0, -1, 0
     while True:
         row = ang[pivot]
         if not filled[pivot]:
             _normal_angles(x, y, n, pivot, row)
             filled[pivot] = True
+        code = _NO_CODE
         for r in range(n):  # the pseudo-angle ahead of theta of each point's next crossing with the pivot
             g = row[r] - theta
-            g = g + 2.0 if g < 0.0 else g
+            g = g + 2.0 if g < 0.0 else g + 0.0  # (+ 0.0: no -0.0, whose bits would rank first)
             g = 2.0 if r == skip else g  # the pair just crossed crosses again half a turn on
-            ahead[r] = 9.0 if r == pivot else g
-        best = _min(ahead, n)
-        nxt = 0
-        while nxt < n - 1 and ahead[nxt] != best:
-            nxt += 1
+            g = 9.0 if r == pivot else g
+            ahead[r] = g
+            code = min(code, (bits[r] & _HIGH) | r)  # argmin as one integer min, which vectorises
+        nxt = code & _LOW
+        best = ahead[nxt]
         ties = 0
         for r in range(n):
             ties += ahead[r] < best + _GAP
@@ -648,8 +649,8 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
     perpendicular to some q_j - p, so testing the bisector of each arc between consecutive such normals, and its
     opposite (the normals come in opposite pairs), is enough."""
     m = q.shape[0]
-    rows = np.empty((6, m))  # one allocation: the normals (upper half-plane, unit length), their angle, q_j - p, |.|
-    cx, cy, key, dx, dy, size = rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]  # contiguous: loops vectorise
+    rows = np.empty((7, m))  # one allocation: the normals (upper half-plane, unit length), their angle, q_j - p, |.|
+    cx, cy, key, dx, dy, size, kept = rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6]  # contiguous
     for j in range(m):
         dx[j], dy[j] = q[j, 0] - px, q[j, 1] - py
     for j in range(m):  # branch-free, so it vectorises; the points at p are left out below
@@ -659,20 +660,15 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
         length = np.sqrt(nx * nx + ny * ny)  # |q_j - p| <= 2 _FAR: no overflow
         cx[j], cy[j], size[j] = nx / length, ny / length, length
         key[j] = (cy[j] if cx[j] >= 0.0 else abs(cx[j]) + cy[j] - cx[j]) / (abs(cx[j]) + cy[j])
-    order = np.empty(m, dtype=np.int64)
+    order, items = np.empty((2, m), dtype=np.int64)
     k = 0
     for j in range(m):
         if abs(dx[j]) + abs(dy[j]) > tol:  # a point at p lies in every half-plane
-            order[k] = j
+            items[k], kept[k] = j, key[j]
             k += 1
     if k == 0:
         return m >= need
-    for i in range(1, k):  # insertion sort of the normals by angle (a few dozen: faster here than np.argsort)
-        item, j = order[i], i - 1
-        while j >= 0 and key[order[j]] > key[item]:
-            order[j + 1] = order[j]
-            j -= 1
-        order[j + 1] = item
+    _sort_by_rank(items, kept, k, order)
     nearest = np.inf  # the shortest |q_j - p| among the points not at p
     for i in range(k):
         nearest = min(nearest, size[order[i]])
@@ -708,6 +704,17 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
         if plus < need or minus < need:
             return False
     return True
+
+
+@njit(cache=True)
+def _sort_by_rank(items: np.ndarray, keys: np.ndarray, k: int, order: np.ndarray) -> None:
+    """``order[:k]``: ``items[:k]`` sorted by ``keys[:k]``, stably; each item goes to its rank, counted branch-free (a
+    few dozen items: faster here than insertion sort or np.argsort, whose branches mispredict)."""
+    for i in range(k):
+        rank, ki = 0, keys[i]
+        for j in range(k):
+            rank += (keys[j] < ki) | ((keys[j] == ki) & (j < i))
+        order[rank] = items[i]
 
 
 @njit(cache=True)
