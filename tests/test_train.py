@@ -358,18 +358,28 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
 def test_zero_actor_init_starts_on_the_residual_base(tmp_path, algo):
     """``hyperparams.actor_init=zero``: the untrained policy's deterministic action is exactly 0 (the residual base);
-    SB3's own initialisation of the off-policy actors is not; another value is refused, naming the option."""
+    SB3's own initialisation of the off-policy actors is not; ``set_constant`` gives any action in (-1, 1); another
+    init is refused, naming the option."""
+    from redgraf_env.train.clone import set_constant
     from redgraf_env.train.train import build_env, build_model
 
-    def actions(init: str) -> np.ndarray:
+    def actions(init: str, constant: float | None = None) -> np.ndarray:
         overrides = ["n_envs=2", "env.base_attack=stealth", f"hyperparams.actor_init={init}"]
         config = load_config(algo, overrides=overrides)
         config.update(algorithm="cwtm", scenario="paper", seed=0, instance_seed=44, timesteps=64)
         env = build_env(config)
-        return build_model(config, env, tmp_path / init).predict(env.reset(), deterministic=True)[0]
+        model = build_model(config, env, tmp_path / init)
+        if constant is not None:  # ``clone.constant``'s setter, through the tanh of SAC's and TD3's actors
+            set_constant(model, np.full(env.action_space.shape, constant))
+        return model.predict(env.reset(), deterministic=True)[0]
 
     assert np.array_equal(actions("zero"), np.zeros_like(actions("zero")))
-    if algo != "ppo":  # PPO's action layer starts near zero, the others' do not
+    assert np.allclose(actions("sb3", 0.5), 0.5, atol=1e-6)
+    if algo != "ppo":  # PPO's action layer starts near zero, the others' do not; their tanh never reaches 1
+        from redgraf_env.train.clone import check_settings
+
         assert np.abs(actions("sb3")).max() > 0.01
+        with pytest.raises(ConfigurationError, match=r"\(-1, 1\)"):
+            check_settings(load_config(algo, overrides=["clone.constant=1"]))
     with pytest.raises(ConfigurationError, match="actor_init"):
         load_config(algo, overrides=["hyperparams.actor_init=small"])

@@ -10,7 +10,7 @@ This warm-starts a policy from an attack that is no fixed residual base (a searc
 on every run); RL then fine-tunes it, and the evaluation callback, which scores the cloned policy at step 0, keeps the
 best.
 
-``--set clone.constant=A`` (PPO) starts the policy at the constant action A in every coordinate instead, with no
+``--set clone.constant=A`` starts the policy at the constant action A in every coordinate instead, with no
 teacher: e.g. the ``rank`` codec's corner A = 1, each receiver's honest value farthest from x*. ``--set
 clone.run=RUN [--set clone.which=best]`` distils another run's trained attacker (any algorithm, any codec: its
 messages are the teacher's); the run's model is loaded as for ``redgraf evaluate``, so only trusted runs. ``--set
@@ -163,18 +163,25 @@ def check_settings(config: dict) -> None:
     a = float(settings["constant"])
     if not -1.0 <= a <= 1.0:
         raise ConfigurationError(f"clone.constant must be an action in [-1, 1], got {a}")
-    if config["algo"] != "ppo":
-        raise ConfigurationError(f"clone.constant sets PPO's action head; algo is {config['algo']!r}")
+    if config["algo"] != "ppo" and abs(a) == 1.0:
+        raise ConfigurationError(f"clone.constant of {config['algo']} (a tanh-squashed actor) must lie in (-1, 1)")
 
 
-def _set_constant(policy, action) -> None:
-    """The policy's deterministic action becomes ``action`` for every observation: PPO's Gaussian head (``action_net``)
-    gets weights 0 and that bias."""
+def set_constant(model, action) -> None:
+    """The model's deterministic action becomes ``action`` for every observation: the layer that outputs it gets
+    weights 0 and that bias (PPO's Gaussian head ``action_net``; SAC's and TD3's actor mean, squashed by tanh, so
+    the bias is atanh(action), |action| < 1; TD3's target actor is set alike)."""
     import torch
 
+    squashed = hasattr(model, "actor")
+    head = model.actor.mu if squashed else model.policy.action_net
+    last = [m for m in head.modules() if isinstance(m, torch.nn.Linear)][-1]
+    bias = torch.as_tensor(action, dtype=torch.float32)
     with torch.no_grad():
-        policy.action_net.weight.zero_()
-        policy.action_net.bias.copy_(torch.as_tensor(action, dtype=torch.float32))
+        last.weight.zero_()
+        last.bias.copy_(torch.atanh(bias) if squashed else bias)
+    if hasattr(model, "actor_target"):
+        model.actor_target.load_state_dict(model.actor.state_dict())
 
 
 def clone(model, env, config: dict, console: Console) -> dict:
@@ -188,9 +195,9 @@ def clone(model, env, config: dict, console: Console) -> dict:
     if config["mode"] != "shared":
         raise ConfigurationError("clone needs mode=shared (the configs' default): one row per agent")
     game = _base(env).game
-    if settings["constant"] is not None:  # PPO only (``check_settings``)
+    if settings["constant"] is not None:
         a = float(settings["constant"])
-        _set_constant(model.policy, np.full(game.action_size, a))
+        set_constant(model, np.full(game.action_size, a))
         console.print(f"the policy starts at the constant action {a:g} (the head's bias)")
         return {"attack": None, "action": a, "constant": True}
     from redgraf_env.agents import load, make_attack
@@ -222,7 +229,7 @@ def clone(model, env, config: dict, console: Console) -> dict:
     # evaluation may bring: the Gaussian head's weights to 0, its bias to that action (PPO's ``action_net``)
     exact = bool(np.ptp(acts, axis=0).max() <= 1e-6) and hasattr(policy, "action_net")
     if exact:
-        _set_constant(policy, y.mean(0))
+        set_constant(model, y.mean(0))
     policy.set_training_mode(True)
     batch = int(settings["batch_size"])
     for _ in range(0 if exact else int(settings["epochs"])):

@@ -33,7 +33,7 @@ from redgraf_env.agents.policy import PolicyAttack, load_model, load_normalizer,
 from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
 from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
 from redgraf_env.train.clone import check_settings as check_clone
-from redgraf_env.train.clone import clone
+from redgraf_env.train.clone import clone, set_constant
 from redgraf_env.train.output import make_console
 from rich.console import Console
 
@@ -204,15 +204,6 @@ def build_env(config: dict):
     return VecNormalize(VecMonitor(venv), **norm) if norm else VecMonitor(venv)
 
 
-def _zero_output(module) -> None:
-    """Set the last linear layer of ``module`` (an actor's mean or action head) to zero."""
-    import torch
-
-    last = [m for m in module.modules() if isinstance(m, torch.nn.Linear)][-1]
-    torch.nn.init.zeros_(last.weight)
-    torch.nn.init.zeros_(last.bias)
-
-
 def build_model(config: dict, env, tb: Path):
     hyper = dict(config["hyperparams"])
     init = hyper.pop("actor_init", "sb3")
@@ -226,12 +217,7 @@ def build_model(config: dict, env, tb: Path):
         "MlpPolicy", env, seed=config["seed"], tensorboard_log=str(tb), device="cpu", verbose=0, **hyper
     )
     if init == "zero":
-        if config["algo"] == "ppo":
-            _zero_output(model.policy.action_net)
-        else:
-            _zero_output(model.actor.mu)
-            if config["algo"] == "td3":  # the target actor starts as the actor
-                model.actor_target.load_state_dict(model.actor.state_dict())
+        set_constant(model, np.zeros(env.action_space.shape))
     return model
 
 
