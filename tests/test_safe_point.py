@@ -341,6 +341,11 @@ def test_sweep_gives_up_on_ties():
     keys = np.empty(81, np.int64)
     assert sp._sweep_lines(unit_frame(grid, 2), 9, 2, keys) == -1
     assert sp._sweep_lines(np.zeros((4, 2)), 4, 1, keys) == -1
+    # near-ties below the argmin's resolution (2^-36, see _LOW) are ties too: a grid moved by 1e-13
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        near = unit_frame(grid + rng.normal(size=grid.shape) * 1e-13, 2)
+        assert sp._sweep_lines(near, 9, 2, keys) == -1
 
 
 @settings(max_examples=200, deadline=None)
