@@ -709,7 +709,8 @@ def _depth_at_least(q: np.ndarray, px: float, py: float, need: int, tol: float) 
 @njit(cache=True)
 def _sort_by_rank(items: np.ndarray, keys: np.ndarray, k: int, order: np.ndarray) -> None:
     """``order[:k]``: ``items[:k]`` sorted by ``keys[:k]``, stably; each item goes to its rank, counted branch-free (a
-    few dozen items: faster here than insertion sort or np.argsort, whose branches mispredict)."""
+    few dozen items: faster here than insertion sort or np.argsort, whose branches mispredict). No NaN key: its rank
+    would collide with another's (``_depth_at_least``'s keys are finite: unit normals of vectors longer than tol)."""
     for i in range(k):
         rank, ki = 0, keys[i]
         for j in range(k):
