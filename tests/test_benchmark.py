@@ -239,3 +239,19 @@ def test_tune_search_space_is_valid_config(algo):
     for _ in range(4):
         params = sample(study.ask(), algo)
         assert load_config(algo, overrides=_overrides(params))["hyperparams"].items() >= params.items()
+
+
+def test_shipped_tuned_configs_load_for_their_task():
+    """Every YAML in ``train/configs/tuned`` names a registered task and the algorithm of its file name, leaves the
+    task's frozen env options alone, and loads as that algorithm's configuration."""
+    import yaml
+    from redgraf_env.train.train import load_config
+    from redgraf_env.train.tune import TUNED_DIR, tuned_config
+
+    shipped = sorted(TUNED_DIR.glob("*.yaml"))
+    assert len(shipped) >= 20
+    for path in shipped:
+        task, algo = path.stem.rsplit("-", 1)
+        assert tuned_config(task, algo) == path
+        config = load_config(algo, path)
+        assert config["algo"] == algo and "env" not in yaml.safe_load(path.read_text())
