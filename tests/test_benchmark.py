@@ -162,6 +162,17 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
     assert all(f"`{tid}`" in listing for tid in TASKS) and "0.1355 | 0.3672 (stealth)" in listing
 
 
+def test_concurrent_local_runs_give_the_sequential_scores(tmp_path):
+    """``--concurrent 2`` trains the runs in two spawned processes; each run is seeded by its job alone, so the scores
+    are those of one process, bit for bit."""
+    args = ["benchmark", "--tasks", "CWTM-paper", "--algos", "ppo", "--seeds", "0-1", "--timesteps", "256"]
+    results = []
+    for name, extra in (("one", []), ("two", ["--concurrent", "2"])):
+        assert main([*args, *extra, "--out", str(tmp_path / name)]) == 0
+        results.append(json.loads((tmp_path / name / "results.json").read_text())["algos"]["ppo"]["raw"])
+    assert results[0] == results[1]
+
+
 def test_a_run_lost_before_its_first_checkpoint_starts_again(tmp_path):
     """A worker lost mid-run leaves its folder behind: with a checkpoint the retry resumes from it, without one (lost
     before the first) it starts again instead of failing on every retry."""

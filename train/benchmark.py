@@ -213,6 +213,40 @@ def run_job(job: dict) -> dict:
     return score
 
 
+def _one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None:
+    """``run_job`` for every job in ``workers`` fresh processes (spawned: no forked torch or numba state), one torch
+    thread each, with a progress bar. Every job runs even where another fails; the first failure is raised after."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    failures = []
+    context = multiprocessing.get_context("spawn")
+    with (
+        ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context, initializer=_one_thread) as pool,
+        Progress(console=console) as bar,
+    ):
+        total = bar.add_task(f"training, {workers} processes", total=len(jobs))
+        futures = {pool.submit(run_job, job): job for job in jobs}
+        for done in as_completed(futures):
+            job = futures[done]
+            if done.exception() is not None:
+                failures.append((job, done.exception()))
+                console.print(f"[red]{job['task']} {job['algo']} seed {job['seed']} failed: {done.exception()}")
+            bar.advance(total)
+    if failures:
+        job, error = failures[0]
+        raise RuntimeError(
+            f"{len(failures)} of {len(jobs)} runs failed; the first ({job['task']} {job['algo']} seed {job['seed']}):"
+            f" {error}"
+        ) from error
+
+
 def benchmark(
     tasks: list[str],
     algos: list[str],
@@ -225,14 +259,16 @@ def benchmark(
     tuned: bool = False,
     engine: str = "local",
     address: str | None = None,
-    concurrent: int = 2,
+    concurrent: int | None = None,
 ) -> dict:
     """Train every (task, algorithm, seed), score it, and report the IQM and optimality gap of the normalised scores
     with 95% stratified-bootstrap CIs per algorithm, the probability of improvement, performance profiles, a markdown
     table (``report.md``) and the JSON payload (``results.json``, and ``json_path``). ``tuned``: train with the
-    tuned configuration of (task, algo) where ``train/configs/tuned`` has one (``redgraf tune``). ``engine="ray"``
-    trains the runs as Ray Tune trials (``redgraf_env.train.ray_engine.sweep``: ``concurrent`` at a time, on a
-    local Ray or the cluster at ``address``); the scores are then read from the run folders as locally."""
+    tuned configuration of (task, algo) where ``train/configs/tuned`` has one (``redgraf tune``). ``concurrent`` runs
+    train at a time (default: 1 locally, 2 on Ray): locally in that many worker processes (``train_in_processes``),
+    with ``engine="ray"`` as Ray Tune trials (``redgraf_env.train.ray_engine.sweep``) on a local Ray or the cluster at
+    ``address``; the scores are then read from the run folders. Each run is seeded by its job alone, so the scores do
+    not depend on the engine or on ``concurrent``."""
     import torch
 
     from redgraf_env.statistics import aggregate_scores, improvement
@@ -256,13 +292,16 @@ def benchmark(
         for a in algos
         for s in seeds
     ]
+    concurrent = concurrent or (2 if engine == "ray" else 1)
+    todo = [j for j in jobs if not (Path(j["folder"]) / "score.json").exists()]
     if engine == "ray":
         from redgraf_env.train.ray_engine import sweep
 
-        todo = [j for j in jobs if not (Path(j["folder"]) / "score.json").exists()]
         console.print(f"Ray Tune: {len(todo)} of {len(jobs)} runs to train, {concurrent} at a time")
         if todo:
             sweep(todo, run_job, out, address, concurrent)
+    elif concurrent > 1 and len(todo) > 1:
+        train_in_processes(todo, concurrent, console)
     scores = {}
     with Progress(console=console) as bar:
         total = bar.add_task("benchmark", total=len(jobs))

@@ -299,7 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bmk.add_argument("--engine", choices=["local", "ray"], default="local", help="ray: the runs as Ray Tune trials")
     bmk.add_argument("--address", default=None, help="with --engine ray: a Ray cluster to join (default: a local Ray)")
-    bmk.add_argument("--concurrent", type=_count(1), default=2, help="with --engine ray: trials at a time")
+    bmk.add_argument(
+        "--concurrent", type=_count(1), default=None, help="runs trained at a time (default 1; --engine ray: 2 trials)"
+    )
     bmk.add_argument("--tuned", action="store_true", help="use train/configs/tuned/<task>-<algo>.yaml where it exists")
     bmk.add_argument("--no-whitebox", action="store_true", help="with --calibrate: leave the white-box attack out")
     bmk.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
