@@ -212,6 +212,8 @@ def test_tune_two_workers_share_a_study(tmp_path):
     assert sorted(p.name for p in out.glob("trial-*")) == ["trial-0", "trial-1"]
     tuned = yaml.safe_load((out / "tuned.yaml").read_text())
     assert "env" not in tuned and load_config("ppo", out / "tuned.yaml")["hyperparams"] == tuned["hyperparams"]
+    first = yaml.safe_load((out / "trial-0" / "config.yaml").read_text())["hyperparams"]
+    assert first.items() >= load_config("ppo")["hyperparams"].items()  # trial 0: the untuned configuration
     with pytest.raises(SystemExit, match="another run or study"):
         main([*args[:-2], "--storage", f"sqlite:///{tmp_path / 'other.db'}"])
 
@@ -241,15 +243,19 @@ def test_wandb_logs_offline_when_installed(tmp_path):
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
 def test_tune_search_space_is_valid_config(algo):
-    """Every algorithm's sampled hyperparameters are keys its SB3 class (or our action noise) accepts."""
+    """Every algorithm's sampled hyperparameters are keys its SB3 class (or our action noise) accepts, and its
+    default configuration is a point of the search space (every study's first trial)."""
     import optuna
     from redgraf_env.train.train import load_config
-    from redgraf_env.train.tune import _overrides, sample
+    from redgraf_env.train.tune import _overrides, default_params, sample
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(4):
         params = sample(study.ask(), algo)
         assert load_config(algo, overrides=_overrides(params))["hyperparams"].items() >= params.items()
+    point = sample(optuna.trial.FixedTrial(default_params(algo)), algo)
+    defaults = load_config(algo, overrides=_overrides(point))["hyperparams"]
+    assert defaults.items() >= load_config(algo)["hyperparams"].items()  # the untuned config is a point of the space
 
 
 def test_shipped_tuned_configs_load_for_their_task():

@@ -7,7 +7,8 @@ untrained policy, which the residual actions make as strong as their base attack
 fall below the median of earlier trials at the same step. Several workers share a study through ``--storage``
 (``sqlite:///F``): start the same command in several shells. The best trial's hyperparameters, merged over the
 algorithm's defaults, are written as a YAML config (``redgraf train --config``; ``redgraf benchmark --tuned`` reads
-``train/configs/tuned/<task>-<algo>.yaml``).
+``train/configs/tuned/<task>-<algo>.yaml``). The first trial of a study is the algorithm's default configuration, so
+the tuned one is never worse than it on the study's objective.
 """
 
 from __future__ import annotations
@@ -65,6 +66,40 @@ def sample(trial, algo: str) -> dict[str, Any]:
     return params
 
 
+_SB3_DEFAULTS = {"actor_init": "sb3", "ent_coef": "auto"}
+"""Searched hyperparameters that the default configs leave to SB3 (or to ``redgraf train``), with their values."""
+
+
+class _Defaults:
+    """A stand-in for an Optuna trial that answers each of ``sample``'s suggestions with the algorithm's default
+    configuration (``train/configs/<algo>.yaml``), so that the untuned configuration is a trial of every study."""
+
+    def __init__(self, algo: str) -> None:
+        self.hyper = load_config(algo)["hyperparams"]
+        self.params: dict[str, Any] = {}
+
+    def _answer(self, name: str, inside: bool) -> Any:
+        value = self.params[name] = self.hyper.get(name, self.hyper.get("policy_kwargs", {}).get(name))
+        if value is None:
+            value = self.params[name] = _SB3_DEFAULTS[name]
+        if not inside(value):
+            raise ConfigurationError(f"the default {name} = {value!r} lies outside redgraf tune's search space")
+        return value
+
+    def suggest_float(self, name: str, low: float, high: float, log: bool = False) -> float:
+        return self._answer(name, lambda v: low <= v <= high)
+
+    def suggest_categorical(self, name: str, choices: list) -> Any:
+        return self._answer(name, lambda v: v in choices)
+
+
+def default_params(algo: str) -> dict[str, Any]:
+    """The default configuration of ``algo`` as a point of the search space (Optuna parameter names)."""
+    defaults = _Defaults(algo)
+    sample(defaults, algo)
+    return defaults.params
+
+
 def _overrides(params: dict[str, Any]) -> list[str]:
     """``key=value`` overrides of the hyperparameters (JSON values, which the YAML reader parses)."""
     return [f"hyperparams.{k}={json.dumps(v)}" for k, v in params.items()]
@@ -105,6 +140,8 @@ def tune(
         sampler=optuna.samplers.TPESampler(seed=seed),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=1),
     )
+
+    study.enqueue_trial(default_params(algo), skip_if_exists=True)  # trial 0: the untuned configuration
 
     def objective(trial) -> float:
         params = sample(trial, algo)
