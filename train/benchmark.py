@@ -221,7 +221,8 @@ def _one_thread() -> None:
 
 def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None:
     """``run_job`` for every job in ``workers`` fresh processes (spawned: no forked torch or numba state), one torch
-    thread each, with a progress bar. Every job runs even where another fails; the first failure is raised after."""
+    thread each, with a progress bar. Every job runs even where another fails; the first failure is raised after. An
+    interrupted benchmark leaves resumable run folders."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -233,12 +234,16 @@ def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None
     ):
         total = bar.add_task(f"training, {workers} processes", total=len(jobs))
         futures = {pool.submit(run_job, job): job for job in jobs}
-        for done in as_completed(futures):
-            job = futures[done]
-            if done.exception() is not None:
-                failures.append((job, done.exception()))
-                console.print(f"[red]{job['task']} {job['algo']} seed {job['seed']} failed: {done.exception()}")
-            bar.advance(total)
+        try:
+            for done in as_completed(futures):
+                job = futures[done]
+                if done.exception() is not None:
+                    failures.append((job, done.exception()))
+                    console.print(f"[red]{job['task']} {job['algo']} seed {job['seed']} failed: {done.exception()}")
+                bar.advance(total)
+        except KeyboardInterrupt:  # the workers, in the same process group, stop too; the runs resume on a re-run
+            pool.shutdown(cancel_futures=True)
+            raise
     if failures:
         job, error = failures[0]
         raise RuntimeError(
