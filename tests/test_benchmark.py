@@ -173,6 +173,17 @@ def test_concurrent_local_runs_give_the_sequential_scores(tmp_path):
     assert results[0] == results[1]
 
 
+def test_concurrent_runs_report_every_failure_after_the_rest(tmp_path):
+    from redgraf_env.train.benchmark import train_in_processes
+    from redgraf_env.train.output import make_console
+
+    jobs = [
+        {"task": "nope", "algo": "ppo", "seed": s, "timesteps": 256, "folder": str(tmp_path / str(s))} for s in (0, 1)
+    ]
+    with pytest.raises(RuntimeError, match="2 of 2 runs failed"):
+        train_in_processes(jobs, 2, make_console())
+
+
 def test_a_run_lost_before_its_first_checkpoint_starts_again(tmp_path):
     """A worker lost mid-run leaves its folder behind: with a checkpoint the retry resumes from it, without one (lost
     before the first) it starts again instead of failing on every retry."""
