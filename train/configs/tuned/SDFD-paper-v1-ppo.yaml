@@ -1,4 +1,4 @@
-# Tuned by `redgraf tune --task SDFD-paper-v1 --algo ppo`: study SDFD-paper-v1-ppo, 8 complete trials of 20,000 steps; best trial 2, last callback evaluation 0.4636.
+# Tuned by `redgraf tune --task SDFD-paper-v1 --algo ppo`: study SDFD-paper-v1-ppo, 6 complete trials of 200,000 steps; best trial 4, last callback evaluation 0.3872.
 # No env section: the task freezes it (use with `redgraf train --task` or `redgraf benchmark --tuned`).
 algo: ppo
 n_envs: 16
@@ -9,12 +9,12 @@ normalize:
   clip_obs: 10.0
   gamma: 0.99
 hyperparams:
-  learning_rate: 0.000167568138614885
+  learning_rate: 2.0794053992139293e-05
   n_steps: 128
   batch_size: 256
-  n_epochs: 5
+  n_epochs: 10
   gamma: 0.99
-  gae_lambda: 0.95
+  gae_lambda: 0.9
   ent_coef: 0.0
   clip_range: 0.3
   use_sde: true
@@ -23,7 +23,8 @@ hyperparams:
     net_arch:
     - 64
     - 64
-    log_std_init: -2.74488797312993
+    log_std_init: -2.70318070261439
+  actor_init: zero
 eval:
   freq: 10000
   episodes: 4
