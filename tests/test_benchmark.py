@@ -142,6 +142,7 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
                 score["normalized"], (raw - ref["random"]) / (ref["reference"] - ref["random"])
             )
     assert set(payload["probability_of_improvement"]) == {"ppo,td3", "td3,ppo"}
+    assert payload["provenance"]["packages"]["numpy"] == np.__version__
     assert {p.name for p in out.iterdir()} >= {
         "report.md",
         "results.json",

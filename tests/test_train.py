@@ -86,6 +86,8 @@ def test_resume_after_sigkill(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["timesteps"] >= 8192
     assert summary["resumed_from"] == int(ckpt.name.split("-")[1])
+    versions = summary["provenance"]["packages"]  # what bit-reproducibility holds for
+    assert versions["torch"] == torch.__version__ and versions["stable_baselines3"] and summary["provenance"]["cpu"]
     assert killed_at - summary["resumed_from"] <= freq + 1024  # at most one interval (and one rollout) lost
     # resume = uninterrupted: the same seed without the kill ends with the very same weights
     whole = tmp_path / "whole"

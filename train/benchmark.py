@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import datetime
 import json
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 from redgraf_env.agents import ATTACKS
-from redgraf_env.train.output import claim_folder, make_console, write_json
+from redgraf_env.train.output import claim_folder, commit, make_console, provenance, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -25,17 +24,6 @@ from redgraf_env.plotting import save_figure
 from redgraf_env.tasks import TASKS, get_task
 
 PACKAGE_REFERENCE = Path(__file__).resolve().parents[1] / "redgraf_env" / "data" / bm.REFERENCE_FILE
-
-
-def _commit() -> str:
-    """The source tree's git commit, "+dirty" when it has uncommitted changes ("unknown" outside a checkout)."""
-    root = Path(__file__).resolve().parents[1]
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "-uno"], cwd=root, capture_output=True, text=True)
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def calibrate(
@@ -55,7 +43,7 @@ def calibrate(
             row = bar.add_task(tid, total=steps)
             start = time.perf_counter()
             entry = bm.calibrate_task(task, attacks, progress=lambda n, row=row: bar.advance(row, n))
-            entries[tid] = {**entry, "commit": _commit(), "seconds": round(time.perf_counter() - start, 1)}
+            entries[tid] = {**entry, "commit": commit(), "seconds": round(time.perf_counter() - start, 1)}
             bar.remove_task(row)
             bar.advance(overall)
             figures = entry["attacks"]
@@ -75,7 +63,7 @@ def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
     """The reference file with ``entries`` (registered tasks only, in registry order), written atomically."""
     payload = {
         "format_version": bm.FORMAT_VERSION,
-        "commit": _commit(),
+        "commit": commit(),
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "protocol": "redgraf_env.benchmark: steady max_i ||x_i - x*|| (mean of the last 10% of steps), mean over "
         "each task's episodes, test instances and evaluation seeds",
@@ -327,7 +315,8 @@ def benchmark(
         "seeds": seeds,
         "timesteps": timesteps,
         "tuned": tuned,
-        "commit": _commit(),
+        "commit": commit(),
+        "provenance": provenance(),
         "reference_commit": reference["commit"],
     }
     atomic_write(out / "results.json", to_json(payload))

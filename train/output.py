@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import platform
+import subprocess
+from importlib import metadata
 from pathlib import Path
 
 from rich.console import Console
@@ -42,3 +45,49 @@ def claim_folder(out: Path, manifest_file: str, manifest: dict, what: str, overw
             raise ConfigurationError(f"{out} holds {held}: give a fresh --out{hint}")
         shutil.rmtree(out)
     atomic_write(path, to_json(manifest))
+
+
+PACKAGES = ("numpy", "scipy", "numba", "torch", "stable_baselines3", "gymnasium", "pettingzoo", "optuna")
+"""The packages whose version can move a trained run's numbers (recorded by ``provenance``)."""
+
+
+def commit() -> str:
+    """The source tree's git commit, "+dirty" when it has uncommitted changes ("unknown" outside a checkout)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "-uno"], cwd=root, capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
+def _cpu() -> str:
+    """The CPU's model name and its widest vector extension (numpy's and torch's kernels dispatch on it)."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor() or platform.machine()
+    fields = dict(line.split(":", 1) for line in info.splitlines() if ":" in line)
+    flags = fields.get("flags\t\t", fields.get("flags", "")).split()
+    widest = next((f for f in ("avx512f", "avx2", "avx", "sse4_2") if f in flags), "")
+    return " ".join(v for v in (fields.get("model name\t", "").strip(), widest) if v) or platform.machine()
+
+
+def provenance() -> dict:
+    """What a trained run's numbers depend on besides its seed: the commit, Python, the packages of ``PACKAGES``, the
+    platform and the CPU. Training is bit-reproducible for a fixed provenance; a package release or another CPU (other
+    vector kernels in numpy and torch) changes the last bits, which RL training can amplify into another policy."""
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "commit": commit(),
+        "python": platform.python_version(),
+        "packages": versions,
+        "platform": platform.platform(),
+        "cpu": _cpu(),
+    }

@@ -34,7 +34,7 @@ from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
 from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
 from redgraf_env.train.clone import check_settings as check_clone
 from redgraf_env.train.clone import clone, set_constant
-from redgraf_env.train.output import make_console
+from redgraf_env.train.output import make_console, provenance
 from rich.console import Console
 
 from redgraf_env.envs import make_vec_env
@@ -646,6 +646,7 @@ def train(
         "resumed_from": start,
         "best_max_dist": callback.best,
         "config": config,
+        "provenance": provenance(),
     }
     atomic_write(out / "summary.json", to_json(summary))
     done = model.num_timesteps - start
