@@ -230,6 +230,16 @@ def test_tune_two_workers_share_a_study(tmp_path):
         main([*args[:-2], "--storage", f"sqlite:///{tmp_path / 'other.db'}"])
 
 
+def test_tune_pruners():
+    import optuna
+    from redgraf_env.train.tune import _pruner
+
+    assert isinstance(_pruner("median"), optuna.pruners.MedianPruner)
+    assert isinstance(_pruner("none"), optuna.pruners.NopPruner)
+    with pytest.raises(ConfigurationError, match="unknown pruner"):
+        _pruner("hyperband")
+
+
 def test_ray_engines_explain_a_missing_extra():
     import importlib.util
 

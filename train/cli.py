@@ -276,6 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     tun.add_argument("--seed", type=_count(0), default=0, help="sampler and training seed")
     tun.add_argument("--out", type=Path, default=Path("runs/tune"), help="folder of the trials' runs")
     tun.add_argument("--write", type=Path, default=None, help="the tuned YAML (default OUT/tuned.yaml)")
+    tun.add_argument("--pruner", choices=["median", "none"], default="median", help="none: every trial runs to its end")
 
     tas = sub.add_parser("tasks", help="the benchmark's registered tasks: sizes, horizon, reference figures")
     tas.add_argument("--json", type=Path, default=None, dest="json_path")
@@ -492,6 +493,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.study_name,
                 args.seed,
                 args.write,
+                pruner=args.pruner,
             )
         elif args.command == "tasks":
             from redgraf_env.train.benchmark import tasks_table

@@ -3,8 +3,8 @@
 Each trial trains ``redgraf train --task`` with the sampled hyperparameters (TPE sampler, seeded) and is scored by
 its training callback's last evaluation (steady max_i ||x_i - x*|| on the task's training instance, never on its test
 instances, so the tuned figure stays out of the benchmark's score; the last, not the best: the best includes the
-untrained policy, which the residual actions make as strong as their base attack); a median pruner stops trials whose evaluations
-fall below the median of earlier trials at the same step. Several workers share a study through ``--storage``
+untrained policy, which the residual actions make as strong as their base attack); a median pruner stops trials whose
+evaluations fall below the median of earlier trials at the same step (``--pruner none``: every trial runs to its end). Several workers share a study through ``--storage``
 (``sqlite:///F``): start the same command in several shells. The best trial's hyperparameters, merged over the
 algorithm's defaults, are written as a YAML config (``redgraf train --config``; ``redgraf benchmark --tuned`` reads
 ``train/configs/tuned/<task>-<algo>.yaml``). The first trial of a study is the algorithm's default configuration, so
@@ -27,6 +27,7 @@ from redgraf_env.io import atomic_write
 from redgraf_env.tasks import get_task
 
 TUNED_DIR = Path(__file__).resolve().parent / "configs" / "tuned"
+PRUNERS = ("median", "none")
 MANIFEST = "tune.json"
 
 
@@ -105,6 +106,18 @@ def _overrides(params: dict[str, Any]) -> list[str]:
     return [f"hyperparams.{k}={json.dumps(v)}" for k, v in params.items()]
 
 
+def _pruner(name: str):
+    """``median``: stop a trial whose evaluation falls below the median of earlier trials' at that step (after three
+    trials and the first evaluation); ``none``: never stop one."""
+    import optuna
+
+    if name == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=1)
+    if name == "none":
+        return optuna.pruners.NopPruner()
+    raise ConfigurationError(f"unknown pruner {name!r}; choose one of {PRUNERS}")
+
+
 def tune(
     task: str,
     algo: str = "ppo",
@@ -116,9 +129,12 @@ def tune(
     seed: int = 0,
     write: Path | None = None,
     console: Console | None = None,
+    pruner: str = "median",
 ) -> dict:
     """Run ``trials`` trials of the study (module docstring) and write the best configuration to ``write`` (default
-    ``out/tuned.yaml``); returns {"best_value", "best_params", "trials", "config"}."""
+    ``out/tuned.yaml``); returns {"best_value", "best_params", "trials", "config"}. ``pruner="none"`` runs every trial
+    to its end (the median pruner stops trials below the others mid-run, which this last-evaluation objective can
+    punish: a trial on its base early may end above those that learned and fell back)."""
     import optuna
     import torch
 
@@ -138,7 +154,7 @@ def tune(
         load_if_exists=True,
         direction="maximize",
         sampler=optuna.samplers.TPESampler(seed=seed),
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=1),
+        pruner=_pruner(pruner),
     )
 
     study.enqueue_trial(default_params(algo), skip_if_exists=True)  # trial 0: the untuned configuration
