@@ -68,10 +68,12 @@ def _cpu() -> str:
         info = Path("/proc/cpuinfo").read_text()
     except OSError:
         return platform.processor() or platform.machine()
-    fields = dict(line.split(":", 1) for line in info.splitlines() if ":" in line)
-    flags = fields.get("flags\t\t", fields.get("flags", "")).split()
+    fields = {
+        key.strip(): value.strip() for key, value in (line.split(":", 1) for line in info.splitlines() if ":" in line)
+    }
+    flags = fields.get("flags", "").split()
     widest = next((f for f in ("avx512f", "avx2", "avx", "sse4_2") if f in flags), "")
-    return " ".join(v for v in (fields.get("model name\t", "").strip(), widest) if v) or platform.machine()
+    return " ".join(v for v in (fields.get("model name", ""), widest) if v) or platform.machine()
 
 
 def provenance() -> dict:

@@ -4,16 +4,17 @@ Each trial trains ``redgraf train --task`` with the sampled hyperparameters (TPE
 its training callback's last evaluation (steady max_i ||x_i - x*|| on the task's training instance, never on its test
 instances, so the tuned figure stays out of the benchmark's score; the last, not the best: the best includes the
 untrained policy, which the residual actions make as strong as their base attack); a median pruner stops trials whose
-evaluations fall below the median of earlier trials at the same step (``--pruner none``: every trial runs to its end). Several workers share a study through ``--storage``
-(``sqlite:///F``): start the same command in several shells. The best trial's hyperparameters, merged over the
-algorithm's defaults, are written as a YAML config (``redgraf train --config``; ``redgraf benchmark --tuned`` reads
-``train/configs/tuned/<task>-<algo>.yaml``). The first trial of a study is the algorithm's default configuration, so
+evaluations fall below the median of earlier trials at the same step (``--pruner none``: every trial runs to its
+end). Several workers share a study through ``--storage`` (``sqlite:///F``): start the same command in several
+shells. The best trial's hyperparameters, merged over the algorithm's defaults, are written as a YAML config
+(``redgraf train --config``; ``redgraf benchmark --tuned`` reads ``train/configs/tuned/<task>-<algo>.yaml``). The first trial of a study is the algorithm's default configuration, so
 the tuned one is never worse than it on the study's objective.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -79,12 +80,11 @@ class _Defaults:
         self.hyper = load_config(algo)["hyperparams"]
         self.params: dict[str, Any] = {}
 
-    def _answer(self, name: str, inside: bool) -> Any:
-        value = self.params[name] = self.hyper.get(name, self.hyper.get("policy_kwargs", {}).get(name))
-        if value is None:
-            value = self.params[name] = _SB3_DEFAULTS[name]
-        if not inside(value):
+    def _answer(self, name: str, inside: Callable[[Any], bool]) -> Any:
+        value = self.hyper.get(name, self.hyper.get("policy_kwargs", {}).get(name, _SB3_DEFAULTS.get(name)))
+        if value is None or not inside(value):
             raise ConfigurationError(f"the default {name} = {value!r} lies outside redgraf tune's search space")
+        self.params[name] = value
         return value
 
     def suggest_float(self, name: str, low: float, high: float, log: bool = False) -> float:
