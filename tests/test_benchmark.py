@@ -201,18 +201,20 @@ def test_a_run_lost_before_its_first_checkpoint_starts_again(tmp_path):
 
 
 def test_tune_two_workers_share_a_study(tmp_path):
-    """Two workers on one stored study: trial folders never collide, the best trial's hyperparameters are written
-    as a config ``redgraf train --config`` reads, and another study's folder is refused."""
+    """Two workers on one stored study: trial folders never collide, the second does not repeat the first's
+    suggestions, the best trial's hyperparameters are written as a config ``redgraf train --config`` reads, and
+    another study's folder is refused."""
     import yaml
     from redgraf_env.train.train import load_config
+
+    def hyperparams(trial: str) -> dict:
+        return yaml.safe_load((out / trial / "config.yaml").read_text())["hyperparams"]
 
     out, db = tmp_path / "tune", f"sqlite:///{tmp_path / 'tune.db'}"
     args = [
         "tune",
         "--task",
         "CWTM-paper-v1",
-        "--trials",
-        "1",
         "--timesteps",
         "256",
         "--out",
@@ -220,14 +222,14 @@ def test_tune_two_workers_share_a_study(tmp_path):
         "--storage",
         db,
     ]
-    assert main(args) == 0 and main(args) == 0
-    assert sorted(p.name for p in out.glob("trial-*")) == ["trial-0", "trial-1"]
+    assert main([*args, "--trials", "2"]) == 0 and main([*args, "--trials", "1"]) == 0
+    assert sorted(p.name for p in out.glob("trial-*")) == ["trial-0", "trial-1", "trial-2"]
     tuned = yaml.safe_load((out / "tuned.yaml").read_text())
     assert "env" not in tuned and load_config("ppo", out / "tuned.yaml")["hyperparams"] == tuned["hyperparams"]
-    first = yaml.safe_load((out / "trial-0" / "config.yaml").read_text())["hyperparams"]
-    assert first.items() >= load_config("ppo")["hyperparams"].items()  # trial 0: the untuned configuration
+    assert hyperparams("trial-0").items() >= load_config("ppo")["hyperparams"].items()  # the untuned configuration
+    assert hyperparams("trial-2") != hyperparams("trial-1")  # the second worker's first draw is not the first's
     with pytest.raises(SystemExit, match="another run or study"):
-        main([*args[:-2], "--storage", f"sqlite:///{tmp_path / 'other.db'}"])
+        main([*args[:-2], "--storage", f"sqlite:///{tmp_path / 'other.db'}", "--trials", "1"])
 
 
 def test_tune_pruners():

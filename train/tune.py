@@ -6,7 +6,9 @@ instances, so the tuned figure stays out of the benchmark's score; the last, not
 untrained policy, which the residual actions make as strong as their base attack); a median pruner stops trials whose
 evaluations fall below the median of earlier trials at the same step (``--pruner none``: every trial runs to its
 end). Several workers share a study through ``--storage`` (``sqlite:///F``): start the same command in several
-shells. The best trial's hyperparameters, merged over the algorithm's defaults, are written as a YAML config
+shells; each worker seeds its sampler from ``--seed`` and the number of trials the study holds when it joins
+(``sampler_seed``), so a worker that joins or resumes a study does not repeat the suggestions of the one before it.
+The best trial's hyperparameters, merged over the algorithm's defaults, are written as a YAML config
 (``redgraf train --config``; ``redgraf benchmark --tuned`` reads ``train/configs/tuned/<task>-<algo>.yaml``). The first trial of a study is the algorithm's default configuration, so
 the tuned one is never worse than it on the study's objective.
 """
@@ -18,6 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from redgraf_env.train.output import claim_folder, make_console
 from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
@@ -118,6 +121,25 @@ def _pruner(name: str):
     raise ConfigurationError(f"unknown pruner {name!r}; choose one of {PRUNERS}")
 
 
+def sampler_seed(seed: int, trials_so_far: int) -> int:
+    """The TPE sampler's seed for a worker joining a study that holds ``trials_so_far`` trials: ``seed`` for a new
+    study (its suggestions are those of a single-worker run), else one derived from both (a seeded sampler restarts
+    its draws, so reusing ``seed`` would repeat the first worker's trials)."""
+    if trials_so_far == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, trials_so_far]).generate_state(1)[0])
+
+
+def _trials_so_far(storage: str | None, study_name: str) -> int:
+    """How many trials the stored study holds (0 when there is none, or no storage)."""
+    import optuna
+
+    if storage is None:
+        return 0
+    summaries = optuna.get_all_study_summaries(storage, include_best_trial=False)
+    return next((s.n_trials for s in summaries if s.study_name == study_name), 0)
+
+
 def tune(
     task: str,
     algo: str = "ppo",
@@ -153,7 +175,7 @@ def tune(
         storage=storage,
         load_if_exists=True,
         direction="maximize",
-        sampler=optuna.samplers.TPESampler(seed=seed),
+        sampler=optuna.samplers.TPESampler(seed=sampler_seed(seed, _trials_so_far(storage, study_name))),
         pruner=_pruner(pruner),
     )
 
