@@ -7,6 +7,7 @@ import json
 import math
 import re
 from dataclasses import replace
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -296,3 +297,28 @@ def test_shipped_tuned_configs_load_for_their_task():
         assert tuned_config(task, algo) == path
         config = load_config(algo, path)
         assert config["algo"] == algo and "env" not in yaml.safe_load(path.read_text())
+
+
+def test_study_table_reports_default_best_and_every_trial(tmp_path):
+    """``scripts/study_table.py``: trial 0's value, the best complete trial, and every trial in order with pruned
+    ones marked at their last report and failed ones as ``f``."""
+    import sys
+
+    import optuna
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    from study_table import row
+
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = optuna.create_study(study_name="T-v1-ppo", storage=storage, direction="maximize")
+    for value, state in ((0.25, "complete"), (0.5, "complete"), (0.125, "pruned"), (None, "fail")):
+        trial = study.ask({"learning_rate": optuna.distributions.FloatDistribution(1e-5, 1e-3, log=True)})
+        if state == "complete":
+            study.tell(trial, value)
+        elif state == "pruned":
+            trial.report(value, 1000)
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+        else:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+    lr = study.trials[1].params["learning_rate"]
+    assert row(storage) == f"| T-v1-ppo | 0.25 | 0.5 (1, {lr:.1e}, None) | 0.25, 0.5, 0.125p, f |"
