@@ -23,7 +23,10 @@ def _value(trial: optuna.trial.FrozenTrial) -> str:
 
 
 def row(storage: str) -> str:
-    (summary,) = optuna.get_all_study_summaries(storage, include_best_trial=False)
+    summaries = optuna.get_all_study_summaries(storage, include_best_trial=False)
+    if len(summaries) != 1:
+        raise SystemExit(f"{storage} holds {len(summaries)} studies; a row reads one study per file")
+    (summary,) = summaries
     study = optuna.load_study(study_name=summary.study_name, storage=storage)
     trials = sorted(study.trials, key=lambda t: t.number)
     best = study.best_trial

@@ -322,3 +322,6 @@ def test_study_table_reports_default_best_and_every_trial(tmp_path):
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
     lr = study.trials[1].params["learning_rate"]
     assert row(storage) == f"| T-v1-ppo | 0.25 | 0.5 (1, {lr:.1e}, None) | 0.25, 0.5, 0.125p, f |"
+    optuna.create_study(study_name="other", storage=storage)
+    with pytest.raises(SystemExit, match="holds 2 studies"):
+        row(storage)
