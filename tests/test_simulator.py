@@ -1,3 +1,4 @@
+import importlib.metadata
 import json
 
 import numpy as np
@@ -127,9 +128,11 @@ def test_reproduce_cli_json_and_trace(tmp_path):
 def test_bench_cli_json(tmp_path):
     out = tmp_path / "b.json"
     assert main(["bench", "--algorithms", "cwtm", "--batch", "1,4", "--repeats", "1", "--json", str(out)]) == 0
-    rows = json.loads(out.read_text())["results"]
+    payload = json.loads(out.read_text())
+    rows = payload["results"]
     assert [(r["algorithm"], r["batch"]) for r in rows] == [("cwtm", 1), ("cwtm", 4)]
     assert all(r["env_steps_per_s"] > 0 for r in rows)
+    assert payload["provenance"]["packages"]["numba"] == importlib.metadata.version("numba")  # speed depends on it
 
 
 def test_rvo_reports_fallbacks_and_checks_in_degree():

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from redgraf_env.train import baseline
-from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.output import make_console, provenance, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -120,7 +120,7 @@ def bench(
                 )
                 progress.advance(task)
     console.print(table)
-    payload = {"weights": weights, "repeats": repeats, "results": rows}
+    payload = {"weights": weights, "repeats": repeats, "results": rows, "provenance": provenance()}
     write_json(json_path, payload, console)
     return payload
 
@@ -205,6 +205,7 @@ def bench_env(
         "env": rows,
         "vec_over_simulator": ratio,
         "ppo": {"native": native, "supersuit": supersuit},
+        "provenance": provenance(),
     }
     table = Table(title=f"Environment throughput, {algorithm} on paper (env-steps/s; PPO: agent-steps/s, 64 networks)")
     for col in ("view", "n_envs", "steps/s", "simulator steps/s", "vec / simulator"):

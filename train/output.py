@@ -77,8 +77,8 @@ def _cpu() -> str:
 
 
 def provenance() -> dict:
-    """What a trained run's numbers depend on besides its seed: the commit, Python, the packages of ``PACKAGES``, the
-    platform and the CPU. Training is bit-reproducible for a fixed provenance; a package release or another CPU (other
+    """What a trained run's numbers (and a ``redgraf bench`` speed) depend on besides its seed: the commit, Python,
+    the packages of ``PACKAGES``, the platform and the CPU. Training is bit-reproducible for a fixed provenance; a package release or another CPU (other
     vector kernels in numpy and torch) changes the last bits, which RL training can amplify into another policy."""
     versions = {}
     for name in PACKAGES:
