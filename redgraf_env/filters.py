@@ -49,17 +49,17 @@ def order_stats(block: np.ndarray, m: int, size: int, k: int, lower: bool, lo: n
         for b in range(size):  # level 0 reads the value itself, deeper levels what the level above passed on
             v = block[j, b]
             s = large[0, b]
-            large[0, b], carry_large[b] = max(s, v), min(s, v)
+            large[0, b], carry_large[b] = np.fmax(s, v), np.fmin(s, v)
             if lower:
                 s = small[0, b]
-                small[0, b], carry_small[b] = min(s, v), max(s, v)
+                small[0, b], carry_small[b] = np.fmin(s, v), np.fmax(s, v)
         for a in range(1, k):
             for b in range(size):
                 s, c = large[a, b], carry_large[b]
-                large[a, b], carry_large[b] = max(s, c), min(s, c)
+                large[a, b], carry_large[b] = np.fmax(s, c), np.fmin(s, c)
                 if lower:
                     s, c = small[a, b], carry_small[b]
-                    small[a, b], carry_small[b] = min(s, c), max(s, c)
+                    small[a, b], carry_small[b] = np.fmin(s, c), np.fmax(s, c)
     for b in range(size):
         hi[b] = large[k - 1, b]
         if lower:
@@ -210,7 +210,7 @@ def cw_average(Vcw: np.ndarray, X: np.ndarray, w: Weights = None) -> np.ndarray:
     return _average(Vcw, X, w)
 
 
-_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _MIX1, _MIX2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
 LOW32 = np.uint64(0xFFFFFFFF)
 
@@ -227,19 +227,44 @@ def random_weights(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarr
 
 
 @njit(cache=True)
-def splitmix(key: np.uint64, c: np.uint64) -> np.uint64:
-    """Output c of SplitMix64 (Steele, Lea and Flood 2014) seeded with ``key``: a counter-based generator, any output
-    computed from (key, c) alone."""
-    z = key + (c + np.uint64(1)) * _GAMMA
+def weyl(key: np.uint64, c: np.uint64) -> np.uint64:
+    """SplitMix64's state before output c: key + (c + 1) gamma (mod 2^64), so output c + h's is weyl(key, c) + h gamma."""
+    return key + (c + np.uint64(1)) * GAMMA
+
+
+@njit(cache=True)
+def mix(z: np.uint64) -> np.uint64:
+    """SplitMix64's output function of the state z."""
     z = (z ^ (z >> np.uint64(30))) * _MIX1
     z = (z ^ (z >> np.uint64(27))) * _MIX2
     return z ^ (z >> np.uint64(31))
 
 
 @njit(cache=True)
+def splitmix(key: np.uint64, c: np.uint64) -> np.uint64:
+    """Output c of SplitMix64 (Steele, Lea and Flood 2014) seeded with ``key``: a counter-based generator, any output
+    computed from (key, c) alone."""
+    return mix(weyl(key, c))
+
+
+@njit(cache=True)
 def unit32(bits: np.uint64) -> float:
     """32 random bits k as the weight (k + 1) / 2^32 in (0, 1]."""
     return (np.int64(bits) + 1.0) * 2.0**-32
+
+
+EXP52 = np.uint64(0x4330000000000000)
+"""The bits of the double 2^52: EXP52 | k read as a double is 2^52 + k exactly (k < 2^52)."""
+
+
+@njit(cache=True)
+def unit32_of_bits(w: np.ndarray, m: int, size: int) -> None:
+    """In place, w[:m, :size] holding the bits EXP52 | k of 32-bit draws k becomes ``unit32(k)`` bit for bit:
+    (2^52 + k) - (2^52 - 1) = k + 1 exactly. A kernel stores the draws' bits into its weight array and converts them
+    here, avoiding the 64-bit integer to double conversion that AVX2 lacks (2-3x faster weights)."""
+    for j in range(m):
+        for r in range(size):
+            w[j, r] = (w[j, r] - 4503599627370495.0) * 2.0**-32
 
 
 @njit(cache=True)
@@ -254,7 +279,10 @@ def uniform_at(key: np.uint64, i: int) -> float:
 @njit(cache=True)
 def _unit_interval(key: np.uint64, n: int) -> np.ndarray:
     """The first n weights of the stream keyed by ``key`` (``uniform_at``)."""
-    out = np.empty(n)
-    for i in range(n):
-        out[i] = uniform_at(key, i)
-    return out
+    out = np.empty((1, n + n % 2))
+    bits = out.view(np.uint64)
+    for h in range(out.shape[1] // 2):
+        z = splitmix(key, np.uint64(h))
+        bits[0, 2 * h], bits[0, 2 * h + 1] = EXP52 | (z & LOW32), EXP52 | (z >> np.uint64(32))
+    unit32_of_bits(out, 1, n)
+    return out[0, :n]

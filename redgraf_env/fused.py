@@ -23,7 +23,17 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from redgraf_env.filters import LOW32, order_stats, splitmix, uniform_at, unit32, weight_key
+from redgraf_env.filters import (
+    EXP52,
+    GAMMA,
+    LOW32,
+    mix,
+    order_stats,
+    uniform_at,
+    unit32_of_bits,
+    weight_key,
+    weyl,
+)
 
 BLOCK = 64
 """Receivers per block: a block of the paper's instances (M = 36 slots, d = 2) is 41 KB, inside the L1 cache."""
@@ -107,10 +117,16 @@ def _weights(key, random, rows, M, stride, offset, size, m, w):
             for r in range(size):
                 w[j, r] = uniform_at(key, (rows[r] * stride + offset) * M + j)
     else:  # every row starts on a word: the two halves of each splitmix output fill two slots
-        for j in range(0, m, 2):
+        first = np.empty(size, np.uint64)  # each row's state before its first output
+        for r in range(size):
+            first[r] = weyl(key, np.uint64(((rows[r] * stride + offset) * M) >> 1))
+        bits = w.view(np.uint64)
+        for h in range((m + 1) // 2):
+            step = np.uint64(h) * GAMMA
             for r in range(size):
-                z = splitmix(key, np.uint64(((rows[r] * stride + offset) * M + j) >> 1))
-                w[j, r], w[j + 1, r] = unit32(z & LOW32), unit32(z >> np.uint64(32))
+                z = mix(first[r] + step)
+                bits[2 * h, r], bits[2 * h + 1, r] = EXP52 | (z & LOW32), EXP52 | (z >> np.uint64(32))
+        unit32_of_bits(w, m, size)
 
 
 @njit(cache=True, error_model="numpy")

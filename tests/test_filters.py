@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from redgraf_env.filters import (
+    EXP52,
     cw_average,
     cw_mm_filt,
     dist_filt,
@@ -14,6 +15,8 @@ from redgraf_env.filters import (
     random_weights,
     splitmix,
     uniform_at,
+    unit32_of_bits,
+    weight_key,
 )
 
 
@@ -174,3 +177,16 @@ def test_weight_stream_is_splitmix64():
     for i in (0, 1, 2, 3, 1001, 2**40 + 1):
         z = reference(key, i // 2)
         assert uniform_at(np.uint64(key), i) == (((z >> 32) if i % 2 else z & 0xFFFFFFFF) + 1) / 2**32
+
+
+def test_bulk_weights_are_uniform_at_bit_for_bit():
+    """The bulk path (draw bits stored under EXP52, converted by ``unit32_of_bits``) gives ``uniform_at``'s doubles,
+    including the stream's extremes k = 0 and k = 2^32 - 1."""
+    for seed in range(3):
+        w = random_weights(np.random.default_rng(seed), (1001,))
+        key = weight_key(np.random.default_rng(seed))
+        assert np.array_equal(w, [uniform_at(key, i) for i in range(1001)])
+    w = np.array([[0.0, 0.0]])
+    w.view(np.uint64)[0] = EXP52 | np.array([0, 2**32 - 1], dtype=np.uint64)
+    unit32_of_bits(w, 1, 2)
+    assert w[0, 0] == 2.0**-32 and w[0, 1] == 1.0
