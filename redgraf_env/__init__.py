@@ -10,11 +10,26 @@ way; ``parallel_env(task=...)`` and ``make_vec_env(n, task=...)`` build them.
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import gymnasium
 import pettingzoo
 
-from redgraf_env.envs import make_vec_env, parallel_env
-from redgraf_env.tasks import TASKS
+from redgraf_env.kernel_cache import drop_stale_kernels
+
+
+def _kernel_folders() -> list[Path]:
+    """This package's folder and, where it lives elsewhere (an editable install), ``redgraf_env.agents``'s."""
+    here = Path(__file__).parent
+    agents = Path(next(iter(importlib.util.find_spec("redgraf_env.agents").submodule_search_locations)))
+    return [here] if agents.resolve().is_relative_to(here.resolve()) else [here, agents]
+
+
+drop_stale_kernels(_kernel_folders())  # before any kernel module is imported (redgraf_env.kernel_cache)
+
+from redgraf_env.envs import make_vec_env, parallel_env  # noqa: E402
+from redgraf_env.tasks import TASKS  # noqa: E402
 
 gymnasium.register(
     "redgraf_env/REDGRAF-v1",
