@@ -33,8 +33,10 @@ come out empty. A set within 1e-6 r of a line is projected onto it (the answer i
 set's width of the regular hull; clipping is accurate again above that width). The 2-D point is then checked: its Tukey depth in the
 unit frame must be at least F + 1 up to 5e-10 (``_depth_at_least``), which certifies it a convex combination of
 regular values whichever F are Byzantine; near-degenerate sets (a sliver of regular points with Byzantine points just
-off it) can fail the check. When |X| < (d + 1)F + 1, Safe comes out numerically empty, or the check fails, the node
-keeps its own value (slot 0): the step reports these as ``fallback``, it never raises.
+off it) can fail the check. A point more than 1e-8 inside every line of a complete sweep, every point within 1e3
+frame radii, has that depth by construction and skips the counting (``_clear_of_lines``), with the same answer. When
+|X| < (d + 1)F + 1, Safe comes out numerically empty, or the check fails, the node keeps its own value (slot 0): the
+step reports these as ``fallback``, it never raises.
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ _TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a ha
 _THIN = 1e-6  # in the unit frame: a set this close to a line is treated as lying on it
 _DEPTH_TOL = 5e-10  # in the unit frame: slack of the depth check of the returned point
 _GAP = 1e-9  # pseudo-angle: two crossings of the sweep this close are a tie (the sweep gives up)
+_CLEAR = 1e-8  # in the unit frame: a point this far inside every line of the sweep needs no depth check
+_NEAR = 1e3  # in the unit frame: and every point this close (|q|_1): the lines' rounding stays far below _CLEAR
 
 
 def safe_size(d: int, f: int) -> int:
@@ -522,10 +526,10 @@ def _intersect_in_order(h: np.ndarray, k: int, poly: np.ndarray, order: np.ndarr
 
 
 @njit(cache=True)
-def _sweep_polygon(q: np.ndarray, keys: np.ndarray, count: int, poly: np.ndarray) -> int:
+def _sweep_polygon(q: np.ndarray, keys: np.ndarray, count: int, poly: np.ndarray, h: np.ndarray) -> int:
     """``_intersect_in_order`` of the sweep's lines, in its order (their normals turn once round, consecutive ones
-    less than a half-turn apart: the intersection is bounded)."""
-    h = np.empty((3, count))
+    less than a half-turn apart: the intersection is bounded); the lines are left in ``h[:, :count]`` (rows nx, ny,
+    offset)."""
     for r in range(count):
         h[0, r], h[1, r], h[2, r] = _line(q, keys[r] >> 16, (keys[r] >> 1) & 0x7FFF, keys[r] & 1)
     return _intersect_in_order(h, count, poly, np.empty(count, dtype=np.int64))
@@ -568,21 +572,24 @@ def _every_line(q: np.ndarray, m: int, f: int, keys: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray) -> int:
-    """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame; returns its vertex count (0: empty).
+def _safe_region_2d(
+    q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.ndarray, h: np.ndarray
+) -> tuple[int, int]:
+    """Polygon of Safe_F(q[:m]) for points scaled into the unit disc's frame: (vertex count (0: empty), lines), where
+    lines > 0 when the polygon is the ordered intersection of the complete sweep's lines, left in ``h[:, :lines]``.
 
     A thin set (every point within _THIN of one line, see ``_thin_segment``) gives a degenerate polygon on that line:
     the segment between its (F+1)-th projections from either end. Otherwise a box is clipped by the bounding lines,
     found by the sweep (``_sweep_lines``) or, where the set is degenerate for it, by trying every pair.
     """
     if _thin_segment(q, m, f, poly):
-        return 2
+        return 2, 0
     keys = np.empty(m * m, dtype=np.int64)
     count = _sweep_lines(q, m, f, keys)
     if count >= 0:
-        nv = _sweep_polygon(q, keys, count, poly)
+        nv = _sweep_polygon(q, keys, count, poly, h)
         if nv > 0:
-            return nv
+            return nv, count
     else:
         count = _every_line(q, m, f, keys)
     b = 1.0 + _TOL
@@ -592,8 +599,29 @@ def _safe_region_2d(q: np.ndarray, m: int, f: int, poly: np.ndarray, work: np.nd
     for k in range(count):
         nv = _clip_line(q, keys[k] >> 16, (keys[k] >> 1) & 0x7FFF, keys[k] & 1, poly, nv, work)
         if nv == 0:
-            return 0
-    return nv
+            return 0, 0
+    return nv, 0
+
+
+@njit(cache=True)
+def _clear_of_lines(q: np.ndarray, h: np.ndarray, lines: int, px: float, py: float) -> bool:
+    """Whether (px, py) lies more than _CLEAR inside each of the complete sweep's ``lines`` half-planes ``h`` with
+    every point of q within _NEAR: then its depth is at least F + 1 with that margin, so ``_depth_at_least`` holds.
+
+    Why: consecutive lines of the sweep both pass through the point at rank F + 1 (the pivot P) of every direction n
+    between their normals n_1, n_2, and n = a n_1 + b n_2 with a, b >= 0, a + b >= 1 (unit normals less than a
+    half-turn apart), so n.p < n.P - _CLEAR: the closed half-plane {n.z >= n.p} holds P and the points above it, F + 1
+    or more with multiplicity, each more than _CLEAR beyond p, far above the lines' rounding (under 1e-11 here) and
+    the check's slack (5e-10)."""
+    if lines == 0:
+        return False
+    big = 0.0
+    for j in range(q.shape[0]):
+        big = np.fmax(big, abs(q[j, 0]) + abs(q[j, 1]))  # q is finite here
+    inside = 0
+    for i in range(lines):
+        inside += h[2, i] - h[0, i] * px - h[1, i] * py > _CLEAR
+    return big <= _NEAR and inside == lines
 
 
 @njit(cache=True)
@@ -731,25 +759,27 @@ def _sides(dx: np.ndarray, dy: np.ndarray, bx: float, by: float, tol: float) -> 
 
 @njit(cache=True)
 def _frame_region(
-    pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray
-) -> tuple[np.ndarray, float, np.ndarray, int]:
-    """(centre, scale, q, count): the unit frame of ``pts``, the points in it and Safe_F as ``poly[:count]`` in it
-    (count 0: empty, also where a coordinate is not finite). At least |X| - F copies of one point (scale 0): Safe is
-    that point, the frame's origin."""
+    pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray, h: np.ndarray
+) -> tuple[np.ndarray, float, np.ndarray, int, int]:
+    """(centre, scale, q, count, lines): the unit frame of ``pts``, the points in it, Safe_F as ``poly[:count]`` in it
+    (count 0: empty, also where a coordinate is not finite) and ``_safe_region_2d``'s lines. At least |X| - F copies of
+    one point (scale 0): Safe is that point, the frame's origin."""
     centre, scale = _frame(pts, f)
     if scale == 0.0:
         poly[0, 0], poly[0, 1] = 0.0, 0.0
-        return centre, scale, pts, 1
+        return centre, scale, pts, 1, 0
     q = _to_frame(pts, centre, scale)
     if not np.isfinite(q.sum()):  # NaN or an infinite coordinate: no region is trusted (the kernels assume finite q)
-        return centre, scale, q, 0
-    return centre, scale, q, _safe_region_2d(q, pts.shape[0], f, poly, work)
+        return centre, scale, q, 0, 0
+    count, lines = _safe_region_2d(q, pts.shape[0], f, poly, work, h)
+    return centre, scale, q, count, lines
 
 
 @njit(cache=True)
 def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> int:
     """Safe_F(pts) as the polygon ``poly[:count]`` in the original coordinates; returns count (0: empty)."""
-    centre, scale, _, count = _frame_region(pts, f, poly, work)
+    h = np.empty((3, pts.shape[0] ** 2))
+    centre, scale, _, count, _ = _frame_region(pts, f, poly, work, h)
     for k in range(count):
         poly[k] = centre + scale * poly[k]
     return count
@@ -763,19 +793,20 @@ def _safe_points_2d(P: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray,
     coordinates."""
     m_max = P.shape[1]
     poly = np.empty((4 + m_max * m_max, 2))
-    work = np.empty_like(poly)
+    work, h = np.empty_like(poly), np.empty((3, m_max * m_max))
     for s in range(P.shape[0]):
         pts = P[s][valid[s]]
         ok[s] = False
         if pts.shape[0] < 3 * f + 1:
             continue
-        centre, scale, q, nv = _frame_region(pts, f, poly, work)
+        centre, scale, q, nv, lines = _frame_region(pts, f, poly, work, h)
         if nv == 0:
             continue
         px, py = _extreme_mean(poly, nv)
         # the depth check: near-degenerate sets (a sliver of regular points with Byzantine points just off it) make
-        # the region ill-conditioned, and a point of depth < F + 1 may lie outside the regular hull
-        if nv > 1 and not _depth_at_least(q, px, py, f + 1, _DEPTH_TOL):
+        # the region ill-conditioned, and a point of depth < F + 1 may lie outside the regular hull; a point clear of
+        # every line of the sweep passes it by construction (``_clear_of_lines``)
+        if nv > 1 and not (_clear_of_lines(q, h, lines, px, py) or _depth_at_least(q, px, py, f + 1, _DEPTH_TOL)):
             continue
         point[s, 0], point[s, 1] = centre[0] + scale * px, centre[1] + scale * py
         ok[s] = np.isfinite(point[s, 0]) and np.isfinite(point[s, 1])

@@ -308,7 +308,9 @@ def test_sweep_finds_the_lines_that_bound_safe(f, seed):
     assert (np.diff(angles) > 0).all() and angles[-1] - angles[0] < 2 * np.pi  # in turn order, once round
     swept, exhaustive = lines_polygon(q, keys[:count]), lines_polygon(q, every[:total])
     poly = np.empty((4 + m * m, 2))
-    nv = sp._sweep_polygon(q, keys, count, poly)  # the deque's polygon of the same lines, where it vouches for it
+    nv = sp._sweep_polygon(
+        q, keys, count, poly, np.empty((3, m * m))
+    )  # the deque's polygon of the same lines, where it vouches for it
     polygons = [swept, exhaustive] + ([poly[:nv]] if nv else [])
     assert len(swept) > 0 and len(exhaustive) > 0
     for other in polygons[1:]:
@@ -331,7 +333,7 @@ def test_the_ordered_intersection_rarely_hands_over_to_clipping():
         if count < 0:
             continue
         swept += 1
-        handed += sp._sweep_polygon(q, keys, count, np.empty((4 + m * m, 2))) == 0
+        handed += sp._sweep_polygon(q, keys, count, np.empty((4 + m * m, 2)), np.empty((3, m * m))) == 0
     assert swept > 350 and handed <= 0.01 * swept
 
 
@@ -404,3 +406,56 @@ def test_depth_check_counts_as_every_arc_afresh(seed):
     ]
     tol = sp._DEPTH_TOL
     assert sp._depth_at_least(q, p[0], p[1], f + 1, tol) == depth_by_every_arc(q, p, f + 1, tol)
+
+
+@settings(max_examples=400, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_a_point_clear_of_the_sweeps_lines_passes_the_depth_check(seed):
+    """``_clear_of_lines`` stands in for the depth check only where the check would pass: on generic sets, slivers
+    with points just off them, jittered grids, near-duplicates and far Byzantine points, whenever the returned point,
+    or a point 1e-9 .. 1e-3 inside or outside a corner of Safe, is clear of every line of the sweep, its depth is at
+    least F + 1 by ``_depth_at_least``."""
+    rng = np.random.default_rng(seed)
+    f = int(rng.integers(1, 4))
+    m = int(rng.integers(3 * f + 1, 36))
+    q = rng.normal(size=(m, 2))
+    kind = seed % 5
+    if kind == 1:  # a sliver, F points just off it
+        q[:, 1] *= 10.0 ** -rng.integers(3, 9)
+        q[:f, 1] = rng.normal(size=f) * 1e-4
+    elif kind == 2:  # a grid jittered by 1e-6 .. 1e-13: near-ties of the sweep
+        q = np.array([[i % 5, i // 5] for i in range(m)], float) + rng.normal(size=(m, 2)) * 10.0 ** -rng.integers(
+            6, 14
+        )
+    elif kind == 3:  # near-duplicates
+        q = np.repeat(q[: m // 3 + 1], 3, axis=0)[:m] + rng.normal(size=(m, 2)) * 1e-13
+    elif kind == 4:  # F far points
+        q[:f] *= 10.0 ** rng.integers(1, 12)
+    poly = np.empty((4 + m * m, 2))
+    work, h = np.empty_like(poly), np.empty((3, m * m))
+    _, _, qf, nv, lines = sp._frame_region(q, f, poly, work, h)
+    if nv <= 1:
+        return
+    centre = np.array(sp._extreme_mean(poly, nv))
+    corner = poly[int(rng.integers(nv))]
+    step = [0.0, 1e-9, 1e-7, 1e-3, -1e-9, -1e-7, -1e-3][int(rng.integers(7))]  # < 0: outside Safe, no depth F + 1
+    for p in (centre, corner + step * (corner - centre) / max(np.linalg.norm(corner - centre), 1e-300)):
+        if sp._clear_of_lines(qf, h, lines, p[0], p[1]):
+            assert sp._depth_at_least(qf, p[0], p[1], f + 1, sp._DEPTH_TOL)
+
+
+def test_generic_sets_skip_the_depth_check():
+    """On generic sets of the paper's size the returned point is clear of the sweep's lines (the fast path is the
+    common one), and a far point (beyond _NEAR frame radii) sends the set to the depth check."""
+    rng = np.random.default_rng(3)
+    poly = np.empty((4 + 28 * 28, 2))
+    work, h = np.empty_like(poly), np.empty((3, 28 * 28))
+    clear = 0
+    for _ in range(300):
+        _, _, q, nv, lines = sp._frame_region(rng.normal(size=(28, 2)), 2, poly, work, h)
+        clear += sp._clear_of_lines(q, h, lines, *sp._extreme_mean(poly, nv))
+    assert clear >= 0.95 * 300
+    far = rng.normal(size=(28, 2))
+    far[0] = 1e6
+    _, _, q, nv, lines = sp._frame_region(far, 2, poly, work, h)
+    assert lines > 0 and not sp._clear_of_lines(q, h, lines, *sp._extreme_mean(poly, nv))
