@@ -73,16 +73,16 @@ def safe_point(V: np.ndarray, X: np.ndarray, f: int, method: str = "auto") -> tu
         raise ValueError(f"unknown safe-point method {method!r}; choose one of {METHODS}")
     d, m = X.shape[-2:]
     lead = V.shape[:-1]
-    P = np.ascontiguousarray(np.moveaxis(X, -1, -2).reshape(-1, m, d), dtype=float)
+    rows = np.ascontiguousarray(X.reshape(-1, d, m), dtype=float)  # a view of the usual C-ordered float X
     valid = np.ascontiguousarray(V.reshape(-1, m))
     if method == "2d" or (method == "auto" and d == 2):
         if d != 2:
             raise ValueError(f"the '2d' safe-point method needs d = 2, got d = {d}")
-        point, ok = np.empty((P.shape[0], 2)), np.empty(P.shape[0], dtype=np.bool_)
-        _safe_points_2d(P, valid, f, point, ok)
+        point, ok = np.empty((rows.shape[0], 2)), np.empty(rows.shape[0], dtype=np.bool_)
+        _safe_points_2d(rows, valid, f, point, ok)
     else:
-        point, ok = _safe_points_lp(P, valid, f)
-    point = np.where(ok[:, None], point, P[:, 0])
+        point, ok = _safe_points_lp(rows, valid, f)
+    point = np.where(ok[:, None], point, rows[:, :, 0])
     return point.reshape(*lead, d), ~ok.reshape(lead)
 
 
@@ -237,11 +237,11 @@ def safe_extremes_lp(points: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray
     return out * scale + centre
 
 
-def _safe_points_lp(P: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
-    d = P.shape[-1]
-    point, ok = np.zeros((P.shape[0], d)), np.zeros(P.shape[0], dtype=bool)
-    for s in range(P.shape[0]):  # one LP per node: the general-dimension path is exact, not fast
-        pts = P[s, valid[s]]
+def _safe_points_lp(rows: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
+    d = rows.shape[1]
+    point, ok = np.zeros((rows.shape[0], d)), np.zeros(rows.shape[0], dtype=bool)
+    for s in range(rows.shape[0]):  # one LP per node: the general-dimension path is exact, not fast
+        pts = rows[s][:, valid[s]].T
         if len(pts) < safe_size(d, f):
             continue
         ext = safe_extremes_lp(pts, f)
@@ -786,19 +786,24 @@ def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> 
 
 
 @njit(cache=True)
-def _safe_points_2d(P: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray, ok: np.ndarray) -> None:
-    """For each set s: ``point[s]`` = mean of Safe's coordinate extremes of the valid rows of ``P[s]``, ``ok[s]``
-    false when too few points, Safe is empty, or the point fails the depth check (see the module docstring for the
-    frame and tolerances). The mean and the check are computed in the unit frame, before rounding to the original
-    coordinates."""
-    m_max = P.shape[1]
+def _safe_points_2d(rows: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray, ok: np.ndarray) -> None:
+    """For each set s: ``point[s]`` = mean of Safe's coordinate extremes of the valid slots of ``rows[s]`` (2, M),
+    ``ok[s]`` false when too few points, Safe is empty, or the point fails the depth check (see the module docstring
+    for the frame and tolerances). The mean and the check are computed in the unit frame, before rounding to the
+    original coordinates."""
+    m_max = rows.shape[2]
     poly = np.empty((4 + m_max * m_max, 2))
-    work, h = np.empty_like(poly), np.empty((3, m_max * m_max))
-    for s in range(P.shape[0]):
-        pts = P[s][valid[s]]
+    work, h, gathered = np.empty_like(poly), np.empty((3, m_max * m_max)), np.empty((m_max, 2))
+    for s in range(rows.shape[0]):
+        m = 0
+        for j in range(m_max):  # the valid slots' points, in slot order
+            if valid[s, j]:
+                gathered[m, 0], gathered[m, 1] = rows[s, 0, j], rows[s, 1, j]
+                m += 1
         ok[s] = False
-        if pts.shape[0] < 3 * f + 1:
+        if m < 3 * f + 1:
             continue
+        pts = gathered[:m]
         centre, scale, q, nv, lines = _frame_region(pts, f, poly, work, h)
         if nv == 0:
             continue
