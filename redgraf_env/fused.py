@@ -1,19 +1,20 @@
-"""Steps II-IV in one compiled pass: the fused step of DGD, CWTM, SDFD and SDMMFD.
+"""Steps II-IV in one compiled pass: the fused step of DGD, CWTM, SDFD, SDMMFD and (d = 2) RVO.
 
 ``algorithms.py`` composes the standard operations of ``filters.py`` over full-batch arrays: that is the readable
 reference, and ``Simulator(..., fused=False)`` runs it. ``fused_step`` computes the same step ``BLOCK`` receivers at
 a time: it gathers what each receives (Step II; the hostile-message rule is applied before) into a block-local array,
 runs the algorithm's filters with the same order statistics (``filters.order_stats``), computes each averaging weight
 from the same counter-based stream (``filters.uniform_at``, keyed by the same draws of the step's rng), sums in the
-same order and takes the gradient step (Step IV). It returns the reference's numbers bit for bit
-(``tests/test_fused.py``) and allocates nothing of batch size but its outputs.
+same order and takes the gradient step (Step IV); RVO's x~ is ``safe_point.safe_point_2d`` of each receiver's valid
+slots, read from the block in slot order, as the reference reads them. It returns the reference's numbers bit for
+bit (``tests/test_fused.py``) and allocates nothing of batch size but its outputs.
 
 Receivers are visited node-major (node i of every network, then node i + 1), so a block's receivers mostly share one
 in-degree and the loops over slots stop at the block's widest receiver instead of the padded M. What each slot reads
 is an offset into the flattened states or messages (``slot_sources``; a slot outside V reads the receiver's own
 value, a copy that never moves a cut and carries no weight). A block is ``T[l, j, r]``: coordinate l of what receiver
 r of the block holds in slot j (slot 0 its own value); ``keep[j, r]`` marks the slots a filter keeps. Byzantine
-receivers are computed on zeros and come out NaN, as in the reference.
+receivers are computed on zeros (RVO skips their safe points) and come out NaN, as in the reference.
 """
 
 from __future__ import annotations
@@ -34,13 +35,19 @@ from redgraf_env.filters import (
     weight_key,
     weyl,
 )
+from redgraf_env.safe_point import safe_point_2d
 
 BLOCK = 64
 """Receivers per block: a block of the paper's instances (M = 36 slots, d = 2) is 41 KB, inside the L1 cache."""
 
-DGD, CWTM, SDFD, SDMMFD = range(4)
-MODES = {"dgd": DGD, "cwtm": CWTM, "sdfd": SDFD, "sdmmfd": SDMMFD}
-"""The algorithms with a fused step (RVO's safe point is not fused)."""
+DGD, CWTM, SDFD, SDMMFD, RVO = range(5)
+MODES = {"dgd": DGD, "cwtm": CWTM, "sdfd": SDFD, "sdmmfd": SDMMFD, "rvo": RVO}
+"""The algorithms with a fused step (RVO's where d = 2: its safe point in higher dimensions is a scipy LP)."""
+
+
+def fusable(algorithm: str, d: int) -> bool:
+    """Whether ``algorithm`` has a fused step in dimension d."""
+    return algorithm in MODES and (algorithm != "rvo" or d == 2)
 
 
 class Sources(NamedTuple):
@@ -174,9 +181,12 @@ def _distance_keep(T, TY, V, f, size, m, dist, keep, lo, hi):
 
 
 @njit(cache=True)
-def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, keys, random, x_next, x_tilde, y_next):
+def _step(
+    mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, keys, random, x_next, x_tilde, y_next, fallback
+):
     """The fused step over receivers in ``Sources`` order: flat x, y, mx, my; regular (B N,), Q (B N, d, d), bvec
-    and the outputs (B N, d) indexed by row b N + i; ``keys`` the x and y weight streams' keys."""
+    and the outputs (B N, d) indexed by row b N + i; ``keys`` the x and y weight streams' keys; ``fallback`` (B N,)
+    the regular RVO receivers that kept their own value."""
     n, d = x_next.shape
     M = src.shape[0]
     W = BLOCK + 8  # a row stride off a multiple of 4 KiB: no cache-set aliasing between slots
@@ -185,6 +195,8 @@ def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, k
     dist, w = np.empty((M, W)), np.empty((M, W))
     lo, hi = np.empty(W), np.empty(W)
     xt, yt = np.empty((d, W)), np.empty((d, W))
+    pts, poly = np.empty((M, 2)), np.empty((4 + M * M, 2))  # RVO's point set and safe_point_2d's scratch
+    work, h = np.empty_like(poly), np.empty((3, M * M))
     for start in range(0, n, BLOCK):
         size = min(BLOCK, n - start)
         m = width[start : start + size].max()
@@ -192,6 +204,16 @@ def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, k
         _gather(x, mx, src, start, size, m, T)
         if mode == CWTM:
             _cw_average(T, Vb, f, keys[0], random, rb, M, size, m, w, lo, hi, xt)
+        elif mode == RVO:  # the safe point of each regular receiver's valid slots (Byzantine rows come out NaN)
+            for r in range(size):
+                count = 0
+                for j in range(m if regular[rb[r]] else 0):
+                    if Vb[j, r]:
+                        pts[count, 0], pts[count, 1] = T[0, j, r], T[1, j, r]
+                        count += 1
+                px, py, ok = safe_point_2d(pts[:count], f, poly, work, h) if count else (0.0, 0.0, False)
+                xt[0, r], xt[1, r] = (px, py) if ok else (T[0, 0, r], T[1, 0, r])
+                fallback[rb[r]] = regular[rb[r]] and not ok
         else:
             if mode == DGD:
                 keep[:m, :size] = Vb[:m]
@@ -220,7 +242,7 @@ def _step(mode, x, y, mx, my, src, V, rows, width, regular, Q, bvec, f, alpha, k
                     g += Q[row, l, c] * xt[c, r]
                 x_tilde[row, l] = xt[l, r]
                 x_next[row, l] = xt[l, r] - alpha * (g + bvec[row, l])
-                if mode >= SDFD:
+                if mode in (SDFD, SDMMFD):
                     y_next[row, l] = yt[l, r]
 
 
@@ -234,28 +256,30 @@ def fused_step(
     my: np.ndarray | None,
     alpha: float,
     rng: np.random.Generator | None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Steps II-IV of ``algorithm`` (a key of ``MODES``) on a ``Network``: ``sources`` from ``slot_sources``, states
-    x, y (B, N, d), sanitised messages mx, my (B, N, K, d), random weights from ``rng`` (None: uniform). Returns
-    (x[k+1], x~[k], y[k+1]), Byzantine rows NaN."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """Steps II-IV of ``algorithm`` (``fusable`` in the network's d) on a ``Network``: ``sources`` from
+    ``slot_sources``, states x, y (B, N, d), sanitised messages mx, my (B, N, K, d), random weights from ``rng``
+    (None: uniform). Returns (x[k+1], x~[k], y[k+1], fallback (B, N): the regular RVO nodes that kept their own
+    value), Byzantine rows NaN."""
     mode = MODES[algorithm]
     B, N, d = x.shape
-    has_y = mode >= SDFD
+    has_y = mode in (SDFD, SDMMFD)
     keys = np.zeros(2, np.uint64)
-    if rng is not None:  # the reference draws one key per average: x first, then y
+    if rng is not None and mode != RVO:  # the reference draws one key per average, x first, then y (RVO has none)
         keys[: 1 + has_y] = [weight_key(rng) for _ in range(1 + has_y)]
     reg = net.regular[..., None]
 
     def flat(values: np.ndarray) -> np.ndarray:
         return np.where(reg, values, 0.0).reshape(-1)
 
-    x_next, x_tilde = np.empty((B * N, d)), np.empty((B * N, d))
+    x_next, x_tilde, fallback = np.empty((B * N, d)), np.empty((B * N, d)), np.zeros(B * N, np.bool_)
     y_next = np.empty((B * N, d)) if has_y else x_next
     x_in, mx_in = flat(x), np.ascontiguousarray(mx).reshape(-1)
     y_in, my_in = (flat(y), np.ascontiguousarray(my).reshape(-1)) if has_y else (x_in, mx_in)
     _step(
         mode, x_in, y_in, mx_in, my_in, *sources, net.regular.reshape(-1), net.functions.Q.reshape(B * N, d, d),
-        net.functions.b.reshape(B * N, d), net.F, alpha, keys, rng is not None, x_next, x_tilde, y_next,
+        net.functions.b.reshape(B * N, d), net.F, alpha, keys, rng is not None, x_next, x_tilde, y_next, fallback,
     )  # fmt: skip
     shape = (B, N, d)
-    return x_next.reshape(shape), x_tilde.reshape(shape), (y_next.reshape(shape) if has_y else None)
+    y_out = y_next.reshape(shape) if has_y else None
+    return x_next.reshape(shape), x_tilde.reshape(shape), y_out, fallback.reshape(B, N)

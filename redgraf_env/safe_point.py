@@ -786,11 +786,31 @@ def _polygon_2d(pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray) -> 
 
 
 @njit(cache=True)
+def safe_point_2d(
+    pts: np.ndarray, f: int, poly: np.ndarray, work: np.ndarray, h: np.ndarray
+) -> tuple[float, float, bool]:
+    """(x, y, ok): the mean of Safe's coordinate extremes of the 2-D point set ``pts`` (m, 2), ok false when too few
+    points, Safe is empty, or the point fails the depth check (see the module docstring for the frame and
+    tolerances). The mean and the check are computed in the unit frame, before rounding to the original coordinates.
+    ``poly``, ``work`` (4 + m^2, 2) and ``h`` (3, m^2) are scratch (the fused RVO step passes its own)."""
+    if pts.shape[0] < 3 * f + 1:
+        return 0.0, 0.0, False
+    centre, scale, q, nv, lines = _frame_region(pts, f, poly, work, h)
+    if nv == 0:
+        return 0.0, 0.0, False
+    px, py = _extreme_mean(poly, nv)
+    # the depth check: near-degenerate sets (a sliver of regular points with Byzantine points just off it) make the
+    # region ill-conditioned, and a point of depth < F + 1 may lie outside the regular hull; a point clear of every
+    # line of the sweep passes it by construction (``_clear_of_lines``)
+    if nv > 1 and not (_clear_of_lines(q, h, lines, px, py) or _depth_at_least(q, px, py, f + 1, _DEPTH_TOL)):
+        return 0.0, 0.0, False
+    x, y = centre[0] + scale * px, centre[1] + scale * py
+    return x, y, np.isfinite(x) and np.isfinite(y)
+
+
+@njit(cache=True)
 def _safe_points_2d(rows: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray, ok: np.ndarray) -> None:
-    """For each set s: ``point[s]`` = mean of Safe's coordinate extremes of the valid slots of ``rows[s]`` (2, M),
-    ``ok[s]`` false when too few points, Safe is empty, or the point fails the depth check (see the module docstring
-    for the frame and tolerances). The mean and the check are computed in the unit frame, before rounding to the
-    original coordinates."""
+    """For each set s: ``point[s]``, ``ok[s]`` = ``safe_point_2d`` of the valid slots of ``rows[s]`` (2, M)."""
     m_max = rows.shape[2]
     poly = np.empty((4 + m_max * m_max, 2))
     work, h, gathered = np.empty_like(poly), np.empty((3, m_max * m_max)), np.empty((m_max, 2))
@@ -800,21 +820,7 @@ def _safe_points_2d(rows: np.ndarray, valid: np.ndarray, f: int, point: np.ndarr
             if valid[s, j]:
                 gathered[m, 0], gathered[m, 1] = rows[s, 0, j], rows[s, 1, j]
                 m += 1
-        ok[s] = False
-        if m < 3 * f + 1:
-            continue
-        pts = gathered[:m]
-        centre, scale, q, nv, lines = _frame_region(pts, f, poly, work, h)
-        if nv == 0:
-            continue
-        px, py = _extreme_mean(poly, nv)
-        # the depth check: near-degenerate sets (a sliver of regular points with Byzantine points just off it) make
-        # the region ill-conditioned, and a point of depth < F + 1 may lie outside the regular hull; a point clear of
-        # every line of the sweep passes it by construction (``_clear_of_lines``)
-        if nv > 1 and not (_clear_of_lines(q, h, lines, px, py) or _depth_at_least(q, px, py, f + 1, _DEPTH_TOL)):
-            continue
-        point[s, 0], point[s, 1] = centre[0] + scale * px, centre[1] + scale * py
-        ok[s] = np.isfinite(point[s, 0]) and np.isfinite(point[s, 1])
+        point[s, 0], point[s, 1], ok[s] = safe_point_2d(gathered[:m], f, poly, work, h)
 
 
 def safe_polygon(points: np.ndarray, f: int) -> np.ndarray:

@@ -28,7 +28,7 @@ from numba import njit
 from redgraf_env.algorithms import ALGORITHMS, Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import LocalFunctions, Quadratics, average_value, stack
-from redgraf_env.fused import MODES, Sources, fused_step, slot_sources
+from redgraf_env.fused import Sources, fusable, fused_step, slot_sources
 from redgraf_env.scenario import Scenario
 
 MESSAGE_LIMIT = 1e15
@@ -268,10 +268,13 @@ class Simulator:
         self.net = Network.stack(scenarios, pad_in_degree)
         registered = ALGORITHMS.get(self.algorithm.name)
         self.fused = (
-            fused and self.net.quadratic and self.algorithm.name in MODES and self.algorithm.filt is registered.filt
+            fused
+            and self.net.quadratic
+            and fusable(self.algorithm.name, self.net.d)
+            and self.algorithm.filt is registered.filt
         )
-        """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD on quadratics) rather
-        than the composition of the standard operations, which it equals bit for bit. An ``Algorithm`` with a filter
+        """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD and 2-D RVO on
+        quadratics) rather than the composition of the standard operations, which it equals bit for bit. An ``Algorithm`` with a filter
         of its own (``dataclasses.replace(ALGORITHMS["sdmmfd"], filt=...)``) always runs its filter."""
 
     @cached_property
@@ -354,7 +357,7 @@ class Simulator:
         fallback = None
         if self.fused:
             sources = self._sources if V is net.slot_valid else slot_sources(net, V)
-            x_next, x_tilde, y_next = fused_step(
+            x_next, x_tilde, y_next, fallback = fused_step(
                 self.algorithm.name, net, sources, state.x, state.y, mx, my, self.alpha, w
             )
         else:

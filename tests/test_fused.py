@@ -10,7 +10,7 @@ from test_hostile import SCENARIO, D, K, N, crafted, message_arrays, state_array
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Messages, Simulator, State, random_messages
 
-FUSED = ["dgd", "cwtm", "sdfd", "sdmmfd"]
+FUSED = ["dgd", "cwtm", "sdfd", "sdmmfd", "rvo"]
 
 
 def both(scenarios, algorithm, weights="random"):
@@ -67,7 +67,7 @@ def test_fused_equals_reference_on_adversarial_messages(algorithm, x, y, msgs, m
     assert_same_step(fused, ref, state, Messages(crafted(x, msgs, copy_mask), msgs_y if ref.has_y else None), seed=1)
 
 
-@pytest.mark.parametrize("algorithm", FUSED)
+@pytest.mark.parametrize("algorithm", baseline.ALGORITHMS)
 def test_numpy_baseline_equals_the_simulator(paper44, algorithm):
     """train/baseline.py (sort, mask, average; the bench's baseline) is an independent implementation of the step."""
     sim = Simulator([paper44] * 3, algorithm, weights="uniform")

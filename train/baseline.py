@@ -13,6 +13,9 @@ import numpy as np
 
 from redgraf_env.simulator import Simulator, State
 
+ALGORITHMS = ("dgd", "cwtm", "sdfd", "sdmmfd")
+"""The algorithms with a plain numpy step here (RVO's safe point has no such short form: its ratios are to CWTM's)."""
+
 
 def received(sim: Simulator, values: np.ndarray, messages: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(B, N, M, d) received values, missing slots padded with the own value, and the (B, N, M) valid mask."""

@@ -12,7 +12,6 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from redgraf_env.fused import MODES
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
@@ -50,7 +49,7 @@ def _contenders(scenario, alg: str, batch: int, weights: str, rng: np.random.Gen
     (``train/baseline.py``; CWTM's for RVO, which has none)."""
     sim = Simulator([scenario] * batch, alg, weights=weights)
     ref = Simulator([scenario] * batch, alg, weights=weights, fused=False)
-    plain = Simulator([scenario] * batch, alg if alg in MODES else "cwtm", weights=weights)
+    plain = Simulator([scenario] * batch, alg if alg in baseline.ALGORITHMS else "cwtm", weights=weights)
     state, plain_state = sim.init(rng), plain.init(rng)
     msgs, plain_msgs = random_messages(sim, state, rng), random_messages(plain, plain_state, rng)
     random = rng if weights == "random" else None
@@ -102,7 +101,7 @@ def bench(
                         "ms_per_step": seconds["default"] * 1e3,
                         "composition_env_steps_per_s": batch / seconds["composition"],
                         "numpy_env_steps_per_s": batch / seconds["numpy"],
-                        "numpy_baseline": alg if alg in MODES else "cwtm",
+                        "numpy_baseline": alg if alg in baseline.ALGORITHMS else "cwtm",
                         "ratio_to_numpy": seconds["numpy"] / seconds["default"],
                         "ratio_to_composition": seconds["composition"] / seconds["default"],
                         "ratio_to_reference": ratio,
@@ -114,7 +113,7 @@ def bench(
                     str(batch),
                     f"{seconds['default'] * 1e3:.3f}",
                     f"{rate:,.0f}",
-                    f"{r['ratio_to_numpy']:.1f}x" + ("" if alg in MODES else " (of CWTM's)"),
+                    f"{r['ratio_to_numpy']:.1f}x" + ("" if alg in baseline.ALGORITHMS else " (of CWTM's)"),
                     f"{r['ratio_to_composition']:.2f}x",
                     "-" if ratio is None else f"{ratio:.0f}x",
                 )
