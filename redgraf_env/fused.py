@@ -195,8 +195,9 @@ def _step(
     dist, w = np.empty((M, W)), np.empty((M, W))
     lo, hi = np.empty(W), np.empty(W)
     xt, yt = np.empty((d, W)), np.empty((d, W))
-    pts, poly = np.empty((M, 2)), np.empty((4 + M * M, 2))  # RVO's point set and safe_point_2d's scratch
-    work, h = np.empty_like(poly), np.empty((3, M * M))
+    s = M if mode == RVO else 0  # RVO's point set and safe_point_2d's scratch
+    pts, poly, h = np.empty((s, 2)), np.empty((4 + s * s, 2)), np.empty((3, s * s))
+    work = np.empty_like(poly)
     for start in range(0, n, BLOCK):
         size = min(BLOCK, n - start)
         m = width[start : start + size].max()
@@ -211,7 +212,7 @@ def _step(
                     if Vb[j, r]:
                         pts[count, 0], pts[count, 1] = T[0, j, r], T[1, j, r]
                         count += 1
-                px, py, ok = safe_point_2d(pts[:count], f, poly, work, h) if count else (0.0, 0.0, False)
+                px, py, ok = safe_point_2d(pts[:count], f, poly, work, h)  # too few points: not ok
                 xt[0, r], xt[1, r] = (px, py) if ok else (T[0, 0, r], T[1, 0, r])
                 fallback[rb[r]] = regular[rb[r]] and not ok
         else:
