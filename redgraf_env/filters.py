@@ -39,7 +39,8 @@ def order_stats(block: np.ndarray, m: int, size: int, k: int, lower: bool, lo: n
     column) into ``lo[:size]`` and ``hi[:size]``.
 
     Each column streams its values through the sorted lists of its k smallest and largest (compare-exchange, no
-    branches); the columns advance together in vector registers. k <= m.
+    branches); the columns advance together in vector registers. k <= m. The exchanges use ``np.fmax`` and
+    ``np.fmin``: numba compiles Python's ``max`` and ``min`` to scalar compares here; on finite values they agree.
     """
     small, large = np.empty((k, size)), np.empty((k, size))
     carry_small, carry_large = np.empty(size), np.empty(size)
