@@ -259,6 +259,12 @@ EXP52 = np.uint64(0x4330000000000000)
 
 
 @njit(cache=True)
+def halves_bits(z: np.uint64) -> tuple[np.uint64, np.uint64]:
+    """The low and high 32 bits of a splitmix output as EXP52 | k, the bits ``unit32_of_bits`` turns into weights."""
+    return EXP52 | (z & LOW32), EXP52 | (z >> np.uint64(32))
+
+
+@njit(cache=True)
 def unit32_of_bits(w: np.ndarray, m: int, size: int) -> None:
     """In place, w[:m, :size] holding the bits EXP52 | k of 32-bit draws k becomes ``unit32(k)`` bit for bit:
     (2^52 + k) - (2^52 - 1) = k + 1 exactly. A kernel stores the draws' bits into its weight array and converts them
@@ -284,6 +290,6 @@ def _unit_interval(key: np.uint64, n: int) -> np.ndarray:
     bits = out.view(np.uint64)
     for h in range(out.shape[1] // 2):
         z = splitmix(key, np.uint64(h))
-        bits[0, 2 * h], bits[0, 2 * h + 1] = EXP52 | (z & LOW32), EXP52 | (z >> np.uint64(32))
+        bits[0, 2 * h], bits[0, 2 * h + 1] = halves_bits(z)
     unit32_of_bits(out, 1, n)
     return out[0, :n]

@@ -25,9 +25,8 @@ import numpy as np
 from numba import njit
 
 from redgraf_env.filters import (
-    EXP52,
     GAMMA,
-    LOW32,
+    halves_bits,
     mix,
     order_stats,
     uniform_at,
@@ -35,7 +34,7 @@ from redgraf_env.filters import (
     weight_key,
     weyl,
 )
-from redgraf_env.safe_point import safe_point_2d
+from redgraf_env.safe_point import safe_point_2d, valid_points
 
 BLOCK = 64
 """Receivers per block: a block of the paper's instances (M = 36 slots, d = 2) is 41 KB, inside the L1 cache."""
@@ -132,7 +131,7 @@ def _weights(key, random, rows, M, stride, offset, size, m, w):
             step = np.uint64(h) * GAMMA
             for r in range(size):
                 z = mix(first[r] + step)
-                bits[2 * h, r], bits[2 * h + 1, r] = EXP52 | (z & LOW32), EXP52 | (z >> np.uint64(32))
+                bits[2 * h, r], bits[2 * h + 1, r] = halves_bits(z)
         unit32_of_bits(w, m, size)
 
 
@@ -207,11 +206,7 @@ def _step(
             _cw_average(T, Vb, f, keys[0], random, rb, M, size, m, w, lo, hi, xt)
         elif mode == RVO:  # the safe point of each regular receiver's valid slots (Byzantine rows come out NaN)
             for r in range(size):
-                count = 0
-                for j in range(m if regular[rb[r]] else 0):
-                    if Vb[j, r]:
-                        pts[count, 0], pts[count, 1] = T[0, j, r], T[1, j, r]
-                        count += 1
+                count = valid_points(T[0, :m, r], T[1, :m, r], Vb[:m, r], pts) if regular[rb[r]] else 0
                 px, py, ok = safe_point_2d(pts[:count], f, poly, work, h)  # too few points: not ok
                 xt[0, r], xt[1, r] = (px, py) if ok else (T[0, 0, r], T[1, 0, r])
                 fallback[rb[r]] = regular[rb[r]] and not ok

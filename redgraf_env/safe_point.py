@@ -809,17 +809,24 @@ def safe_point_2d(
 
 
 @njit(cache=True)
+def valid_points(x: np.ndarray, y: np.ndarray, valid: np.ndarray, out: np.ndarray) -> int:
+    """out[:count] = the points (x_j, y_j) of the slots j with ``valid``, in slot order; returns count."""
+    count = 0
+    for j in range(valid.shape[0]):
+        if valid[j]:
+            out[count, 0], out[count, 1] = x[j], y[j]
+            count += 1
+    return count
+
+
+@njit(cache=True)
 def _safe_points_2d(rows: np.ndarray, valid: np.ndarray, f: int, point: np.ndarray, ok: np.ndarray) -> None:
     """For each set s: ``point[s]``, ``ok[s]`` = ``safe_point_2d`` of the valid slots of ``rows[s]`` (2, M)."""
     m_max = rows.shape[2]
     poly = np.empty((4 + m_max * m_max, 2))
     work, h, gathered = np.empty_like(poly), np.empty((3, m_max * m_max)), np.empty((m_max, 2))
     for s in range(rows.shape[0]):
-        m = 0
-        for j in range(m_max):  # the valid slots' points, in slot order
-            if valid[s, j]:
-                gathered[m, 0], gathered[m, 1] = rows[s, 0, j], rows[s, 1, j]
-                m += 1
+        m = valid_points(rows[s, 0], rows[s, 1], valid[s], gathered)
         point[s, 0], point[s, 1], ok[s] = safe_point_2d(gathered[:m], f, poly, work, h)
 
 

@@ -274,8 +274,9 @@ class Simulator:
             and self.algorithm.filt is registered.filt
         )
         """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD and 2-D RVO on
-        quadratics) rather than the composition of the standard operations, which it equals bit for bit. An ``Algorithm`` with a filter
-        of its own (``dataclasses.replace(ALGORITHMS["sdmmfd"], filt=...)``) always runs its filter."""
+        quadratics) rather than the composition of the standard operations, which it equals bit for bit. An
+        ``Algorithm`` with a filter of its own (``dataclasses.replace(ALGORITHMS["sdmmfd"], filt=...)``) always runs
+        its filter."""
 
     @cached_property
     def _sources(self) -> Sources:
