@@ -3,9 +3,13 @@
 The policy sees what it saw in training: the game's observation (``redgraf_env.game``) of the simulator's state,
 normalised with the run's VecNormalize statistics, its time feature read as k mod horizon. Its actions become
 messages through the game's action codec (``redgraf_env.game.decode``). It acts deterministically unless told
-otherwise. The VecNormalize statistics are plain arrays and JSON (``save_normalizer``); SB3's model zip holds pickled
-entries, which ``load_model`` replaces by what the run's configuration determines, so none is executed (SAC/TD3 replay
-buffers, which ``--resume`` loads, remain pickles): load only run folders you trust all the same.
+otherwise.
+
+Nothing loaded from a run folder can run code: the model is rebuilt from the run's ``config.yaml`` (``yaml.safe_load``)
+and takes only the tensors of SB3's ``model.zip`` (``torch.load(weights_only=True)``) and a few plain numbers of its
+JSON (``load_model``); SB3's pickled entries are never read. VecNormalize statistics, replay buffers and RNG states
+are ``.npz`` of plain arrays (``allow_pickle=False``) and JSON. SB3's own ``PPO.load(".../model.zip")`` still works on
+the zip, and unpickles it: use it only on files you trust.
 """
 
 from __future__ import annotations
@@ -36,34 +40,113 @@ NORMALIZER = ("vecnormalize.npz", "vecnormalize.json")
 _SETTINGS = ("training", "norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
 
 
-def load_model(config: dict, path: Path, env=None, **kwargs):
-    """SB3's ``load`` with every pickled entry of the zip's ``data`` replaced (``custom_objects``) by what the run's
-    configuration determines (policy and buffer classes, spaces, schedules) or by nothing (the last observation and
-    episode buffers, which ``redgraf train`` keeps in npz), so no pickle of the zip is executed; its tensors load with
-    ``weights_only=True`` (SB3). ``env``: the VecEnv to attach, else spaces from a one-network view of the game."""
-    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
-    from stable_baselines3.common.utils import FloatSchedule
+MODEL_STATE = ("num_timesteps", "_n_updates", "_episode_num", "_current_progress_remaining")
+"""The counters of SB3's zip ``data`` that a rebuilt model takes over (plain JSON numbers, type-checked)."""
+
+
+def make_model(config: dict, env, tensorboard_log: str | None = None):
+    """A new SB3 model of the run's configuration (``algo``, ``hyperparams``, ``seed``) on ``env``; TD3's action noise
+    from ``hyperparams.action_noise_std`` (``actor_init`` is applied by ``redgraf train``)."""
+    hyper = {k: v for k, v in (config.get("hyperparams") or {}).items() if k != "actor_init"}
+    if config["algo"] == "td3":
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        std = hyper.pop("action_noise_std", 0.1)
+        shape = env.action_space.shape
+        hyper["action_noise"] = NormalActionNoise(np.zeros(shape), std * np.ones(shape))
+    try:
+        return sb3_class(config["algo"])(
+            "MlpPolicy", env, seed=config["seed"], tensorboard_log=tensorboard_log, device="cpu", verbose=0, **hyper
+        )
+    except (ValueError, TypeError, AssertionError, RuntimeError, OverflowError) as err:
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ConfigurationError(f"{config['algo'].upper()} refused the hyperparameters {hyper}: {message}") from None
+
+
+def load_model(config: dict, path: Path, env=None, tensorboard_log: str | None = None):
+    """The run's SB3 model, rebuilt from its configuration (``make_model``), with the weights and optimiser states of
+    the zip at ``path`` (tensors only: ``torch.load(weights_only=True)``) and the counters ``MODEL_STATE`` of its
+    JSON ``data``. Nothing of the zip is unpickled: SB3's pickled entries (``:serialized:``) are never read, whatever
+    they hold. ``env``: the VecEnv to attach, else a one-network view of the game (for its spaces)."""
+    import json
+    import zipfile
+
+    from stable_baselines3.common.save_util import load_from_zip_file
 
     from redgraf_env.views.sb3_vec_env import AttackVecEnv
 
-    algo = sb3_class(config["algo"])
     spaces = env if env is not None else AttackVecEnv(1, mode=config["mode"], **_options(config))
-    hyper = config.get("hyperparams") or {}
-    custom = {
-        "policy_class": algo.policy_aliases["MlpPolicy"],
-        "observation_space": spaces.observation_space,
-        "action_space": spaces.action_space,
-        "rollout_buffer_class": RolloutBuffer,
-        "replay_buffer_class": ReplayBuffer,
-        "lr_schedule": FloatSchedule(hyper.get("learning_rate", 3e-4)),
-        "clip_range": FloatSchedule(hyper.get("clip_range", 0.2)),
-        "_last_obs": None,
-        "_last_episode_starts": None,
-        "_last_original_obs": None,
-        "ep_info_buffer": None,
-        "ep_success_buffer": None,
-    }
-    return algo.load(path, env=env, device="cpu", custom_objects=custom, **kwargs)
+    model = make_model(config, spaces, tensorboard_log)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data")) if "data" in archive.namelist() else {}
+        _, params, variables = load_from_zip_file(path, load_data=False, device="cpu")
+        model.set_parameters(params, exact_match=True, device="cpu")
+    except Exception as err:  # a damaged or foreign zip: name the file, never run what it holds
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ConfigurationError(f"{path} is not a model saved by redgraf train for this run: {message}") from None
+    names = model._get_torch_save_params()[1]
+    for name, value in (variables or {}).items():
+        if name not in names or not hasattr(value, "data"):
+            raise ConfigurationError(f"{path}: unexpected tensor {name!r} (expected {names})")
+        target = model
+        for attr in name.split("."):
+            target = getattr(target, attr)
+        target.data = value.data
+    for key in MODEL_STATE:
+        value = data.get(key, getattr(model, key)) if isinstance(data, dict) else None
+        if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+            raise ConfigurationError(f"{path}: the model's {key} must be a finite number, got {value!r}")
+        setattr(model, key, type(getattr(model, key))(value))
+    return model
+
+
+REPLAY = "replay_buffer.npz"
+"""SAC/TD3's replay buffer in a checkpoint: its arrays and position, no pickle."""
+_REPLAY_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def replay_arrays(model) -> dict[str, np.ndarray]:
+    """The replay buffer's arrays and (pos, full), for ``npz_bytes``."""
+    buffer = model.replay_buffer
+    arrays = {k: getattr(buffer, k) for k in _REPLAY_ARRAYS if getattr(buffer, k, None) is not None}
+    return arrays | {"pos": np.asarray(buffer.pos), "full": np.asarray(buffer.full)}
+
+
+def load_replay(model, path: Path) -> None:
+    """Fill the model's replay buffer from ``path`` (``replay_arrays``); shapes and dtypes must match the run's."""
+    from redgraf_env.io import load_npz
+
+    arrays = load_npz(path, "replay buffer")
+    buffer = model.replay_buffer
+    for key in (k for k in _REPLAY_ARRAYS if getattr(buffer, k, None) is not None):
+        have, want = arrays.get(key), getattr(buffer, key)
+        if have is None or have.shape != want.shape or have.dtype != want.dtype:
+            got = "missing" if have is None else f"{have.dtype}{list(have.shape)}"
+            raise ConfigurationError(f"{path}: {key} must be {want.dtype}{list(want.shape)}, got {got}")
+        setattr(buffer, key, have)
+    pos = arrays.get("pos")
+    if pos is None or pos.shape != () or not 0 <= int(pos) < buffer.buffer_size:
+        raise ConfigurationError(f"{path}: pos must be an integer in [0, {buffer.buffer_size})")
+    buffer.pos, buffer.full = int(pos), bool(arrays.get("full", False))
+
+
+def read_config(run: Path) -> dict:
+    """A run folder's ``config.yaml`` (``yaml.safe_load``: no tags that build objects); ConfigurationError naming the
+    file when it is missing, unreadable or not a run's mapping."""
+    from redgraf_env.io import inside
+
+    path = inside(run, "config.yaml")
+    try:
+        config = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigurationError(f"{run} holds no run (no config.yaml)") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ConfigurationError(f"{path} is not a readable run configuration: {str(err).splitlines()[0]}") from None
+    missing = [k for k in ("algo", "mode", "seed", "env") if not isinstance(config, dict) or k not in config]
+    if missing:
+        raise ConfigurationError(f"{path} is not a run configuration: it lacks {missing}")
+    return config
 
 
 def _options(config: dict) -> dict:
@@ -96,6 +179,10 @@ def load_normalizer(folder: Path, venv=None):
         arrays = load_npz(folder / NORMALIZER[0])
         settings = json.loads((folder / NORMALIZER[1]).read_text())
         mean, var = arrays["obs_rms_mean"], arrays["obs_rms_var"]
+        if not isinstance(settings, dict) or set(settings) != set(_SETTINGS):
+            raise ValueError(f"the settings must be a mapping of {list(_SETTINGS)}")
+        if not all(isinstance(v, bool | int | float) for v in settings.values()):
+            raise ValueError("the settings must be numbers and booleans")
     except (OSError, ValueError, KeyError) as err:
         raise ConfigurationError(f"{folder}: unreadable VecNormalize statistics ({err})") from None
     if venv is None:
@@ -144,20 +231,27 @@ class PolicyAttack(Attack):
 
     @classmethod
     def load(cls, path: str | Path, which: str = "best", deterministic: bool = True) -> PolicyAttack:
-        """Load ``which`` ("best", falling back to "final" when no evaluation ran; "final"; or a checkpoint folder under
-        ``checkpoints/``) of a ``redgraf train`` run folder (trusted: see the module docstring). Only folders inside
-        the run folder are read."""
+        """Load ``which`` ("best", falling back to "final" when no evaluation ran; "final"; "cloned"; or a checkpoint
+        folder under ``checkpoints/``) of a ``redgraf train`` run folder. Only files inside the run folder are read
+        (no symbolic links), a swap of the folder that a crash interrupted is finished or rolled back first
+        (``redgraf_env.io.settle_folder``), and nothing is unpickled (module docstring)."""
+        from redgraf_env.io import inside, settle_folder
+
         run = Path(path).resolve()
-        config = yaml.safe_load((run / "config.yaml").read_text())
-        if which == "best" and not (run / "best").is_dir():
-            which = "final"
-        folder = (run / which).resolve()
-        if run not in folder.parents:
-            raise ConfigurationError(f"{which!r} is outside the run folder {run}: only its own models are loaded")
-        if not (folder / "model.zip").exists():
+        if not run.is_dir():
+            raise ConfigurationError(f"no run folder {path}: give a folder written by redgraf train")
+        config = read_config(run)
+        if which == "best":
+            settle_folder(inside(run, "best"))
+            if not (run / "best").is_dir():
+                which = "final"
+        folder = inside(run, which)
+        settle_folder(folder)
+        zip_path = inside(run, which, "model.zip")
+        if not zip_path.is_file():
             raise ConfigurationError(f"no model.zip in {folder}: train first, or pick 'best' / 'final'")
-        model = load_model(config, folder / "model.zip")
-        normalize = load_normalizer(folder) if (folder / NORMALIZER[0]).exists() else None
+        model = load_model(config, zip_path)
+        normalize = load_normalizer(folder) if inside(run, which, NORMALIZER[0]).exists() else None
         return cls(model, EnvOptions.from_config(config), config["mode"], normalize, deterministic=deterministic)
 
     def reset(self, sim, state, rng):

@@ -17,9 +17,10 @@ import yaml
 from redgraf_env.agents import load
 from redgraf_env.train import stress as stress_module
 from redgraf_env.train.cli import main
-from redgraf_env.train.train import load_config
+from redgraf_env.train.train import load_checkpoint, load_config
 
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.io import load_npz
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
@@ -125,7 +126,11 @@ def test_off_policy_checkpoint_keeps_the_replay_buffer(tmp_path, algo):
     ]
     assert main(train_args(out, 512, *extra)) == 0
     ckpt = out / "checkpoints" / (out / "checkpoints" / "latest").read_text().strip()
-    assert (ckpt / "replay_buffer.pkl").stat().st_size > 1000
+    saved = load_npz(ckpt / "replay_buffer.npz")  # plain arrays, no pickle
+    assert saved["pos"] > 0 and np.abs(saved["observations"]).sum() > 0
+    model = load_checkpoint(out, yaml.safe_load((out / "config.yaml").read_text()), tmp_path / "tb")[0]
+    assert model.replay_buffer.pos == saved["pos"]
+    assert np.array_equal(model.replay_buffer.observations, saved["observations"])
     assert main(["train", "--resume", "--timesteps", "768", "--out", str(out), "--no-progress"]) == 0
     assert json.loads((out / "summary.json").read_text())["timesteps"] >= 768
 

@@ -308,10 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
     bmk.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
 
     tra = sub.add_parser("train", help="train an SB3 attacker against one filter (resumable)")
-    tra.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS), help="the filter to attack")
-    tra.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm")
-    tra.add_argument("--scenario", default="paper")
-    tra.add_argument("--instance-seed", type=_count(0), default=44, help="seed of the scenario instance")
+    tra.add_argument("--algorithm", choices=sorted(ALGORITHMS), help="the filter to attack (default cwtm)")
+    tra.add_argument("--algo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm (default ppo)")
+    tra.add_argument("--scenario", help="a named scenario (default paper)")
+    tra.add_argument("--instance-seed", type=_count(0), help="seed of the scenario instance (default 44)")
     tra.add_argument(
         "--timesteps",
         type=_count(1),
@@ -325,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="a benchmark task id (redgraf tasks): replaces --algorithm, --scenario, the instance",
     )
-    tra.add_argument("--seed", type=_count(0), default=0, help="training seed")
+    tra.add_argument("--seed", type=_count(0), help="training seed (default 0)")
     tra.add_argument("--out", type=Path, default=Path("runs/train"))
     tra.add_argument("--config", type=Path, default=None, help="YAML merged over the algorithm's defaults")
     tra.add_argument(

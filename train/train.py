@@ -19,7 +19,6 @@ state (VecNormalize statistics, RNG states) is .npz (``allow_pickle=False``) and
 from __future__ import annotations
 
 import json
-import os
 import random
 import re
 import shutil
@@ -29,7 +28,18 @@ from typing import Any
 
 import numpy as np
 import yaml
-from redgraf_env.agents.policy import PolicyAttack, load_model, load_normalizer, save_normalizer, sb3_class
+from redgraf_env.agents.policy import (
+    REPLAY,
+    PolicyAttack,
+    load_model,
+    load_normalizer,
+    load_replay,
+    make_model,
+    read_config,
+    replay_arrays,
+    save_normalizer,
+    sb3_class,
+)
 from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
 from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
 from redgraf_env.train.clone import check_settings as check_clone
@@ -41,7 +51,19 @@ from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, GameState, make_game, scenario_of, validation_scenarios
-from redgraf_env.io import atomic_write, bad_file, load_npz, npz_bytes, to_json, write_checksums
+from redgraf_env.io import (
+    atomic_write,
+    bad_file,
+    inside,
+    load_npz,
+    npz_bytes,
+    publish_folder,
+    settle_folder,
+    staging,
+    to_json,
+    write_checksums,
+    writer,
+)
 from redgraf_env.simulator import State
 from redgraf_env.tasks import get_task
 
@@ -106,6 +128,10 @@ def _check_keys(config: dict, defaults: dict) -> None:
             | {"action_noise_std", "actor_init"},
         ),
     }
+    if not isinstance(config.get("env", {}), dict):
+        raise ConfigurationError(
+            f"configuration key 'env' must be a mapping of environment options, got {config['env']!r}"
+        )
     for prefix, (values, known) in sections.items():
         if not isinstance(values, dict):
             raise ConfigurationError(f"configuration key {prefix[:-1]!r} must be a mapping, got {values!r}")
@@ -117,6 +143,46 @@ def _check_keys(config: dict, defaults: dict) -> None:
     init = (config.get("hyperparams") or {}).get("actor_init", "sb3")
     if init not in ACTOR_INITS:
         raise ConfigurationError(f"hyperparams.actor_init must be one of {ACTOR_INITS}, got {init!r}")
+
+
+COUNTS = {
+    "": {"timesteps": 1, "n_envs": 1, "checkpoint_freq": 1},
+    "eval.": {"freq": 1, "episodes": 1, "steps": 1},
+    "hyperparams.": {"n_steps": 1, "batch_size": 1, "n_epochs": 1, "buffer_size": 1, "learning_starts": 0},
+}
+"""Integer settings and their least values."""
+POSITIVE = ("learning_rate", "gamma", "tau", "gae_lambda", "clip_range", "vf_coef", "max_grad_norm")
+"""Hyperparameters that are finite numbers > 0 (SB3 accepts some out-of-range values and trains on NaN)."""
+
+
+def _check_values(config: dict) -> None:
+    """Each count an integer of at least its least value (``COUNTS``), each of ``POSITIVE`` a finite number > 0,
+    every other numeric hyperparameter finite, ``policy_kwargs.net_arch`` positive layer widths: a ConfigurationError
+    naming the key and what is allowed, before anything is built."""
+    hyper = config.get("hyperparams") or {}
+    for prefix, counts in COUNTS.items():
+        values = {"": config, "eval.": config.get("eval") or {}, "hyperparams.": hyper}[prefix]
+        for key, low in counts.items():
+            if key in values:
+                v = values[key]
+                if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                    raise ConfigurationError(f"{prefix}{key} must be an integer >= {low}, got {v!r}")
+    for key, v in hyper.items():
+        number = isinstance(v, int | float) and not isinstance(v, bool)
+        if key in POSITIVE and not (number and np.isfinite(v) and v > 0):
+            raise ConfigurationError(f"hyperparams.{key} must be a finite number > 0, got {v!r}")
+        if number and not np.isfinite(v):
+            raise ConfigurationError(f"hyperparams.{key} must be finite, got {v!r}")
+    arch = (hyper.get("policy_kwargs") or {}).get("net_arch", [64])
+    if isinstance(arch, dict):
+        layers = [w for part in arch.values() for w in (part if isinstance(part, list) else [part])]
+    else:
+        layers = arch if isinstance(arch, list) else None
+    if layers is None or not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in layers):
+        raise ConfigurationError(
+            f"hyperparams.policy_kwargs.net_arch must list layer widths (integers >= 1), or map pi/vf (qf) to such "
+            f"lists, got {arch!r}"
+        )
 
 
 def eval_every(timesteps: int) -> str:
@@ -205,18 +271,9 @@ def build_env(config: dict):
 
 
 def build_model(config: dict, env, tb: Path):
-    hyper = dict(config["hyperparams"])
-    init = hyper.pop("actor_init", "sb3")
-    if config["algo"] == "td3":
-        from stable_baselines3.common.noise import NormalActionNoise
-
-        std = hyper.pop("action_noise_std", 0.1)
-        shape = env.action_space.shape
-        hyper["action_noise"] = NormalActionNoise(np.zeros(shape), std * np.ones(shape))
-    model = sb3_class(config["algo"])(
-        "MlpPolicy", env, seed=config["seed"], tensorboard_log=str(tb), device="cpu", verbose=0, **hyper
-    )
-    if init == "zero":
+    """A new model of the run (``make_model``) with its actor initialised as ``hyperparams.actor_init`` says."""
+    model = make_model(config, env, str(tb))
+    if (config.get("hyperparams") or {}).get("actor_init", "sb3") == "zero":
         set_constant(model, np.zeros(env.action_space.shape))
     return model
 
@@ -306,31 +363,40 @@ def _restore_rng(folder: Path, env) -> int:
     return int(meta["num_timesteps"])
 
 
+BUNDLES = ("final", "best", "cloned")
+"""The model folders of a run besides its checkpoints, each replaced whole (``redgraf_env.io.publish_folder``)."""
+
+
 def save_bundle(
-    folder: Path, model, env, replay_buffer: bool = False, rng_states: bool = False, drawn: bool = False
+    folder: Path,
+    model,
+    env,
+    replay_buffer: bool = False,
+    rng_states: bool = False,
+    drawn: bool = False,
+    files: dict[str, str] | None = None,
+    best: Path | None = None,
 ) -> None:
-    """Write model (+ VecNormalize statistics, + replay buffer, + RNG states and the run's resume state) and their
-    checksums into a fresh folder, then move it into place."""
-    tmp = folder.with_name(f".{folder.name}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
+    """Write model (+ VecNormalize statistics, + replay buffer, + RNG states and the run's resume state, + ``files``
+    {name: text}, + a copy of the folder ``best`` when it exists) and their checksums into a fresh folder, then
+    publish it in place of ``folder`` (a crash leaves the old folder or the new one: ``redgraf_env.io.settle_folder``)."""
+    tmp = staging(folder)
+    if best is not None and best.is_dir():
+        shutil.copytree(best, tmp / "best")
     model.save(tmp / "model.zip")
     if hasattr(env, "obs_rms"):
         save_normalizer(env, tmp)
     if replay_buffer:
-        model.save_replay_buffer(tmp / "replay_buffer.pkl")
+        atomic_write(tmp / REPLAY, npz_bytes(**replay_arrays(model)))
     if rng_states:
         meta, arrays = _rng_files(model, env)
         atomic_write(tmp / "rng.json", meta)
         atomic_write(tmp / "rng.npz", arrays)
         atomic_write(tmp / "resume.npz", npz_bytes(**_resume_arrays(model, env, drawn)))
+    for name, text in (files or {}).items():
+        atomic_write(tmp / name, text)
     write_checksums(tmp)
-    old = folder.with_name(f".{folder.name}.old")
-    shutil.rmtree(old, ignore_errors=True)
-    if folder.exists():
-        os.replace(folder, old)
-    os.replace(tmp, folder)
-    shutil.rmtree(old, ignore_errors=True)
+    publish_folder(tmp, folder)
 
 
 CHECKPOINT = re.compile(r"step-\d{10}")
@@ -338,10 +404,12 @@ CHECKPOINT = re.compile(r"step-\d{10}")
 
 
 def save_checkpoint(root: Path, model, env, off_policy: bool, drawn: bool = False) -> Path:
+    """A checkpoint of the run at its step count, holding a copy of ``best/`` as it is now (a resumed run puts it
+    back, so what a killed run's dead timeline kept never outlives it)."""
     ckpts = root / "checkpoints"
     ckpts.mkdir(parents=True, exist_ok=True)
     name = f"step-{model.num_timesteps:010d}"
-    save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True, drawn=drawn)
+    save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True, drawn=drawn, best=root / "best")
     atomic_write(ckpts / "latest", name)
     for old in sorted(p for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name))[:-2]:
         shutil.rmtree(old, ignore_errors=True)  # the newest two stay: the fallback of a damaged latest one
@@ -351,23 +419,39 @@ def save_checkpoint(root: Path, model, env, off_policy: bool, drawn: bool = Fals
 def _pointer(ckpts: Path) -> str | None:
     """The checkpoint ``latest`` names, if it names one in the ``CHECKPOINT`` form."""
     try:
-        name = (ckpts / "latest").read_text().strip()
-    except OSError:
+        name = inside(ckpts, "latest").read_text().strip()
+    except (OSError, UnicodeDecodeError):
         return None
     return name if CHECKPOINT.fullmatch(name) else None
 
 
+def _damage(folder: Path) -> str | None:
+    """What is wrong with a checkpoint folder (a symbolic link, a file that differs from its checksums, a damaged
+    copy of ``best/``), or None."""
+    best = folder / "best"
+    if folder.is_symlink() or best.is_symlink():
+        return "a symbolic link: only the run's own files are read"
+    if not folder.is_dir():
+        return "not a folder"
+    bad = bad_file(folder)
+    if bad is None and best.exists():
+        inner = bad_file(best)
+        bad = None if inner is None else f"best/{inner}"
+    return bad
+
+
 def good_checkpoint(root: Path, console: Console | None = None) -> Path:
     """The newest intact checkpoint: the one ``latest`` names when its files match their checksums, else the newest
-    other that does (each bad one named on ``console``). ConfigurationError when there is none."""
-    ckpts = root / "checkpoints"
+    other that does (each bad one named on ``console``). Symbolic links are refused (no path leaves the run).
+    ConfigurationError when there is none."""
+    ckpts = inside(root, "checkpoints")
     latest = _pointer(ckpts)
     others = sorted((p.name for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name)), reverse=True)
     candidates = ([latest] if latest else []) + [n for n in others if n != latest]
     if not candidates:
         raise ConfigurationError(f"--resume: no checkpoint in {ckpts} yet; start without --resume")
     for name in candidates:
-        bad = bad_file(ckpts / name)
+        bad = _damage(ckpts / name)
         if bad is None:
             return ckpts / name
         if console is not None:
@@ -375,17 +459,42 @@ def good_checkpoint(root: Path, console: Console | None = None) -> Path:
     raise ConfigurationError(f"--resume: every checkpoint in {ckpts} is damaged; start again with --overwrite")
 
 
+def _rewind(root: Path, folder: Path, step: int) -> None:
+    """Make the run folder what it was at the checkpoint ``folder`` (step ``step``): ``best/`` as the checkpoint kept
+    it (or none), and ``evaluations.jsonl`` without the rows written after it (a killed run's dead timeline)."""
+    if (folder / "best").is_dir():
+        tmp = staging(root / "best")
+        shutil.rmtree(tmp)
+        shutil.copytree(folder / "best", tmp)
+        publish_folder(tmp, root / "best")
+    else:
+        shutil.rmtree(root / "best", ignore_errors=True)
+    log = root / "evaluations.jsonl"
+    if log.exists():
+        kept = []
+        for line in log.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue  # a row the kill cut short
+            if isinstance(row, dict) and isinstance(row.get("timesteps"), int) and row["timesteps"] <= step:
+                kept.append(line + "\n")
+        atomic_write(log, "".join(kept))
+
+
 def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None = None):
     """Model and env restored from the newest intact checkpoint (``good_checkpoint``), with buffers, RNG states, the
-    game's states and SB3's last observation: (model, env, step, what the first rollout restores)."""
+    game's states and SB3's last observation, and the run folder rewound to it (``_rewind``): (model, env, step,
+    what the first rollout restores)."""
     folder = good_checkpoint(root, console)
     env = build_env(config)
     if hasattr(env, "obs_rms"):
         env = load_normalizer(folder, env.venv)
     model = load_model(config, folder / "model.zip", env=env, tensorboard_log=str(tb))
-    if (folder / "replay_buffer.pkl").exists():
-        model.load_replay_buffer(folder / "replay_buffer.pkl")
+    if (folder / REPLAY).exists():
+        load_replay(model, folder / REPLAY)
     start = _restore_rng(folder, env)
+    _rewind(root, folder, start)
     pending = _restore_run(folder, model, env)
     if not bool(pending.pop("drawn")):
         return model, env, start, None  # taken at the end of a run: the next rollout draws its noise as usual
@@ -435,6 +544,21 @@ def _progress(console: Console, target: int):
     return ProgressCallback()
 
 
+def best_score(root: Path) -> float:
+    """The evaluation of the run's ``best/`` model (-inf when there is none); ConfigurationError when its
+    ``eval.json`` is unreadable."""
+    path = inside(root, "best", "eval.json")
+    if not path.exists():
+        return -np.inf
+    try:
+        value = json.loads(path.read_text())["max_dist"]["mean"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ConfigurationError(f"{path} is not a readable evaluation record ({type(err).__name__}: {err})") from None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigurationError(f"{path}: max_dist.mean must be a number, got {value!r}")
+    return float(value)
+
+
 def _callback(
     root: Path,
     config: dict,
@@ -459,14 +583,15 @@ def _callback(
     class RunCallback(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
-            best_file = root / "best" / "eval.json"
-            self.best = json.loads(best_file.read_text())["max_dist"]["mean"] if best_file.exists() else -np.inf
+            self.best = best_score(root)
             self.next_ckpt = self.next_eval = self.last_status = 0
 
         def _on_training_start(self) -> None:
+            """The schedules are multiples of their frequencies counted from step 0, so a resumed run evaluates and
+            checkpoints at the steps the uninterrupted run would (a new run scores its initial policy first)."""
             t = self.model.num_timesteps
-            self.next_ckpt = t + config["checkpoint_freq"]
-            self.next_eval = t + ev["freq"] if t else 0  # a new run scores its initial policy first
+            self.next_ckpt = (t // config["checkpoint_freq"] + 1) * config["checkpoint_freq"]
+            self.next_eval = (t // ev["freq"] + 1) * ev["freq"] if t else 0
 
         def _on_rollout_start(self) -> None:
             """Checkpoints are taken here, after the previous update: a resumed run continues exactly (its first
@@ -504,7 +629,8 @@ def _callback(
         def _on_step(self) -> bool:
             t = self.model.num_timesteps
             if t >= self.next_eval:
-                self.next_eval += ev["freq"]
+                while self.next_eval <= t:
+                    self.next_eval += ev["freq"]
                 summary = self.evaluate()
                 for key, value in summary.items():
                     if value is not None:
@@ -513,8 +639,8 @@ def _callback(
                     fh.write(to_json({"timesteps": t, **summary}, indent=None) + "\n")
                 if summary["max_dist"]["mean"] > self.best:
                     self.best = summary["max_dist"]["mean"]
-                    save_bundle(root / "best", self.model, self.model.get_env())
-                    atomic_write(root / "best" / "eval.json", to_json({"timesteps": t, **summary}))
+                    record = {"eval.json": to_json({"timesteps": t, **summary})}
+                    save_bundle(root / "best", self.model, self.model.get_env(), files=record)
                 if on_evaluation is not None:
                     on_evaluation(t, summary)
             return True
@@ -528,19 +654,79 @@ def _callback(
     return RunCallback()
 
 
+RESUME_FIXED = ("algorithm", "algo", "scenario", "seed", "instance_seed", "n_envs", "mode", "task")
+"""What ``--resume`` takes from the run's ``config.yaml``; a different value beside ``--resume`` is refused."""
+
+
+def _resumed_config(out: Path, timesteps: int | None, given: dict[str, Any], instance: Path | None) -> dict:
+    """The recorded configuration of the run in ``out``, its target moved to ``timesteps`` when given; ``given`` (the
+    other settings passed beside ``--resume``, None where not passed) must match what was recorded."""
+    config = read_config(out)
+    if "task" in given and given["task"] is not None:
+        given["task"] = get_task(given["task"]).id
+    if instance is not None:
+        given["instance"] = str(Path(instance).resolve())
+    recorded = {**config, "instance": (config.get("env") or {}).get("instance")}
+    conflicts = [
+        f"{k}={v!r} (recorded: {recorded.get(k)!r})" for k, v in given.items() if v is not None and v != recorded.get(k)
+    ]
+    if conflicts:
+        raise ConfigurationError(
+            f"--resume continues the run recorded in {out / 'config.yaml'}; these settings differ from it: "
+            + ", ".join(conflicts)
+            + ". Drop them, or start a new run in another --out"
+        )
+    if timesteps is not None:
+        config["timesteps"] = timesteps
+    return config
+
+
+def _new_config(
+    algo: str,
+    config_file: Path | None,
+    overrides: list[str] | tuple[str, ...],
+    run: dict[str, Any],
+    instance: Path | None,
+    robustness_check: str,
+    task: str | None,
+    console: Console,
+) -> dict:
+    """A new run's resolved configuration, checked (``_check_keys``, ``_check_values``, the clone settings and the
+    scenario itself) before anything is written."""
+    config = load_config(algo, config_file, overrides)
+    config.update({k: v for k, v in run.items() if v is not None})
+    if instance is not None:
+        config["env"]["instance"] = str(Path(instance).resolve())
+    config["env"]["robustness_check"] = robustness_check
+    if task is not None:
+        frozen = get_task(task)
+        if instance is not None or (overrides and any(o.startswith("env.") for o in overrides)):
+            raise ConfigurationError(f"task {frozen.id} freezes the environment: drop --instance and env.* settings")
+        options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
+        config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
+        config["env"] = options
+    _check_values(config)
+    check_clone(config)
+    if config["env"].get("base_attack") == "auto":  # only a residual codec reads its base
+        residual = config["env"].get("action_mode", EnvOptions.action_mode) == "residual"
+        config["env"]["base_attack"] = choose_base(config, console) if residual else EnvOptions.base_attack
+    scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
+    return config
+
+
 def train(
-    algorithm: str = "cwtm",
-    algo: str = "ppo",
-    scenario: str = "paper",
+    algorithm: str | None = None,
+    algo: str | None = None,
+    scenario: str | None = None,
     timesteps: int | None = None,
     n_envs: int | None = None,
     mode: str | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     out: Path = Path("runs/train"),
     config_file: Path | None = None,
     overrides: list[str] | tuple[str, ...] = (),
     resume: bool = False,
-    instance_seed: int = 44,
+    instance_seed: int | None = None,
     progress_bar: bool = True,
     console: Console | None = None,
     instance: Path | None = None,
@@ -552,9 +738,12 @@ def train(
 ) -> dict[str, Any]:
     """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
 
-    ``timesteps`` is the run's total target (default 100,000); ``resume`` keeps the recorded target unless given. A new
-    run refuses a folder that holds one (its best model would be mixed with the new run's) unless ``overwrite``, which
-    deletes it first.
+    A new run defaults to ``algorithm="cwtm"``, ``algo="ppo"``, ``scenario="paper"``, ``seed=0``,
+    ``instance_seed=44`` and ``timesteps=100_000`` (the run's total target). ``resume`` continues the run recorded in
+    ``out`` (keeping its target unless ``timesteps`` is given); any other setting given beside it must equal the
+    recorded one, and ``config_file``, ``overrides``, ``overwrite`` are refused. A new run refuses a folder that holds
+    one (its best model would be mixed with the new run's) unless ``overwrite``, which deletes it first; a new run
+    that fails before training leaves nothing behind. One process at a time writes ``out`` (``redgraf_env.io.writer``).
 
     ``instance``: an instance file (``redgraf_env.instance``) in place of ``scenario`` and ``instance_seed``; it is
     recorded as the environment option ``env.instance`` (an absolute path). ``robustness_check`` is recorded as
@@ -570,52 +759,62 @@ def train(
     torch.set_num_threads(1)
     console = console or make_console()
     out = Path(out)
-    tb = out / "tb"
-    if resume:
-        if not (out / "config.yaml").exists():
-            raise ConfigurationError(f"--resume: {out} holds no run (no config.yaml); start without --resume")
-        config = yaml.safe_load((out / "config.yaml").read_text())
-        if timesteps is not None:
-            config["timesteps"] = timesteps
-            atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
-    else:
+    given = dict(
+        algorithm=algorithm,
+        algo=algo,
+        scenario=scenario,
+        seed=seed,
+        instance_seed=instance_seed,
+        n_envs=n_envs,
+        mode=mode,
+        task=task,
+    )
+    if resume and (config_file is not None or overrides or overwrite):
+        raise ConfigurationError(
+            "--resume continues the recorded configuration: drop --config, --set and --overwrite (or start a new "
+            "run in another --out)"
+        )
+    with writer(out, "redgraf train") as stale:
+        if stale:
+            console.print(f"[yellow]{stale}[/]")
+        if resume:
+            if not (out / "config.yaml").exists():
+                raise ConfigurationError(f"--resume: {out} holds no run (no config.yaml); start without --resume")
+            if robustness_check != "strict":
+                given["robustness_check"] = robustness_check
+            config = _resumed_config(out, timesteps, given, instance)
+            return _learn(out, config, _setup(out, config, True, console), progress_bar, console, on_evaluation, wandb)
         if out.exists() and any(out.iterdir()):
             if not overwrite:
                 raise ConfigurationError(
                     f"{out} already holds a run: continue it with --resume, or replace it with --overwrite"
                 )
             shutil.rmtree(out)
-        timesteps = 100_000 if timesteps is None else timesteps
-        config = load_config(algo, config_file, overrides)
-        config.update(
-            algorithm=algorithm, scenario=scenario, seed=seed, instance_seed=instance_seed, timesteps=timesteps
-        )
-        if n_envs is not None:
-            config["n_envs"] = n_envs
-        if mode is not None:
-            config["mode"] = mode
-        if instance is not None:
-            config["env"]["instance"] = str(Path(instance).resolve())
-        config["env"]["robustness_check"] = robustness_check
-        if task is not None:
-            frozen = get_task(task)
-            if instance is not None or (overrides and any(o.startswith("env.") for o in overrides)):
-                raise ConfigurationError(
-                    f"task {frozen.id} freezes the environment: drop --instance and env.* settings"
-                )
-            options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
-            config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
-            config["env"] = options
-        check_clone(config)
-        if config["env"].get("base_attack") == "auto":  # only a residual codec reads its base
-            residual = config["env"].get("action_mode", EnvOptions.action_mode) == "residual"
-            config["env"]["base_attack"] = choose_base(config, console) if residual else EnvOptions.base_attack
-        scenario_of(EnvOptions.from_config(config))  # explained errors (options, instance, robustness) before training
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
-    off_policy = config["algo"] in OFF_POLICY
+        run = {**{k: v for k, v in given.items() if k not in ("algo", "task")}, "timesteps": timesteps}
+        run = {
+            **dict(algorithm="cwtm", scenario="paper", seed=0, instance_seed=44, timesteps=100_000),
+            **{k: v for k, v in run.items() if v is not None},
+        }
+        config = _new_config(algo or "ppo", config_file, overrides, run, instance, robustness_check, task, console)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
+            ready = _setup(out, config, False, console)
+        except BaseException:
+            shutil.rmtree(out, ignore_errors=True)  # a start that failed leaves nothing behind
+            raise
+        return _learn(out, config, ready, progress_bar, console, on_evaluation, wandb)
+
+
+def _setup(out: Path, config: dict, resume: bool, console: Console) -> tuple:
+    """The run's model and env, new or restored from its newest intact checkpoint, with interrupted swaps of its
+    model folders settled first: (model, env, start step, what the first rollout restores)."""
+    tb = out / "tb"
+    for name in BUNDLES:
+        settle_folder(inside(out, name))  # a swap that a kill interrupted: finished or rolled back
     if resume:
         model, env, start, pending = load_checkpoint(out, config, tb, console)
+        atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
         console.print(f"resuming {out} from step {start:,}")
     else:
         env = build_env(config)
@@ -624,6 +823,21 @@ def train(
             atomic_write(out / "clone.json", to_json(clone(model, env, config, console)))
             # the warm start as it was before RL (``load(out, which="cloned")``)
             save_bundle(out / "cloned", model, env)
+    return model, env, start, pending
+
+
+def _learn(
+    out: Path,
+    config: dict,
+    ready: tuple,
+    progress_bar: bool,
+    console: Console,
+    on_evaluation: Callable[[int, dict], None] | None,
+    wandb: bool,
+) -> dict[str, Any]:
+    """Train the prepared run (``_setup``) to its target; write ``final/`` and ``summary.json``."""
+    model, env, start, pending = ready
+    off_policy = config["algo"] in OFF_POLICY
     remaining = max(config["timesteps"] - model.num_timesteps, 0)
     callback = _callback(out, config, off_policy, pending, on_evaluation)
     if remaining == 0:
@@ -631,11 +845,13 @@ def train(
             f"{out} has already trained {model.num_timesteps:,} steps (target {config['timesteps']:,}): "
             "nothing to do; give a larger --timesteps to continue"
         )
+        if not (out / "final").is_dir():  # a kill after the end checkpoint: the final model is the checkpoint's
+            save_bundle(out / "final", model, env)
     else:
         callbacks = [callback, _progress(console, config["timesteps"])] if progress_bar else [callback]
         tracker = _wandb_run(out, config) if wandb else None
         try:
-            model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, tb_log_name="run")
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=start == 0, tb_log_name="run")
         finally:
             if tracker is not None:
                 tracker.finish()
