@@ -36,7 +36,7 @@ from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import LocalFunctions, Quadratics
 from redgraf_env.functions import from_arrays as functions_from_arrays
-from redgraf_env.io import atomic_write
+from redgraf_env.io import atomic_write, load_npz
 from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec, make_scenario
 
 FORMAT_VERSION = 1
@@ -93,6 +93,9 @@ def from_arrays(
     """A validated instance from data (see the module docstring); errors name the problem. The local functions are
     the quadratics (Q, b), or ``functions`` (any family of ``redgraf_env.functions``) with Q = b = None."""
     a = np.asarray(adjacency)
+    for key, value in (("adjacency", a), ("Q", Q), ("b", b), ("x0", x0), ("y0", y0)):
+        if value is not None:
+            check_kind(key, value)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
         raise ConfigurationError(f"adjacency must be a square N x N matrix, got shape {a.shape}")
     if not np.isfinite(a.astype(float)).all():
@@ -123,8 +126,47 @@ def from_arrays(
     return Scenario(spec=spec, seed=0, graph=graph, byzantine=byz, functions=functions, x0=x0, y0=y0)
 
 
+KINDS = {
+    "adjacency": "01",
+    "edges": "i",
+    "F": "i",
+    "alpha": "if",
+    "Q": "if",
+    "b": "if",
+    "x0": "if",
+    "y0": "if",
+    "features": "if",
+    "labels": "if",
+    "weights": "if",
+    "reg": "if",
+    "test_features": "if",
+    "test_labels": "if",
+}
+"""What each instance array may hold: numpy kind codes ("b" boolean, "i"/"u" integers, "f" real floats), "01" an
+adjacency of booleans or of numbers that are all 0 or 1. Strings, complex numbers and objects are refused (``byzantine`` is checked by ``_byzantine_mask``)."""
+
+
+def check_kind(key: str, value, where: str = "") -> None:
+    """Refuse an instance array whose dtype ``KINDS`` does not allow (an adjacency of strings would otherwise read as
+    a complete graph; complex functions would lose their imaginary part)."""
+    a = np.asarray(value)
+    allowed = KINDS[key]
+    kind = "i" if a.dtype.kind == "u" else a.dtype.kind
+    if allowed == "01":
+        if kind not in "bif" or (kind != "b" and a.size and not np.isin(a, (0, 1)).all()):
+            raise ConfigurationError(
+                f"{where}adjacency must hold booleans or 0/1 numbers (A[i, j] = 1 when j sends to i), got "
+                f"{a.dtype}" + ("" if kind not in "bif" else " with other values")
+            )
+    elif kind not in allowed:
+        names = {"b": "booleans", "i": "integers", "f": "real numbers"}
+        raise ConfigurationError(
+            f"{where}{key} must hold {' or '.join(names[k] for k in allowed)}, got dtype {a.dtype}"
+        )
+
+
 def _scalar(data, key: str, default=None):
-    if key not in data.files:
+    if key not in data:
         return default
     value = data[key]
     if value.shape != ():
@@ -137,36 +179,34 @@ def load_instance(path: str | Path, F: int | None = None) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ConfigurationError(f"no instance file {path}")
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise ConfigurationError(f"{path} is not a readable .npz instance file ({err})") from None
-    with data:
-        missing = [k for k in ("byzantine", "alpha") if k not in data.files]
-        if not {"adjacency", "edges"} & set(data.files):
-            missing.insert(0, "adjacency (or edges)")
-        if not ({"Q", "b"} <= set(data.files) or "features" in data.files):
-            missing.append("Q and b (or the logistic losses' features, labels, weights, reg)")
-        if missing:
-            raise ConfigurationError(f"{path} lacks the instance keys {missing}; the layout is in redgraf_env.instance")
-        functions = functions_from_arrays(data)
-        n = functions.n
-        adjacency = data["adjacency"] if "adjacency" in data.files else adjacency_from_edges(data["edges"], n)
-        F_file = _scalar(data, "F")
-        if F is not None and F_file is not None and int(F_file) != F:
-            raise ConfigurationError(f"{path} fixes F = {F_file}, but F = {F} was asked for")
-        return from_arrays(
-            adjacency,
-            data["byzantine"],
-            None,
-            None,
-            _scalar(data, "alpha"),
-            F=F if F is not None else F_file,
-            x0=data["x0"] if "x0" in data.files else None,
-            y0=data["y0"] if "y0" in data.files else None,
-            name=str(_scalar(data, "name", path.stem)),
-            functions=functions,
-        )
+    data = load_npz(path, "instance file")
+    missing = [k for k in ("byzantine", "alpha") if k not in data]
+    if not {"adjacency", "edges"} & set(data):
+        missing.insert(0, "adjacency (or edges)")
+    if not ({"Q", "b"} <= set(data) or "features" in data):
+        missing.append("Q and b (or the logistic losses' features, labels, weights, reg)")
+    if missing:
+        raise ConfigurationError(f"{path} lacks the instance keys {missing}; the layout is in redgraf_env.instance")
+    for key in sorted(set(data) & set(KINDS)):
+        check_kind(key, data[key], f"{path}: ")
+    functions = functions_from_arrays(data)
+    n = functions.n
+    adjacency = data["adjacency"] if "adjacency" in data else adjacency_from_edges(data["edges"], n)
+    F_file = _scalar(data, "F")
+    if F is not None and F_file is not None and int(F_file) != F:
+        raise ConfigurationError(f"{path} fixes F = {F_file}, but F = {F} was asked for")
+    return from_arrays(
+        adjacency,
+        data["byzantine"],
+        None,
+        None,
+        _scalar(data, "alpha"),
+        F=F if F is not None else F_file,
+        x0=data.get("x0"),
+        y0=data.get("y0"),
+        name=str(_scalar(data, "name", path.stem)),
+        functions=functions,
+    )
 
 
 def resolve_scenario(
@@ -213,14 +253,11 @@ def save_instance(scenario: Scenario, path: str | Path) -> Path:
 def load_reference(path: str | Path) -> dict[str, dict[str, np.ndarray]] | None:
     """Per-step results stored beside an instance: {algorithm: {"dist", "gap", "diameter": (T+1, rounds)}}, or None
     when the file holds none."""
-    with np.load(Path(path), allow_pickle=False) as data:
-        if not {"algorithms", "dist", "gap", "diam"} <= set(data.files):
-            return None
-        names = [str(a).lower() for a in data["algorithms"]]
-        return {
-            alg: {
-                metric: data[key][i].T.copy()
-                for metric, key in (("dist", "dist"), ("gap", "gap"), ("diameter", "diam"))
-            }
-            for i, alg in enumerate(names)
-        }
+    data = load_npz(path, "instance file")
+    if not {"algorithms", "dist", "gap", "diam"} <= set(data):
+        return None
+    names = [str(a).lower() for a in data["algorithms"]]
+    return {
+        alg: {metric: data[key][i].T.copy() for metric, key in (("dist", "dist"), ("gap", "gap"), ("diameter", "diam"))}
+        for i, alg in enumerate(names)
+    }

@@ -66,19 +66,35 @@ def to_json(value: Any, indent: int | None = 2) -> str:
     return json.dumps(strict(value), indent=indent, allow_nan=False)
 
 
-def check_writable(path: str | Path | None, what: str) -> None:
-    """Refuse, before any computation, an output path that cannot be written: a folder, or under a file."""
+def read_json(path: str | Path, what: str = "file") -> Any:
+    """The JSON value in ``path``; a missing, unreadable or malformed file is a ConfigurationError naming it."""
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigurationError(f"{what} {path} does not exist") from None
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ConfigurationError(f"{what} {path} is not readable JSON: {str(err).splitlines()[0]}") from None
+
+
+def check_writable(path: str | Path | None, what: str, folder: bool = False) -> None:
+    """Refuse, before any computation, an output path that cannot be written: a file path that is a folder (or a
+    ``folder`` path that is a file), one under a file, or one whose nearest existing folder refuses a new entry
+    (tried: a probe is created there and removed)."""
     if path is None:
         return
     path = Path(path)
-    if path.is_dir():
+    if folder and path.exists() and not path.is_dir():
+        raise ConfigurationError(f"{what} {path} is a file; give a folder")
+    if not folder and path.is_dir():
         raise ConfigurationError(f"{what} {path} is a folder; give a file name")
-    for parent in path.parents:
+    for parent in (path, *path.parents) if folder else path.parents:
         if parent.exists():
             if not parent.is_dir():
                 raise ConfigurationError(f"{what} {path}: {parent} is a file, not a folder")
-            if not os.access(parent, os.W_OK):
-                raise ConfigurationError(f"{what} {path}: {parent} is not writable")
+            try:
+                os.rmdir(tempfile.mkdtemp(dir=parent, prefix=".redgraf-probe-"))
+            except OSError as err:
+                raise ConfigurationError(f"{what} {path}: {parent} is not writable ({err.strerror})") from None
             break
 
 

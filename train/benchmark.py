@@ -5,13 +5,12 @@ tasks (``redgraf_env.tasks``, ``redgraf_env.benchmark``)."""
 from __future__ import annotations
 
 import datetime
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 from redgraf_env.agents import ATTACKS
-from redgraf_env.train.output import claim_folder, commit, make_console, provenance, write_json
+from redgraf_env.train.output import claim_folder, commit, make_console, one_writer, provenance, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -19,7 +18,7 @@ from rich.table import Table
 from redgraf_env import benchmark as bm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import RESIDUAL_BASES, EnvOptions, make_game
-from redgraf_env.io import atomic_write, to_json
+from redgraf_env.io import atomic_write, read_json, to_json
 from redgraf_env.plotting import save_figure
 from redgraf_env.tasks import TASKS, get_task
 
@@ -173,7 +172,7 @@ def run_job(job: dict) -> dict:
     folder, task, algo = Path(job["folder"]), job["task"], job["algo"]
     score_file = folder / "score.json"
     if score_file.exists():
-        return json.loads(score_file.read_text())
+        return read_json(score_file, "score")
     started = time.time()
     try:  # a run lost before its first intact checkpoint starts again (its folder is this job's alone)
         resume = (folder / "config.yaml").exists() and good_checkpoint(folder) is not None
@@ -181,7 +180,7 @@ def run_job(job: dict) -> dict:
         resume = False
     config = tuned_config(task, algo)
     train(
-        config_file=config if job["tuned"] and config.exists() else None,
+        config_file=config if job["tuned"] and config.exists() and not resume else None,
         algo=algo,
         timesteps=job["timesteps"],
         seed=job["seed"],
@@ -240,6 +239,7 @@ def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None
         ) from error
 
 
+@one_writer("redgraf benchmark")
 def benchmark(
     tasks: list[str],
     algos: list[str],

@@ -49,8 +49,8 @@ def _scenario_names(text: str) -> list[str]:
 
     names = [t.strip() for t in text.split(",") if t.strip()]
     unknown = [n for n in names if n not in SCENARIOS]
-    if not names or unknown:
-        raise argparse.ArgumentTypeError(f"give named scenarios from {sorted(SCENARIOS)}, got {text!r}")
+    if not names or unknown or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"give distinct named scenarios from {sorted(SCENARIOS)}, got {text!r}")
     return names
 
 
@@ -167,13 +167,10 @@ def _check_outputs(args: argparse.Namespace) -> None:
     """Refuse output paths that cannot be written before any computation starts."""
     from redgraf_env.io import check_writable
 
-    check_writable(getattr(args, "json_path", None), "--json")
-    if args.command == "graph":
-        check_writable(args.plot, "--plot")
+    for name in ("json_path", "write", "reference_out") + (("plot",) if args.command == "graph" else ()):
+        check_writable(getattr(args, name, None), "--" + {"json_path": "json"}.get(name, name.replace("_", "-")))
     for name in ("out", "trace") + (("plot",) if args.command in ("attack", "compare") else ()):
-        folder = getattr(args, name, None)
-        if folder is not None and folder.exists() and not folder.is_dir():
-            raise ConfigurationError(f"--{name} {folder} is a file; give a folder")
+        check_writable(getattr(args, name, None), f"--{name}", folder=True)
 
 
 OPTION_HELP = {

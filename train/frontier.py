@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.output import make_console, one_writer, write_json
 from redgraf_env.train.stress import BUDGETS, _fmt, fresh_folder, stress_one
 from rich.console import Console
 from rich.table import Table
@@ -92,6 +92,7 @@ def _markdown(points: list[dict], algorithms: list[str], budget: str, seed: int)
     return "\n".join([*lines, "", "![frontier](frontier.png)", ""])
 
 
+@one_writer("redgraf frontier")
 def frontier(
     kappas: list[float],
     fractions: list[float],

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import functools
+import inspect
 import platform
 import subprocess
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.io import atomic_write, to_json
+from redgraf_env.io import atomic_write, read_json, to_json, writer
 
 
 def write_json(path: Path | None, payload: dict, console: Console) -> None:
@@ -28,16 +31,35 @@ def make_console() -> Console:
     return Console() if sys.stdout.isatty() else Console(width=140)
 
 
+def one_writer(what: str) -> Callable:
+    """Decorate a command whose ``out`` argument is its run folder: the folder is held for this process for the
+    whole call (``redgraf_env.io.writer``), from before the command looks at what it holds, so two commands started
+    together into one folder never mix; the second is refused, naming the first's pid."""
+
+    def decorate(command: Callable) -> Callable:
+        signature = inspect.signature(command)
+
+        @functools.wraps(command)
+        def run(*args, **kwargs):
+            bound = signature.bind(*args, **kwargs)
+            bound.apply_defaults()
+            with writer(Path(bound.arguments["out"]), what):
+                return command(*args, **kwargs)
+
+        return run
+
+    return decorate
+
+
 def claim_folder(out: Path, manifest_file: str, manifest: dict, what: str, overwrite: bool | None = False) -> None:
     """Make ``out`` the folder of the run ``manifest`` describes (recorded in ``out/manifest_file``): an empty folder,
     or one holding this very run, whose work then continues; anything else is refused, naming what it holds, unless
     ``overwrite`` (None: the command has no such option), which deletes it first. So a folder never mixes two runs."""
-    import json
     import shutil
 
     path = out / manifest_file
     if out.exists() and any(out.iterdir()):
-        if path.exists() and json.loads(path.read_text()) == manifest:
+        if path.exists() and read_json(path, what) == manifest:
             return
         if not overwrite:
             held = f"another {what}" if path.exists() else "other files"

@@ -21,7 +21,7 @@ import numpy as np
 from redgraf_env.agents import ATTACKS, FOUND, Attack, Directional, load, make_attack
 from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
 from redgraf_env.train.clone import whitebox_overrides
-from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.output import make_console, one_writer, write_json
 from redgraf_env.train.train import scenario_overrides, train
 from rich.console import Console
 from rich.panel import Panel
@@ -421,6 +421,7 @@ def fresh_folder(out: Path, overwrite: bool, what: str) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
+@one_writer("redgraf stress")
 def stress(
     algorithms: list[str],
     scenarios: list[str] | str = ("paper", "tight"),
@@ -446,6 +447,9 @@ def stress(
     names = [scenarios] if isinstance(scenarios, str) else list(scenarios)
     if instance is not None:
         names = [Path(instance).stem]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ConfigurationError(f"scenarios {repeated} are named more than once: name each once")
     fresh_folder(out, overwrite, "stress run")
     results = {}
     for name in names:

@@ -27,7 +27,7 @@ from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.io import atomic_write
+from redgraf_env.io import atomic_write, check_writable, writer
 from redgraf_env.tasks import get_task
 
 TUNED_DIR = Path(__file__).resolve().parent / "configs" / "tuned"
@@ -165,19 +165,56 @@ def tune(
     task_id = get_task(task).id
     study_name = study_name or f"{task_id}-{algo}"
     out = Path(out)
-    if storage is None and out.exists() and any(out.iterdir()):  # an in-memory study cannot continue another's trials
-        raise ConfigurationError(f"{out} is not empty and a study without --storage cannot be shared: a fresh --out")
-    manifest = {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
-    claim_folder(out, MANIFEST, manifest, "run or study", overwrite=None)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
-        study_name=study_name,
-        storage=storage,
-        load_if_exists=True,
-        direction="maximize",
-        sampler=optuna.samplers.TPESampler(seed=sampler_seed(seed, _trials_so_far(storage, study_name))),
-        pruner=_pruner(pruner),
-    )
+    check_writable(write, "--write")
+    # workers of one stored study share OUT (each trial folder has one writer); without a storage OUT is this run's
+    with writer(out, "redgraf tune", shared=storage is not None):
+        if storage is None and out.exists() and any(out.iterdir()):  # an in-memory study cannot continue another's
+            raise ConfigurationError(f"{out} is not empty and a study without --storage cannot be shared: a fresh --out")
+        manifest = {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
+        claim_folder(out, MANIFEST, manifest, "run or study", overwrite=None)
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        study = open_study(storage, study_name, seed, _pruner(pruner))
+        return _optimize(study, task_id, algo, trials, timesteps, out, seed, write, console)
+
+
+TRANSIENT = ("IntegrityError", "OperationalError", "DuplicatedStudyError")
+"""What a storage raises when several workers create its schema or the study at once (retried)."""
+
+
+def open_study(storage: str | None, study_name: str, seed: int, pruner, attempts: int = 8):
+    """Create the study, or load it when it exists, retrying the races of workers started together on a fresh
+    storage (``TRANSIENT``); a storage that cannot be opened is a ConfigurationError naming it."""
+    import time
+
+    import optuna
+
+    for attempt in range(attempts):
+        try:
+            return optuna.create_study(
+                study_name=study_name,
+                storage=storage,
+                load_if_exists=True,
+                direction="maximize",
+                sampler=optuna.samplers.TPESampler(seed=sampler_seed(seed, _trials_so_far(storage, study_name))),
+                pruner=pruner,
+            )
+        except Exception as err:
+            if type(err).__name__ in TRANSIENT and attempt + 1 < attempts:
+                time.sleep(0.1 * (attempt + 1))
+                continue
+            message = str(err).splitlines()[0] if str(err) else ""
+            raise ConfigurationError(
+                f"--storage {storage!r}: the study cannot be opened ({type(err).__name__}: {message}); give an "
+                "Optuna storage URL such as sqlite:///tune.db"
+            ) from None
+    raise AssertionError("unreachable")
+
+
+def _optimize(study, task_id: str, algo: str, trials: int, timesteps: int, out: Path, seed: int, write, console):
+    """Run this worker's ``trials`` trials and write the best configuration (``tune``)."""
+    import optuna
+
+    study_name = study.study_name
 
     study.enqueue_trial(default_params(algo), skip_if_exists=True)  # trial 0: the untuned configuration
 
