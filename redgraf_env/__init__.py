@@ -40,19 +40,19 @@ gymnasium.register(
 pettingzoo.register(
     "parallel", "redgraf_env/REDGRAF-v1", entry_point="redgraf_env.views.pettingzoo_env:ParallelAttackEnv"
 )
-for _task in TASKS.values():  # the benchmark's tasks (redgraf_env.tasks), every option frozen in ``kwargs``
+for _task in TASKS.values():  # the benchmark's tasks (redgraf_env.tasks): every option frozen, overrides refused
     gymnasium.register(
         _task.gym_id,
         entry_point="redgraf_env.views.gymnasium_env:JointAttackEnv",
         vector_entry_point="redgraf_env.views.gymnasium_env:AttackVectorEnv",
         max_episode_steps=_task.horizon,
-        kwargs=_task.options(),
+        kwargs={"task": _task.id},
     )
     pettingzoo.register(
         "parallel",
         _task.gym_id,
         entry_point="redgraf_env.views.pettingzoo_env:ParallelAttackEnv",
-        kwargs=_task.options(),
+        kwargs={"task": _task.id},
     )
 
 __all__ = ["TASKS", "make_vec_env", "parallel_env"]

@@ -19,48 +19,41 @@ from typing import Any
 from redgraf_env.game import EnvOptions
 
 
-def _task_options(task: str | None, algorithm: str, scenario: str, options: dict[str, Any]) -> dict[str, Any]:
-    """The environment options: a benchmark task's frozen ones (``redgraf_env.tasks``), else the arguments."""
-    if task is None:
-        return {"algorithm": algorithm, "scenario": scenario, **options}
-    from redgraf_env.errors import ConfigurationError
-    from redgraf_env.tasks import get_task
-
-    if options:
-        raise ConfigurationError(
-            f"task {task!r} freezes every option; {sorted(options)} would make it another task (use the options alone)"
-        )
-    return get_task(task).options()
+def _given(algorithm: str | None, scenario: str | None, options: dict[str, Any]) -> dict[str, Any]:
+    """The options passed (a task refuses any of them: ``redgraf_env.game.resolve_options``)."""
+    return {**{k: v for k, v in (("algorithm", algorithm), ("scenario", scenario)) if v is not None}, **options}
 
 
 def parallel_env(
-    algorithm: str = "cwtm",
-    scenario: str = "paper",
+    algorithm: str | None = None,
+    scenario: str | None = None,
     render_mode: str | None = None,
     task: str | None = None,
     **options: Any,
 ):
-    """The PettingZoo parallel environment (``redgraf_env.views.pettingzoo_env.ParallelAttackEnv``); ``task``: a
-    benchmark task id (``SDMMFD-paper-v1``), whose options are all frozen."""
+    """The PettingZoo parallel environment (``redgraf_env.views.pettingzoo_env.ParallelAttackEnv``) against
+    ``algorithm`` (default cwtm) on ``scenario`` (default paper); ``task``: a benchmark task id
+    (``SDMMFD-paper-v1``), whose options are all frozen (any option beside it is refused)."""
     from redgraf_env.views.pettingzoo_env import ParallelAttackEnv
 
-    return ParallelAttackEnv(render_mode=render_mode, **_task_options(task, algorithm, scenario, options))
+    return ParallelAttackEnv(render_mode=render_mode, task=task, **_given(algorithm, scenario, options))
 
 
 def make_vec_env(
     n_envs: int,
-    algorithm: str = "cwtm",
-    scenario: str = "paper",
+    algorithm: str | None = None,
+    scenario: str | None = None,
     mode: str = "joint",
     seed: int | None = 0,
     task: str | None = None,
     **options: Any,
 ):
     """A native SB3 VecEnv of ``n_envs`` networks advanced as one batch (``redgraf_env.views.sb3_vec_env``), seeded
-    with ``seed`` for its first ``reset()`` as ``VecEnv.seed`` does; ``task`` as in ``parallel_env``."""
+    with ``seed`` for its first ``reset()`` as ``VecEnv.seed`` does; ``algorithm``, ``scenario`` and ``task`` as in
+    ``parallel_env``."""
     from redgraf_env.views.sb3_vec_env import AttackVecEnv
 
-    venv = AttackVecEnv(n_envs, mode=mode, **_task_options(task, algorithm, scenario, options))
+    venv = AttackVecEnv(n_envs, mode=mode, task=task, **_given(algorithm, scenario, options))
     if seed is not None:
         venv.seed(seed)
     return venv

@@ -6,3 +6,9 @@ class ConfigurationError(ValueError):
 
     The message names the violated condition (with the paper's label where there is one) and the offending values.
     """
+
+
+class RunFailedError(RuntimeError):
+    """A run that started and failed: the regular states diverged (non-finite, or beyond the simulator's clip).
+
+    The message names the step and the likely cause (a step size outside the theory's domain)."""

@@ -242,6 +242,22 @@ class EnvOptions:
         return cls(**values)
 
 
+def resolve_options(task: str | None = None, **options: Any) -> EnvOptions:
+    """A view's options: a benchmark task's frozen ones (``redgraf_env.tasks``; any option beside the task is refused,
+    naming it and the task), else the given ones (unknown names refused)."""
+    if task is not None:
+        from redgraf_env.tasks import get_task
+
+        frozen = get_task(task)
+        if options:
+            raise ConfigurationError(
+                f"task {frozen.id} freezes every option; {sorted(options)} would make it another task: drop them, or "
+                "give the options without a task"
+            )
+        options = frozen.options()
+    return EnvOptions.from_dict(options)
+
+
 def make_base(options: EnvOptions):
     """The ``residual`` codec's base attack: ``base_attack`` with its ``base_params`` (``redgraf_env.agents``)."""
     from redgraf_env.agents import make_attack

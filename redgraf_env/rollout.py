@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from redgraf_env.errors import RunFailedError
+from redgraf_env.scenario import STATE_LIMIT
 from redgraf_env.simulator import Messages, Simulator, State
 
 Attack = Callable[[Simulator, State, np.random.Generator], Messages]
@@ -35,6 +37,20 @@ class Rollout:
     trajectory: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+def check_finite(sim: Simulator, max_dist: np.ndarray, k: int) -> None:
+    """Raise ``RunFailedError`` when a network's regular states at step ``k`` are non-finite or beyond ``STATE_LIMIT``
+    (``max_dist``: (B,) max_i ||x_i[k] - x*||), naming the step and the step size's place in the theory's domain."""
+    if np.isfinite(max_dist).all() and max_dist.max(initial=0.0) <= STATE_LIMIT:
+        return
+    b = int(np.flatnonzero(~(np.isfinite(max_dist) & (max_dist <= STATE_LIMIT)))[0])
+    sc = sim.net.scenarios[b]
+    L = float(np.asarray(sc.functions.L)[sc.regular].max())
+    raise RunFailedError(
+        f"the regular states diverged at step {k} (network {b}, max_i ||x_i - x*|| = {max_dist[b]:.3g}); the step "
+        f"size alpha = {sc.alpha:g} gives alpha L~ = {sc.alpha * L:.3g}, where the theory needs alpha L~ <= 1"
+    )
+
+
 def rollout(
     sim: Simulator,
     attack: Attack,
@@ -60,6 +76,7 @@ def rollout(
     def record_metrics(s: State) -> None:
         for name, value in sim.metrics(s, sim.contraction_centre(s)).items():
             rows.setdefault(name, []).append(value)
+        check_finite(sim, rows["max_dist"][-1], len(rows["max_dist"]) - 1)
 
     record_metrics(state)
     for _ in range(steps):

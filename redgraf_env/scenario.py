@@ -243,6 +243,13 @@ def make_scenario(
     return scenario
 
 
+STABLE_STEP = 2.0
+"""alpha L~ must stay below this: beyond it the gradient step alone is expanding (the theory needs alpha L~ <= 1)."""
+STATE_LIMIT = 1e15
+"""Regular states beyond +-STATE_LIMIT are a divergence (``redgraf_env.rollout``); Byzantine messages are clipped to
+the same limit (``redgraf_env.simulator.MESSAGE_LIMIT``)."""
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """One problem instance. ``byzantine`` is a boolean mask over the N nodes; the rest are regular (V_R).
@@ -282,6 +289,14 @@ class Scenario:
         if byz.all():
             raise ConfigurationError("every node is Byzantine: there is no regular node to run the algorithm")
         graphs.check_f_local(self.graph, byz, self.spec.F)
+        L = float(np.asarray(fn.L)[..., ~byz].max())
+        if not self.spec.alpha * L < STABLE_STEP:
+            raise ConfigurationError(
+                f"the step size alpha = {self.spec.alpha:g} gives alpha L~ = {self.spec.alpha * L:.4g} >= "
+                f"{STABLE_STEP:g} (L~ = {L:.4g}, the largest smoothness constant of a regular node): the gradient step "
+                "x - alpha grad f_i(x) then expands along f_i's steepest direction (|1 - alpha L_i| >= 1) and the "
+                "regular states diverge; the theory's domain is alpha <= 1/L~ (alpha_fraction <= 1)"
+            )
         object.__setattr__(self, "x0", None if self.x0 is None else self._states("x0", self.x0, rounds=True))
         object.__setattr__(self, "y0", None if self.y0 is None else self._states("y0", self.y0, rounds=False))
 
@@ -303,6 +318,11 @@ class Scenario:
         regular = ~np.asarray(self.byzantine)
         if not np.isfinite(v[..., regular, :]).all():
             raise ConfigurationError(f"{name} holds non-finite states of regular nodes")
+        if np.abs(v[..., regular, :]).max() > STATE_LIMIT:
+            raise ConfigurationError(
+                f"{name} holds regular states beyond +-{STATE_LIMIT:g} (largest {np.abs(v[..., regular, :]).max():.3g}): "
+                "the simulator treats states that large as a divergence"
+            )
         v = np.where(regular[:, None], v, np.nan)
         v.setflags(write=False)
         return v

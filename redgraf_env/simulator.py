@@ -29,9 +29,9 @@ from redgraf_env.algorithms import ALGORITHMS, Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import LocalFunctions, Quadratics, average_value, stack
 from redgraf_env.fused import Sources, fusable, fused_step, slot_sources
-from redgraf_env.scenario import Scenario
+from redgraf_env.scenario import STATE_LIMIT, Scenario
 
-MESSAGE_LIMIT = 1e15
+MESSAGE_LIMIT = STATE_LIMIT
 """Coordinates of Byzantine messages are clipped to [-MESSAGE_LIMIT, MESSAGE_LIMIT]."""
 
 WEIGHTS = ("random", "uniform")

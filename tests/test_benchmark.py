@@ -18,7 +18,7 @@ from redgraf_env.train.cli import main
 import redgraf_env
 from redgraf_env import benchmark as bm
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import RESIDUAL_BASES
+from redgraf_env.game import RESIDUAL_BASES, EnvOptions, resolve_options
 from redgraf_env.statistics import aggregate_scores, improvement, performance_profile
 from redgraf_env.tasks import FILTERS, INSTANCES, TASKS, TEST_SEEDS, TRAIN_SEEDS, get_task, latest, select
 
@@ -30,7 +30,8 @@ def test_registry_ids_and_lookup():
     for tid, task in TASKS.items():
         assert re.fullmatch(r"[A-Z]+-[a-z]+-v\d+", tid) and tid == task.id
         assert gymnasium.spec(task.gym_id).max_episode_steps == task.horizon
-        assert pettingzoo.env_registry.registration.parallel_registry[task.gym_id].kwargs == task.options()
+        kwargs = pettingzoo.env_registry.registration.parallel_registry[task.gym_id].kwargs
+        assert resolve_options(**kwargs) == EnvOptions.from_dict(task.options())  # the registered env is the task's
     assert get_task("redgraf_env/SDMMFD-paper-v1") is TASKS["SDMMFD-paper-v1"]
     assert select(["SDFD-*"]) == ["SDFD-paper-v1", "SDFD-tight-v1", "SDFD-fresh-v1"]
     assert select(["CWTM-paper", "all"])[0] == "CWTM-paper-v1" and len(select(["all"])) == len(latest())

@@ -80,7 +80,7 @@ def test_paper_functions(paper44):
 
 @pytest.mark.parametrize(("d", "kappa"), [(2, ISOTROPIC_KAPPA), (3, ISOTROPIC_KAPPA), (5, ISOTROPIC_KAPPA), (2, 20.0)])
 def test_isotropic_condition_numbers(d, kappa):
-    sc = make_scenario("isotropic", seed=1, d=d, kappa=kappa)
+    sc = make_scenario("isotropic", seed=1, d=d, kappa=kappa, alpha_fraction=1.0)  # alpha 0.8 diverges at kappa 20
     assert sc.functions.mu.min() >= 1.0 - 1e-12 and sc.functions.L.max() <= kappa + 1e-12
     assert sc.functions.L.max() > 1.0 + 0.5 * (kappa - 1.0)  # the range is used, not just its lower end
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from redgraf_env.algorithms import ALGORITHMS
-from redgraf_env.errors import ConfigurationError
+from redgraf_env.errors import ConfigurationError, RunFailedError
 
 
 def _count(low: int):
@@ -395,6 +395,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+USAGE, FAILED = 2, 1
+"""Exit statuses: a configuration or usage error (nothing was computed), and a run that failed."""
+
+
+class CommandError(SystemExit):
+    """A one-line error on stderr and the exit status ``code`` (``--debug`` raises the original instead)."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(code)
+        self.message = message
+        print(message, file=sys.stderr)
+
+    def __str__(self) -> str:
+        return self.message
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not getattr(args, "no_tune", False):
@@ -572,7 +588,12 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigurationError as err:
         if args.debug:
             raise
-        raise SystemExit(f"redgraf: configuration error: {err}") from None
+        raise CommandError(f"redgraf: configuration error: {err}", USAGE) from None
+    except (RunFailedError, MemoryError, OSError) as err:
+        if args.debug:
+            raise
+        what = "ran out of memory (a smaller --batch or --episodes?)" if isinstance(err, MemoryError) else str(err)
+        raise CommandError(f"redgraf {args.command} failed: {what}", FAILED) from None
     except KeyboardInterrupt:
         hint = f"; continue with: redgraf train ... --out {args.out} --resume" if args.command == "train" else ""
         print(f"redgraf: interrupted{hint}", file=sys.stderr)

@@ -169,7 +169,9 @@ def tune(
     # workers of one stored study share OUT (each trial folder has one writer); without a storage OUT is this run's
     with writer(out, "redgraf tune", shared=storage is not None):
         if storage is None and out.exists() and any(out.iterdir()):  # an in-memory study cannot continue another's
-            raise ConfigurationError(f"{out} is not empty and a study without --storage cannot be shared: a fresh --out")
+            raise ConfigurationError(
+                f"{out} is not empty and a study without --storage cannot be shared: a fresh --out"
+            )
         manifest = {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
         claim_folder(out, MANIFEST, manifest, "run or study", overwrite=None)
         optuna.logging.set_verbosity(optuna.logging.WARNING)

@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import EnvOptions, GameState, check_actions, make_game, observe, reset, step
+from redgraf_env.game import GameState, check_actions, make_game, observe, reset, resolve_options, step
 from redgraf_env.views.common import no_options, render, seeded_rng
 
 
@@ -48,8 +48,8 @@ class JointAttackEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"]}
 
-    def __init__(self, render_mode: str | None = None, **options: Any) -> None:
-        self.options = EnvOptions(**options)
+    def __init__(self, render_mode: str | None = None, task: str | None = None, **options: Any) -> None:
+        self.options = resolve_options(task, **options)
         self.game = make_game(self.options, 1)
         self.render_mode = render_mode
         self.observation_space, self.action_space = _spaces(self.game)
@@ -97,14 +97,20 @@ class AttackVectorEnv(VectorEnv):
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
+        task: str | None = None,
         **options: Any,
     ) -> None:
-        if max_episode_steps is not None:  # gymnasium.make_vec passes the registered one: horizon, if given, wins
-            options.setdefault("horizon", max_episode_steps)
+        if max_episode_steps is not None and task is None:  # gymnasium.make_vec passes the registered one
+            options.setdefault("horizon", max_episode_steps)  # horizon, if given, wins
         mode = AutoresetMode(autoreset_mode)
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ConfigurationError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {mode}")
-        self.options = EnvOptions(**options)
+        self.options = resolve_options(task, **options)
+        if task is not None and max_episode_steps not in (None, self.options.horizon):
+            raise ConfigurationError(
+                f"task {task} freezes its horizon ({self.options.horizon}); max_episode_steps={max_episode_steps} "
+                "would make it another task"
+            )
         self.game = make_game(self.options, num_envs)
         self.num_envs = self.game.n_envs
         self.render_mode = render_mode

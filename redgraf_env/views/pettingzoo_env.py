@@ -8,7 +8,16 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from redgraf_env.game import EnvOptions, GameState, check_actions, make_game, observe, reset, step, step_messages
+from redgraf_env.game import (
+    GameState,
+    check_actions,
+    make_game,
+    observe,
+    reset,
+    resolve_options,
+    step,
+    step_messages,
+)
 from redgraf_env.simulator import Messages
 from redgraf_env.views.common import agent_names, info_dicts, no_options, render, seeded_rng
 
@@ -30,8 +39,8 @@ class ParallelAttackEnv(ParallelEnv):
 
     metadata = {"name": "redgraf_v1", "render_modes": ["rgb_array", "human"], "is_parallelizable": True}
 
-    def __init__(self, render_mode: str | None = None, **options: Any) -> None:
-        self.options = EnvOptions(**options)
+    def __init__(self, render_mode: str | None = None, task: str | None = None, **options: Any) -> None:
+        self.options = resolve_options(task, **options)
         self.game = make_game(self.options, 1)
         self.render_mode = render_mode
         self.possible_agents = agent_names(self.game)

@@ -9,7 +9,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import EnvOptions, GameState, make_game, observe, reset, step
+from redgraf_env.game import GameState, make_game, observe, reset, resolve_options, step
 from redgraf_env.views.common import info_dicts, no_options, render, seeded_rng
 
 MODES = ("joint", "shared")
@@ -29,11 +29,13 @@ class AttackVecEnv(VecEnv):
     ``get_attr`` gives one value per index; ``set_attr`` is refused (the networks of a batch share one game).
     """
 
-    def __init__(self, n_envs: int, mode: str = "joint", render_mode: str | None = None, **options: Any) -> None:
+    def __init__(
+        self, n_envs: int, mode: str = "joint", render_mode: str | None = None, task: str | None = None, **options: Any
+    ) -> None:
         if mode not in MODES:
             raise ConfigurationError(f"mode must be one of {MODES}, got {mode!r}")
         self.mode, self.render_mode = mode, render_mode
-        self.options = EnvOptions(**options)
+        self.options = resolve_options(task, **options)
         self.game = g = make_game(self.options, n_envs)
         self._per = 1 if mode == "joint" else g.n_agents
         low, high = g.obs_bounds(joint=mode == "joint")
