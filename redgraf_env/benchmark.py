@@ -36,14 +36,20 @@ def evaluation_scenarios(task: str | Task) -> list[Scenario]:
     return [resolve_scenario(task.scenario, s, algorithm=task.algorithm) for s in task.test_instances]
 
 
+RUN_PREFIX = "run:"
+"""A string naming a ``redgraf train`` run folder (``run:PATH``); any other string is an attack name."""
+
+
 def _attack(policy):
-    """An attack by name, a run folder or model of ``redgraf train`` (trusted files only), or the attack itself."""
+    """The attack ``policy`` names: a ``Path`` or ``"run:PATH"`` is a ``redgraf train`` run folder (its learned
+    attacker; nothing in it is unpickled), any other string an attack name (never a folder of that name), anything
+    else the attack itself."""
     from redgraf_env.agents import load, make_attack
 
     if isinstance(policy, Path):
         return load(policy)
     if isinstance(policy, str):
-        return load(Path(policy)) if Path(policy).exists() else make_attack(policy)
+        return load(Path(policy.removeprefix(RUN_PREFIX))) if policy.startswith(RUN_PREFIX) else make_attack(policy)
     return policy
 
 
@@ -51,7 +57,8 @@ def evaluate_runs(
     policy, task: str | Task, seeds: Sequence[int] | None = None, progress: Callable[[int], None] | None = None
 ) -> list[float]:
     """The steady max_i ||x_i - x*|| (mean over the episodes) per (test instance, evaluation seed), in that order.
-    ``policy``: an attack (``attack(sim, state, rng) -> Messages``), an attack name or a ``redgraf train`` run folder;
+    ``policy``: an attack (``attack(sim, state, rng) -> Messages``), an attack name, or a ``redgraf train`` run folder
+    (a ``Path``, or a string ``"run:PATH"``);
     ``seeds``: evaluation seeds (default ``task.eval_seeds``, those of the frozen reference figures)."""
     task = get_task(task)
     seeds = task.eval_seeds if seeds is None else tuple(seeds)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 from redgraf_env.agents.attacks import Attack
@@ -155,6 +156,9 @@ def check_settings(config: dict) -> None:
             "clone.episodes is 'env' (the data's episodes as training plays them: after the warm start, `horizon` "
             f"steps) or 'evaluation' (from x[0], eval.steps steps), got {settings['episodes']!r}"
         )
+    run = settings["run"]
+    if run is not None and not (isinstance(run, str) and (Path(run) / "config.yaml").is_file()):
+        raise ConfigurationError(f"clone.run={run!r} is not a run folder written by redgraf train (no config.yaml)")
     given = [k for k in TEACHERS if settings[k] is not None]
     if len(given) > 1:
         raise ConfigurationError(f"clone.{given[0]} and clone.{given[1]} exclude each other: set one")

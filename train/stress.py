@@ -450,6 +450,8 @@ def stress(
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
         raise ConfigurationError(f"scenarios {repeated} are named more than once: name each once")
+    if instance is not None:
+        resolve_scenario(instance=instance)  # an unreadable file is refused before the folder is made
     fresh_folder(out, overwrite, "stress run")
     results = {}
     for name in names:
