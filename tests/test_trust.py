@@ -508,3 +508,38 @@ def test_a_bare_string_is_an_attack_name_never_a_folder(tmp_path, monkeypatch):
     assert bm._attack("random").name == "random"
     with pytest.raises(Exception, match="no run folder"):
         bm._attack("run:nosuch")
+
+
+def test_instance_arrays_are_type_checked(tmp_path):
+    """Item 6: an adjacency of strings (read as a complete graph before), or of values other than 0/1, and complex
+    Q / b (their imaginary part dropped before) are refused, naming the key."""
+    from redgraf_env.errors import ConfigurationError
+    from redgraf_env.instance import from_arrays, load_instance, save_instance
+    from redgraf_env.scenario import make_scenario
+
+    sc = make_scenario("paper", seed=44)
+    path = save_instance(sc, tmp_path / "good.npz")
+    with np.load(path) as data:
+        good = {k: data[k] for k in data.files}
+    for key, value, match in (
+        ("adjacency", good["adjacency"].astype(str), "adjacency must hold booleans or 0/1"),
+        ("adjacency", good["adjacency"] * 2.5, "with other values"),
+        ("Q", good["Q"] + 1j, "Q must hold"),
+        ("b", good["b"].astype(complex), "b must hold"),
+        ("alpha", np.array("0.04"), "alpha must hold"),
+    ):
+        np.savez(tmp_path / "bad.npz", **{**good, key: value})
+        with pytest.raises(ConfigurationError, match=match):
+            load_instance(tmp_path / "bad.npz")
+    with pytest.raises(ConfigurationError, match="Q must hold"):
+        from_arrays(sc.graph.adjacency, np.flatnonzero(sc.byzantine), good["Q"] + 0j, good["b"], 0.04)
+
+
+def test_missing_extras_and_memory_are_one_line_errors(tmp_path):
+    """Item 5: `--engine ray` without ray refuses before claiming the folder; a batch that cannot fit in memory."""
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        one_line(["benchmark", "--quick", "--engine", "ray", "--out", str(tmp_path / "b")], "ray extra")
+        assert not (tmp_path / "b").exists()
+    one_line(["bench", "--batch", "10000000000", "--algorithms", "cwtm", "--repeats", "1"], "out of memory", code=1)

@@ -270,6 +270,10 @@ def benchmark(
     console = console or make_console()
     reference = bm.load_reference()
     refs = {t: bm.reference(t, reference) for t in tasks}  # explained errors before any training
+    if engine == "ray":  # before the folder is claimed
+        from redgraf_env.train.ray_engine import require_ray
+
+        require_ray()
     manifest = {"tasks": tasks, "algos": algos, "seeds": seeds, "timesteps": timesteps, "tuned": tuned}
     claim_folder(out, MANIFEST, manifest, "benchmark", overwrite)
     jobs = [

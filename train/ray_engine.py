@@ -30,7 +30,7 @@ POLICY = "byzantine"
 """The one RLlib policy every Byzantine agent maps to (parameter sharing)."""
 
 
-def _require_ray() -> None:
+def require_ray() -> None:
     """A ConfigurationError saying how to install the ``ray`` extra when Ray (or RLlib) is missing."""
     import importlib.util
 
@@ -53,6 +53,7 @@ def sweep(
 ) -> None:
     """Run ``run(job)`` for every job as a Ray Tune trial (at most ``concurrent`` at once, one CPU each, up to two
     retries after a lost worker); ``run`` keeps its results in the run folders, which the caller reads."""
+    require_ray()
     from ray import tune
 
     _init(address, None if address else concurrent)
@@ -107,7 +108,7 @@ def rllib_train(
     """Train RLlib PPO for ``iterations`` iterations of ``batch`` env steps on ``task`` (one env per runner, the
     driver only), save its checkpoint in ``out/checkpoint`` and score it (``redgraf_env.benchmark``); the summary
     (per-iteration episode returns, raw and normalised score) goes to ``out/summary.json``."""
-    _require_ray()
+    require_ray()
     import ray
     import torch
     from ray.rllib.algorithms.ppo import PPOConfig
