@@ -36,8 +36,9 @@ class Directional(Attack):
     def target(self, sim, view, channel, rng):
         theta = np.broadcast_to(self.theta, (sim.net.batch, 3))[:, None, None, :]  # (B, 1, 1, 3)
         u = view.away
-        v = np.zeros_like(u)
-        v[..., 0], v[..., 1] = -u[..., 1], u[..., 0]
+        v = np.zeros_like(u)  # perpendicular to u in its first two coordinates; in d = 1 there is none (c acts not)
+        if u.shape[-1] >= 2:
+            v[..., 0], v[..., 1] = -u[..., 1], u[..., 0]
         a, c, z = theta[..., 0], theta[..., 1], theta[..., 2]
         return view.mu + view.spread * (a * u + c * v) + z * view.sigma * np.sign(u + (u == 0))
 

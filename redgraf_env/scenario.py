@@ -196,11 +196,27 @@ class ScenarioSpec:
 TIGHT_KAPPA = 1.5
 TIGHT_FRACTION = 0.07
 """The ``tight`` scenario's conditioning and step size as a fraction of 1/L~ (chosen from ``redgraf frontier``)."""
+SMALL_FRACTION = 0.3
+"""The ``small`` scenario's step size as a fraction of 1/L~ (its options: ``n``, ``d``, ``F``, ``kappa``,
+``alpha_fraction``; on the complete graph K_n the greedy F-local placement puts exactly F Byzantine nodes)."""
 
 SCENARIOS: dict[str, ScenarioSpec] = {
     "paper": ScenarioSpec(),
     "isotropic": ScenarioSpec(name="isotropic", functions="isotropic", alpha=0.8),
     "tight": ScenarioSpec(name="tight", functions="isotropic", kappa=TIGHT_KAPPA, alpha_fraction=TIGHT_FRACTION),
+    # small networks for the exact worst case (redgraf_env.worstcase): K_n, F Byzantine nodes, 1-D quadratics
+    "small": ScenarioSpec(
+        name="small",
+        n=8,
+        d=1,
+        F=1,
+        functions="isotropic",
+        graph="complete",
+        kappa=TIGHT_KAPPA,
+        alpha_fraction=SMALL_FRACTION,
+        init_low=-3.0,
+        init_high=3.0,
+    ),
     # bottleneck topologies, the paper's functions and step: where the filters' graph conditions fail
     "ring": ScenarioSpec(name="ring", graph="circulant", graph_r=2, F=1),
     "torus": ScenarioSpec(name="torus", n=36, graph="torus", graph_r=1),

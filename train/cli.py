@@ -370,6 +370,23 @@ def build_parser() -> argparse.ArgumentParser:
     _instance(st)
     _allow_weak_graph(st)
 
+    wc = sub.add_parser(
+        "worstcase", help="the exact worst case on a small network (a MILP) and every attack scored against it"
+    )
+    wc.add_argument("--algorithm", default="cwtm", choices=["cwtm", "dgd"], help="the filter (modelled exactly)")
+    _scenario(wc)
+    wc.set_defaults(scenario="small")
+    wc.add_argument("--seed", type=_count(0), default=0, help="instance and x[0] seed")
+    wc.add_argument("--horizon", type=_count(1), default=4, help="steps T of the attack")
+    wc.add_argument("--objective", choices=["x_star", "x_c"], default="x_star", help="max_i |x_i[T] - x*| or - x_c")
+    wc.add_argument("--weights", choices=["uniform"], default="uniform")
+    wc.add_argument("--time-limit", type=_positive, default=600.0, help="seconds for the MILP")
+    wc.add_argument("--attack", default="all", help="attacks to score: comma-separated names, or 'all'")
+    wc.add_argument("--out", type=Path, default=Path("runs/worstcase"))
+    wc.add_argument("--json", type=Path, default=None, dest="json_path")
+    wc.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a worst-case run")
+    _allow_weak_graph(wc)
+
     fr = sub.add_parser(
         "frontier", help="sweep the conditioning and step size: where is R* tight, where do attacks act?"
     )
@@ -569,6 +586,27 @@ def main(argv: list[str] | None = None) -> int:
                 scenario_options=dict(args.scenario_options),
                 warm_start=args.warm_start,
                 training=args.set,
+            )
+        elif args.command == "worstcase":
+            from redgraf_env.agents import FOUND
+            from redgraf_env.train.attack import attack_names
+            from redgraf_env.train.worstcase import worstcase
+
+            names = attack_names(args.attack) + (list(FOUND) if args.attack == "all" else [])
+            worstcase(
+                args.algorithm,
+                args.scenario,
+                args.seed,
+                args.horizon,
+                args.objective,
+                args.weights,
+                args.out,
+                args.json_path,
+                args.time_limit,
+                names,
+                args.overwrite,
+                dict(args.scenario_options),
+                args.robustness_check,
             )
         elif args.command == "frontier":
             from redgraf_env.train.frontier import frontier

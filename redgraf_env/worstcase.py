@@ -1,0 +1,440 @@
+"""The exact worst case on small networks: the Byzantine nodes' best T-step attack, solved as a MILP.
+
+The adversary is omniscient and sends a different message to every receiver at every step, any real number inside
+the box [-BOX, BOX] (``box``: ``BOX_FACTOR`` times the largest regular state the horizon can reach, so much wider than
+the regular spread). It maximises an ``objective`` of the regular states after ``horizon`` steps:
+
+- ``x_star``: max_i |x_i[T] - x*| (d = 1: the maximum over regular nodes and both signs, exact);
+- ``x_c``: max_i |x_i[T] - x_c|, x_c the contraction centre (c*: the midpoint of the regular minimisers), the bound's
+  own quantity.
+
+The model is the filter itself. With quadratics, x_i[k+1] = (1 - alpha Q_i) x~_i - alpha b_i, and CWTM's x~_i is the
+uniform average of what ``cw_mm_filt`` keeps (``redgraf_env.filters``: the own value always; x_j kept iff
+t <= x_j <= u with t = min(q_m, x_i), u = max(q_M, x_i), q_m and q_M the (F+1)-th smallest and largest received
+values, ties with a cut kept). Per receiver and step the MILP has binaries lo_j / hi_j (x_j strictly below t / above
+u), e_j / g_j (x_j equal to t / u) and s_lo / s_hi (t / u is the own value), and pins the cuts exactly:
+
+    t <= x_i,  #{x_j < t} <= F,  and t = x_i or #{x_j <= t} >= F + 1      (u alike)
+
+which hold iff t = min(q_m, x_i). "Strictly below" is modelled as x_j <= t - EPS (``eps``), so a state within EPS
+below a cut is the one place where the model and the filter can differ: the optimum is exact up to that margin. The
+average's products (kept_j x_j, kept_j x~_i) are linearised with big-M bounds that the horizon's state bound makes
+exact. DGD (no filter) is modelled as well; SDFD, SDMMFD and RVO are not yet.
+
+The solution is polished (binaries fixed, the LP re-solved with feasibility tolerances of 1e-10) and its plan
+(``Plan``) replayed through the simulator as an ordinary attack: each message is "far below", "far above", a copy of
+a regular value it ties with, or its value. ``WorstCase.replay`` must equal ``optimum`` (the test that the model is
+the filter).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, linprog, milp
+from scipy.sparse import coo_array
+
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.scenario import Scenario
+from redgraf_env.simulator import Messages, Simulator, State
+
+OBJECTIVES = ("x_star", "x_c")
+MODELLED = ("cwtm", "dgd")
+"""Filters the MILP models exactly (in d = 1, uniform weights)."""
+BOX_FACTOR = 10.0
+EPS = 1e-6
+DISP = False
+"""The strictness margin of "below / above a cut", relative to the state bound."""
+
+
+class Lin:
+    """An affine expression sum_v coef_v * var_v + const over the model's variables (indices)."""
+
+    __slots__ = ("const", "terms")
+
+    def __init__(self, terms: dict[int, float] | None = None, const: float = 0.0) -> None:
+        self.terms, self.const = dict(terms or {}), float(const)
+
+    def __add__(self, other: Lin | float) -> Lin:
+        if not isinstance(other, Lin):
+            return Lin(self.terms, self.const + other)
+        terms = dict(self.terms)
+        for v, c in other.terms.items():
+            terms[v] = terms.get(v, 0.0) + c
+        return Lin(terms, self.const + other.const)
+
+    __radd__ = __add__
+
+    def __mul__(self, k: float) -> Lin:
+        return Lin({v: c * k for v, c in self.terms.items()}, self.const * k)
+
+    __rmul__ = __mul__
+
+    def __sub__(self, other: Lin | float) -> Lin:
+        return self + (other * -1.0 if isinstance(other, Lin) else -other)
+
+    def __rsub__(self, other: float) -> Lin:
+        return self * -1.0 + other
+
+    def __neg__(self) -> Lin:
+        return self * -1.0
+
+
+class Model:
+    """Variables with bounds and integrality, and rows lo <= expression <= hi, for ``scipy.optimize.milp``."""
+
+    def __init__(self) -> None:
+        self.lb: list[float] = []
+        self.ub: list[float] = []
+        self.integer: list[int] = []
+        self.rows: list[tuple[Lin, float, float]] = []
+
+    def var(self, lb: float, ub: float, binary: bool = False) -> Lin:
+        self.lb.append(0.0 if binary else lb)
+        self.ub.append(1.0 if binary else ub)
+        self.integer.append(int(binary))
+        return Lin({len(self.lb) - 1: 1.0})
+
+    def binary(self) -> Lin:
+        return self.var(0.0, 1.0, binary=True)
+
+    def le(self, a: Lin | float, b: Lin | float) -> None:
+        """a <= b."""
+        e = (a if isinstance(a, Lin) else Lin(const=a)) - b
+        self.rows.append((e, -np.inf, 0.0))
+
+    def eq(self, a: Lin | float, b: Lin | float) -> None:
+        e = (a if isinstance(a, Lin) else Lin(const=a)) - b
+        self.rows.append((e, 0.0, 0.0))
+
+    def product(self, z: Lin, v: Lin, bound: float) -> Lin:
+        """w = z v for a 0/1 expression z and |v| <= bound (exact: w = v where z = 1, else 0)."""
+        w = self.var(-bound, bound)
+        self.le(w, v + (1 - z) * (2 * bound))
+        self.le(v - (1 - z) * (2 * bound), w)
+        self.le(w, z * bound)
+        self.le(-z * bound, w)
+        return w
+
+    def matrix(self) -> tuple[coo_array, np.ndarray, np.ndarray]:
+        rows, cols, vals, lo, hi = [], [], [], [], []
+        for r, (e, a, b) in enumerate(self.rows):
+            for v, c in e.terms.items():
+                rows.append(r)
+                cols.append(v)
+                vals.append(c)
+            lo.append(a - e.const)
+            hi.append(b - e.const)
+        A = coo_array((vals, (rows, cols)), shape=(len(self.rows), len(self.lb)))
+        return A, np.array(lo), np.array(hi)
+
+
+@dataclass
+class Plan:
+    """The optimal messages as an attack: ``rules[k][(i, slot)]`` is ("low",), ("high",), ("copy", j) or
+    ("value", v) for the message to regular receiver i in Byzantine slot ``slot`` (1-based) at step k."""
+
+    rules: list[dict[tuple[int, int], tuple]]
+    box: float
+    name: str = "worst_case_plan"
+
+    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
+        net = sim.net
+        msg = np.zeros((1, net.n, net.max_in_degree, net.d))
+        for (i, slot), rule in self.rules[state.k].items():
+            kind = rule[0]
+            value = {"low": -self.box, "high": self.box}.get(kind)
+            if kind == "copy":
+                value = state.x[0, rule[1], 0]
+            elif kind == "value":
+                value = rule[1]
+            msg[0, i, slot - 1, 0] = value
+        return Messages(msg, None if state.y is None else msg.copy())
+
+    def to_json(self) -> list[list[dict]]:
+        """Per step, the receiver, slot and rule of every message."""
+        return [
+            [
+                {"receiver": i, "slot": s, "rule": r[0], **({"arg": r[1]} if len(r) > 1 else {})}
+                for (i, s), r in step.items()
+            ]
+            for step in self.rules
+        ]
+
+
+@dataclass
+class WorstCase:
+    """The solved worst case (``worst_case``): see the module docstring."""
+
+    optimum: float
+    upper: float  # the solver's dual bound on the MILP's optimum
+    status: str
+    gap: float  # (upper - optimum) / |optimum|: the proven optimality gap
+    objective: str
+    horizon: int
+    weights: str
+    seconds: float
+    node: int
+    sign: int
+    box: float
+    eps: float
+    plan: Plan
+    replay: float
+    sizes: dict[str, int] = field(default_factory=dict)
+
+
+def state_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> np.ndarray:
+    """B_k >= max_i |x_i[k]| for k = 0..T whatever the Byzantine nodes send (CWTM and DGD keep x~_i within the
+    regular states' range): B_{k+1} = max_i |1 - alpha Q_i| B_k + alpha |b_i|."""
+    reg = scenario.regular
+    Q, b = scenario.functions.Q[reg, 0, 0], scenario.functions.b[reg, 0]
+    B = [float(np.abs(x0[reg]).max())]
+    for _ in range(horizon):
+        B.append(float((np.abs(1 - scenario.alpha * Q) * B[-1] + scenario.alpha * np.abs(b)).max()))
+    return np.array(B)
+
+
+def _check(scenario: Scenario, algorithm: str, objective: str, weights: str) -> None:
+    if algorithm not in MODELLED:
+        raise ConfigurationError(
+            f"the exact worst case models {MODELLED} (d = 1, uniform weights); {algorithm!r} is not modelled yet"
+        )
+    if scenario.d != 1:
+        raise ConfigurationError(
+            f"the exact worst case is built for d = 1 (the small scenario's default), got d = {scenario.d}"
+        )
+    if objective not in OBJECTIVES:
+        raise ConfigurationError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+    if weights != "uniform":
+        raise ConfigurationError(
+            "the exact worst case needs weights='uniform' (random weights: the clairvoyant optimum is not built yet)"
+        )
+
+
+def centre(scenario: Scenario, objective: str) -> float:
+    """The point the objective measures from: x* or x_c = c* (1-D: the midpoint of the regular minimisers)."""
+    if objective == "x_star":
+        return float(scenario.x_star[0])
+    return float(scenario.c_star[0])
+
+
+def worst_case(
+    scenario: Scenario,
+    algorithm: str,
+    x0: np.ndarray,
+    horizon: int,
+    objective: str = "x_star",
+    weights: str = "uniform",
+    time_limit: float = 600.0,
+) -> WorstCase:
+    """The Byzantine nodes' best ``horizon``-step attack from ``x0`` (N, 1) on ``scenario`` (module docstring)."""
+    _check(scenario, algorithm, objective, weights)
+    started = time.perf_counter()
+    sim = Simulator(scenario, algorithm, weights="uniform")
+    net = sim.net
+    reg = scenario.regular
+    F, alpha = scenario.F, scenario.alpha
+    Q, bvec = scenario.functions.Q[:, 0, 0], scenario.functions.b[:, 0]
+    B = state_bounds(scenario, x0, horizon)
+    box = BOX_FACTOR * float(B.max()) + 1.0
+    eps = EPS * (1.0 + float(B.max()))
+    m = Model()
+    x = [{i: Lin(const=float(x0[i, 0])) for i in np.flatnonzero(reg)}]
+    messages: list[dict[tuple[int, int], Lin]] = []
+    binaries: list[dict[tuple[int, int], tuple[Lin, Lin]]] = []  # (lo, hi) of each Byzantine message
+    for k in range(horizon):
+        # A message outside the regular states' range [-B_k, B_k] acts as one just outside it (below it: always
+        # trimmed, since q_m is at least the smallest regular value with at most F Byzantine values; above alike),
+        # so messages range over [-reach, reach] and every optimum over the box (or over all reals) is one here.
+        reach = B[k] + 1.0
+        M = 2 * reach + 2 * eps  # big-M of every comparison between a received value and a cut
+        step_msgs, step_bins, nxt = {}, {}, {}
+        for i in np.flatnonzero(reg):
+            senders = net.in_neighbours[0, i]
+            values = []  # (expression, bound, Byzantine slot or None)
+            for slot in range(1, net.slot_valid.shape[-1]):
+                if not net.slot_valid[0, i, slot]:
+                    continue
+                j = int(senders[slot])
+                if reg[j]:
+                    values.append((x[k][j], B[k], None))
+                else:
+                    v = m.var(-reach, reach)
+                    step_msgs[(int(i), slot)] = v
+                    values.append((v, reach, slot))
+            own = x[k][i]
+            if algorithm == "dgd":
+                total = own + sum((v for v, _, _ in values), Lin())
+                x_tilde = total * (1.0 / (1 + len(values)))
+            else:
+                x_tilde = _cwtm(m, own, values, F, B[k], M, eps, step_bins, i)
+            nxt[int(i)] = x_tilde * (1 - alpha * Q[i]) - alpha * bvec[i]
+        messages.append(step_msgs)
+        binaries.append(step_bins)
+        x.append(nxt)
+    c = centre(scenario, objective)
+    obj = m.var(0.0, B[-1] + abs(c))
+    choice = {}
+    for i in np.flatnonzero(reg):
+        for s in (1, -1):
+            z = m.binary()
+            choice[(int(i), s)] = z
+            m.le(obj, (x[-1][int(i)] - c) * s + (1 - z) * (2 * (B[-1] + abs(c))))
+    m.eq(sum(choice.values(), Lin()), 1.0)
+    cost = np.zeros(len(m.lb))
+    (v_obj,) = obj.terms
+    cost[v_obj] = -1.0
+    A, lo, hi = m.matrix()
+    res = milp(
+        cost,
+        constraints=LinearConstraint(A, lo, hi),
+        integrality=np.array(m.integer),
+        bounds=Bounds(np.array(m.lb), np.array(m.ub)),
+        options={"time_limit": time_limit, "mip_rel_gap": 1e-6, "disp": DISP},
+    )
+    if res.x is None:
+        raise ConfigurationError(f"the worst-case MILP found no solution: {res.message}")
+    upper = -float(getattr(res, "mip_dual_bound", res.fun) or res.fun)
+    sol = _polish(cost, A, lo, hi, np.array(m.lb), np.array(m.ub), np.array(m.integer), res.x)
+    optimum = -float(cost @ sol)
+    value = lambda e: float(sum(cf * sol[v] for v, cf in e.terms.items()) + e.const)  # noqa: E731
+    node, sign = max(choice, key=lambda key: value(choice[key]))
+    rules = []
+    for k in range(horizon):
+        step = {}
+        for (i, slot), v in messages[k].items():
+            lo_b, hi_b = (value(z) > 0.5 for z in binaries[k].get((i, slot), (Lin(), Lin())))
+            step[(i, slot)] = _rule(value(v), lo_b, hi_b, {j: value(e) for j, e in x[k].items()}, eps)
+        rules.append(step)
+    plan = Plan(rules, box)
+    replayed = replay(scenario, algorithm, x0, plan, horizon, objective)
+    gap = (upper - optimum) / max(abs(optimum), 1e-300)
+    return WorstCase(
+        optimum=optimum,
+        upper=max(upper, optimum),
+        status=res.message,
+        gap=max(gap, 0.0),
+        objective=objective,
+        horizon=horizon,
+        weights=weights,
+        seconds=time.perf_counter() - started,
+        node=node,
+        sign=sign,
+        box=box,
+        eps=eps,
+        plan=plan,
+        replay=replayed,
+        sizes={"variables": len(m.lb), "binaries": int(sum(m.integer)), "rows": len(m.rows)},
+    )
+
+
+def _cwtm(m: Model, own: Lin, values: list, F: int, bound: float, M: float, eps: float, bins: dict, i) -> Lin:
+    """x~_i of CWTM (d = 1, uniform weights) from the own value and the received ``values``, exactly (module
+    docstring); records each Byzantine message's (lo, hi) in ``bins``."""
+    t, u = m.var(-bound, bound), m.var(-bound, bound)
+    s_lo, s_hi = m.binary(), m.binary()
+    m.le(t, own)
+    m.le(own, u)
+    m.le(own - (1 - s_lo) * (2 * bound), t)  # s_lo: t is the own value
+    m.le(u, own + (1 - s_hi) * (2 * bound))
+    x_tilde = m.var(-bound, bound)
+    m.le(t, x_tilde)  # the mean of the kept values lies between the cuts (a valid inequality that tightens the LP)
+    m.le(x_tilde, u)
+    count_lo, count_hi, tie_lo, tie_hi = Lin(), Lin(), Lin(), Lin()
+    kept_sum, kept_count = Lin(), Lin(const=1.0)
+    for v, vb, slot in values:
+        lo, hi, e, g = m.binary(), m.binary(), m.binary(), m.binary()
+        m.le(v, t - eps + (1 - lo) * M)  # lo: v < t
+        m.le(t - lo * M, v)  # not lo: v >= t
+        m.le(u + eps - (1 - hi) * M, v)  # hi: v > u
+        m.le(v, u + hi * M)  # not hi: v <= u
+        m.le(e + lo, 1.0)
+        m.le(v, t + (1 - e) * M)  # e (with not lo): v = t
+        m.le(g + hi, 1.0)
+        m.le(u - (1 - g) * M, v)
+        kept = 1 - lo - hi
+        kept_sum = kept_sum + m.product(kept, v, vb)
+        kept_count = kept_count + kept
+        count_lo, count_hi = count_lo + lo, count_hi + hi
+        tie_lo, tie_hi = tie_lo + lo + e, tie_hi + hi + g
+        if slot is not None:
+            bins[(int(i), slot)] = (lo, hi)
+    m.le(count_lo, float(F))
+    m.le(count_hi, float(F))
+    m.le((1 - s_lo) * (F + 1), tie_lo)  # t = q_m: at least F + 1 values at or below it
+    m.le((1 - s_hi) * (F + 1), tie_hi)
+    # x~ = (own + sum of the kept values) / c for the number c of kept values (one-hot over its possible values)
+    sizes = range(max(1, len(values) + 1 - 2 * F), len(values) + 2)
+    pick = {c: m.binary() for c in sizes}
+    m.eq(sum(pick.values(), Lin()), 1.0)
+    m.eq(sum((z * c for c, z in pick.items()), Lin()), kept_count)
+    span = (len(values) + 1) * 2 * bound
+    for c, z in pick.items():
+        m.le(x_tilde * c - (own + kept_sum), (1 - z) * span)
+        m.le(own + kept_sum - x_tilde * c, (1 - z) * span)
+    return x_tilde
+
+
+def _rule(v: float, lo: bool, hi: bool, states: dict[int, float], eps: float) -> tuple:
+    """A message's replay rule: removed below or above (sent far out), a tie with a regular state (copied), or its
+    value."""
+    if lo:
+        return ("low",)
+    if hi:
+        return ("high",)
+    j = min(states, key=lambda j: abs(states[j] - v))
+    return ("copy", j) if abs(states[j] - v) <= eps / 10 else ("value", v)
+
+
+def _polish(cost, A, lo, hi, lb, ub, integer, x) -> np.ndarray:
+    """The solution's LP with its binaries fixed, re-solved with feasibility tolerances of 1e-10 (the MILP's are
+    looser); the MILP's own solution where that LP fails."""
+    fixed_lb, fixed_ub = lb.copy(), ub.copy()
+    ints = integer.astype(bool)
+    fixed_lb[ints] = fixed_ub[ints] = np.round(x[ints])
+    A = A.tocsr()
+    eq = lo == hi
+    finite_hi, finite_lo = np.isfinite(hi) & ~eq, np.isfinite(lo) & ~eq
+    from scipy.sparse import vstack
+
+    A_ub = vstack([A[finite_hi], -A[finite_lo]])
+    b_ub = np.concatenate([hi[finite_hi], -lo[finite_lo]])
+    res = linprog(
+        cost,
+        A_ub=A_ub,
+        b_ub=b_ub,
+        A_eq=A[eq],
+        b_eq=hi[eq],
+        bounds=np.column_stack([fixed_lb, fixed_ub]),
+        method="highs",
+        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    )
+    return res.x if res.status == 0 else x
+
+
+def objective_value(scenario: Scenario, state: State, objective: str) -> float:
+    """max_i |x_i - point| over regular nodes (``centre``)."""
+    return float(np.abs(state.x[0, scenario.regular, 0] - centre(scenario, objective)).max())
+
+
+def replay(
+    scenario: Scenario,
+    algorithm: str,
+    x0: np.ndarray,
+    attack,
+    horizon: int,
+    objective: str,
+    rng: np.random.Generator | None = None,
+) -> float:
+    """The objective after ``horizon`` steps of ``attack`` (its randomness from ``rng``) from ``x0`` in the simulator
+    (uniform weights)."""
+    sim = Simulator(scenario, algorithm, weights="uniform")
+    state = sim.start(x0)
+    rng = np.random.default_rng(0) if rng is None else rng
+    if hasattr(attack, "reset"):
+        attack.reset(sim, state, rng)
+    for _ in range(horizon):
+        state, _ = sim.step(state, attack(sim, state, rng), rng)
+    return objective_value(scenario, state, objective)

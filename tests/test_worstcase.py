@@ -1,0 +1,96 @@
+"""The exact worst case (``redgraf_env.worstcase``): the MILP against brute force, its plan replayed, and no attack
+of the library above it."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+from redgraf_env.agents import ATTACKS, FOUND, make_attack
+from redgraf_env.train.cli import main
+
+from redgraf_env.scenario import make_scenario
+from redgraf_env.seeding import derive_rng
+from redgraf_env.simulator import Messages, Simulator
+from redgraf_env.worstcase import centre, replay, state_bounds, worst_case
+
+
+def small(seed: int, n: int = 4, algorithm: str = "cwtm"):
+    sc = make_scenario("small", seed=seed, n=n)
+    x0 = Simulator(sc, algorithm, weights="uniform").init(derive_rng(seed, "init", algorithm)).x[0]
+    return sc, x0
+
+
+def brute_force(sc, algorithm: str, x0: np.ndarray, grid: int = 5) -> float:
+    """The best 2-step objective over a grid of messages per receiver and step: the ends of the reach, ``grid``
+    points between, and an exact copy of every regular state (ties with a cut are where W-MSR is not monotone). The
+    last step's receivers are independent, so each takes its own best candidate."""
+    reg = np.flatnonzero(sc.regular)
+    byz = int(np.flatnonzero(sc.byzantine)[0])
+    reach = state_bounds(sc, x0, 2) + 1.0
+    c = centre(sc, "x_star")
+
+    def candidates(states: np.ndarray, k: int) -> np.ndarray:  # (B, C)
+        fixed = np.linspace(-reach[k], reach[k], grid)
+        return np.concatenate([np.broadcast_to(fixed, (len(states), grid)), states[:, reg, 0]], axis=1)
+
+    def messages(sim, values: np.ndarray) -> Messages:  # values (B, N): what each receiver gets from the Byzantine node
+        slot = (sim.net.in_neighbours[:, :, 1:] == byz)[..., None]
+        return Messages(np.where(slot, values[:, :, None, None], 0.0))
+
+    cand0 = candidates(x0[None], 0)[0]
+    combos = np.array(list(itertools.product(cand0, repeat=len(reg))))  # (B, R)
+    sim = Simulator([sc] * len(combos), algorithm, weights="uniform")
+    values = np.zeros((len(combos), sc.n))
+    values[:, reg] = combos
+    state, _ = sim.step(sim.start(x0), messages(sim, values))
+    cand1 = candidates(state.x, 1)
+    best = np.full(len(combos), -np.inf)
+    for j in range(cand1.shape[1]):
+        values = np.repeat(cand1[:, j : j + 1], sc.n, axis=1)
+        nxt, _ = sim.step(state, messages(sim, values))
+        best = np.maximum(best, np.abs(nxt.x[:, reg, 0] - c).max(axis=1))
+    return float(best.max())
+
+
+@pytest.mark.parametrize("algorithm", ["cwtm", "dgd"])
+def test_the_milp_is_never_beaten_by_brute_force_and_its_plan_replays(algorithm):
+    """A 4-node network (3 regular, 1 Byzantine), T = 2: enumerating a grid of Byzantine messages cannot beat the
+    MILP, the MILP's plan replays through the simulator to its optimum, and the grid comes close to it."""
+    sc, x0 = small(3, n=4, algorithm=algorithm)
+    wc = worst_case(sc, algorithm, x0, 2)
+    assert wc.gap <= 1e-6 and "Optimal" in wc.status
+    assert wc.replay == pytest.approx(wc.optimum, rel=1e-9)
+    grid = brute_force(sc, algorithm, x0)
+    assert grid <= wc.optimum * (1 + 1e-9)
+    assert grid >= 0.9 * wc.optimum  # the grid holds the extreme and tied messages the optimum uses
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_no_library_attack_exceeds_the_optimum(seed):
+    sc, x0 = small(seed, n=5)
+    wc = worst_case(sc, "cwtm", x0, 2)
+    assert wc.replay == pytest.approx(wc.optimum, rel=1e-9)
+    for name in [*ATTACKS, *FOUND]:
+        value = replay(sc, "cwtm", x0, make_attack(name), 2, "x_star", derive_rng(seed, "attack", name))
+        assert value <= wc.optimum * (1 + 1e-9), name
+
+
+def test_the_contraction_centre_objective():
+    sc, x0 = small(4, n=4)
+    wc = worst_case(sc, "cwtm", x0, 2, objective="x_c")
+    assert wc.objective == "x_c" and wc.replay == pytest.approx(wc.optimum, rel=1e-9)
+
+
+def test_worstcase_command_writes_the_json_and_scores_every_attack(tmp_path):
+    out = tmp_path / "wc"
+    argv = ["worstcase", "--scenario-option", "n=4", "--horizon", "2", "--out", str(out), "--allow-weak-graph"]
+    assert main([*argv, "--json", str(tmp_path / "wc.json")]) == 0
+    payload = json.loads((tmp_path / "wc.json").read_text())
+    keys = {"optimum", "status", "gap", "objective", "horizon", "weights", "seconds", "plan", "replay", "attacks"}
+    assert keys <= set(payload) and len(payload["plan"]) == 2
+    assert set(payload["attacks"]) == {*ATTACKS, *FOUND}
+    assert all(s["optimality"] <= 1 + 1e-9 for s in payload["attacks"].values())
+    assert (out / "optimality_cwtm.png").exists()
