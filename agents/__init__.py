@@ -11,6 +11,7 @@ from redgraf_env.agents.attacks import (
     IPM,
     Attack,
     BoxCorner,
+    Coherent,
     Dissensus,
     Gaussian,
     Honest,
@@ -61,21 +62,24 @@ fresh instances): on a fixed instance they equal one of them, so the attack tabl
 FOUND: dict[str, type[Attack]] = {BoxCorner.name: BoxCorner}
 """Attacks that a search found, outside the hand-made catalogue ``ATTACKS`` whose strongest is the stress test's
 yardstick."""
+LESSONS: dict[str, type[Attack]] = {Coherent.name: Coherent}
+"""Attacks built from what the exact worst case teaches (``redgraf worstcase`` scores them); outside the stress test's
+yardstick until its figures are re-run with them."""
 FAMILIES: dict[str, type[Attack]] = {Directional.name: Directional}
 """Parameterised attack families, played with the parameters a search fitted (``cem``'s theta of ``directional``)."""
 
 
 def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND``, ``FAMILIES`` or ``WHITE_BOX``), with its
+    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND``, ``LESSONS``, ``FAMILIES`` or ``WHITE_BOX``), with its
     parameters overridden by ``params``."""
     if name == "whitebox":
         from redgraf_env.agents.whitebox import WhiteBox
 
         return WhiteBox(**params)
     try:
-        cls = ATTACKS.get(name) or SELECTORS.get(name) or FOUND.get(name) or FAMILIES[name]
+        cls = ATTACKS.get(name) or SELECTORS.get(name) or FOUND.get(name) or LESSONS.get(name) or FAMILIES[name]
     except KeyError:
-        known = sorted([*ATTACKS, *SELECTORS, *FOUND, *FAMILIES, *WHITE_BOX])
+        known = sorted([*ATTACKS, *SELECTORS, *FOUND, *LESSONS, *FAMILIES, *WHITE_BOX])
         raise ConfigurationError(f"unknown attack {name!r}; choose one of {known}") from None
     return cls(**params)
 
@@ -92,12 +96,14 @@ __all__ = [
     "CEM",
     "FAMILIES",
     "FOUND",
+    "LESSONS",
     "SELECTORS",
     "WHITE_BOX",
     "Attack",
     "BestFormula",
     "BestKnown",
     "BoxCorner",
+    "Coherent",
     "Directional",
     "LineSearch",
     "View",

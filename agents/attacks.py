@@ -15,6 +15,7 @@ P2P libraries (sign flip, Gaussian, isolation / zero-sum, stealth just inside th
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import NamedTuple
@@ -444,15 +445,20 @@ class Stealth(Attack):
         kk = np.broadcast_to(np.clip(k, 1, M).reshape(k.shape + inner), lead).reshape(-1)
         return _kth_rows(np.ascontiguousarray(values).reshape(-1, M), mask, kk).reshape(lead)
 
-    def _trim_edge(self, view: View, f: int) -> np.ndarray:
+    def _trim_edge(self, view: View, f: int, sign: np.ndarray | None = None) -> np.ndarray:
+        """Per coordinate, the edge of the receiver's kept range on the side away from x* (``sign`` (B, d): that
+        side for every receiver of a network instead)."""
         k = f + 1 - view.n_byz
         up = np.maximum(self._kth_largest(view.X, view.honest, k), view.own)
         down = np.minimum(-self._kth_largest(-view.X, view.honest, k), view.own)
-        return np.where(view.mu - view.x_star[:, None] >= 0, up, down)
+        side = view.mu - view.x_star[:, None] >= 0 if sign is None else np.broadcast_to(sign[:, None] > 0, up.shape)
+        return np.where(side, up, down)
 
     @staticmethod
-    def _hull_edge(view: View) -> np.ndarray:
-        score = np.einsum("bnd,bndm->bnm", view.away, view.X)
+    def _hull_edge(view: View, direction: np.ndarray | None = None) -> np.ndarray:
+        """The honest value farthest along u_i (``direction`` (B, d): one direction for every receiver)."""
+        u = view.away if direction is None else np.broadcast_to(direction[:, None], view.away.shape)
+        score = np.einsum("bnd,bndm->bnm", u, view.X)
         best = np.where(view.honest, score, -np.inf).argmax(-1)
         return np.take_along_axis(view.X, best[..., None, None], axis=-1)[..., 0]
 
@@ -493,6 +499,57 @@ class Stealth(Attack):
         from_mu, from_y = farthest_kept(vx.mu), farthest_kept(y)
         reach = lambda b: ((b - vx.x_star[:, None]) * u).sum(-1, keepdims=True)  # noqa: E731
         return np.where(reach(from_y) > reach(from_mu), from_y, from_mu)
+
+
+class Coherent(Stealth):
+    """Stealth's cut-sitting messages pushed in one direction for the whole network: every receiver of a network gets
+    the edge of its kept range on the same side ``sign`` (per coordinate, +1 or -1), where ``stealth`` picks per
+    receiver the side away from x* and so pulls the network apart instead of moving it (what the exact worst case of
+    ``redgraf_env.worstcase`` teaches). CWTM, DGD and the y channel: the trimming edge; RVO: the honest value farthest
+    along the direction; SDFD / SDMMFD's x channel: stealth's own distance edge. ``sign=None``: per network, the sign
+    pattern (2^d of them) whose lookahead of ``horizon`` steps ends furthest from x* (max_i ||x_i - x*||, common
+    random numbers), chosen at ``reset``."""
+
+    name = "coherent"
+
+    def __init__(self, sign: tuple[float, ...] | None = None, horizon: int = 50) -> None:
+        self.sign = None if sign is None else np.sign(np.asarray(sign, dtype=float))
+        self.horizon = horizon
+        self._signs: np.ndarray | None = None
+        self._for: Simulator | None = None
+
+    def reset(self, sim, state, rng):
+        if self.sign is not None:
+            self._signs, self._for = np.broadcast_to(self.sign, (sim.net.batch, sim.net.d)).astype(float), sim
+            return
+        seed = int(rng.integers(2**63))
+        best, score = None, np.full(sim.net.batch, -np.inf)
+        for pattern in itertools.product((1.0, -1.0), repeat=sim.net.d):
+            attack = Coherent(pattern)
+            attack.reset(sim, state, rng)
+            play, weights = state, np.random.default_rng(seed)
+            for _ in range(self.horizon):
+                play, _ = sim.step(play, attack(sim, play, rng), weights)
+            value = sim.metrics(play, sim.contraction_centre(play))["max_dist"]
+            better = value > score
+            score = np.where(better, value, score)
+            chosen = np.broadcast_to(np.asarray(pattern), (sim.net.batch, sim.net.d))
+            best = chosen.copy() if best is None else np.where(better[:, None], chosen, best)
+        self._signs, self._for = best, sim
+
+    def __call__(self, sim, state, rng):
+        if self._for is not sim:
+            self.reset(sim, state, rng)
+        vx = View.of(sim, state.x)
+        alg = sim.algorithm.name
+        if alg in ("sdfd", "sdmmfd"):
+            x = self._distance_edge(sim, vx, View.of(sim, state.y))
+        elif alg == "rvo":
+            x = self._hull_edge(vx, self._signs / np.sqrt(sim.net.d))
+        else:
+            x = self._trim_edge(vx, sim.net.F, self._signs)
+        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, self._signs)) if sim.has_y else None
+        return Messages(to_slots(sim, x), y)
 
 
 class BoxCorner(Attack):

@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from redgraf_env.agents import ATTACKS, FOUND, make_attack
+from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
 from redgraf_env.train.cli import main
 
 from redgraf_env.scenario import make_scenario
@@ -73,7 +73,7 @@ def test_no_library_attack_exceeds_the_optimum(seed):
     sc, x0 = small(seed, n=5)
     wc = worst_case(sc, "cwtm", x0, 2)
     assert wc.replay == pytest.approx(wc.optimum, rel=1e-9)
-    for name in [*ATTACKS, *FOUND]:
+    for name in [*ATTACKS, *FOUND, *LESSONS]:
         value = replay(sc, "cwtm", x0, make_attack(name), 2, "x_star", derive_rng(seed, "attack", name))
         assert value <= wc.optimum * (1 + 1e-9), name
 
@@ -91,6 +91,6 @@ def test_worstcase_command_writes_the_json_and_scores_every_attack(tmp_path):
     payload = json.loads((tmp_path / "wc.json").read_text())
     keys = {"optimum", "status", "gap", "objective", "horizon", "weights", "seconds", "plan", "replay", "attacks"}
     assert keys <= set(payload) and len(payload["plan"]) == 2
-    assert set(payload["attacks"]) == {*ATTACKS, *FOUND}
+    assert set(payload["attacks"]) == {*ATTACKS, *FOUND, *LESSONS}
     assert all(s["optimality"] <= 1 + 1e-9 for s in payload["attacks"].values())
     assert (out / "optimality_cwtm.png").exists()

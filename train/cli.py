@@ -588,11 +588,11 @@ def main(argv: list[str] | None = None) -> int:
                 training=args.set,
             )
         elif args.command == "worstcase":
-            from redgraf_env.agents import FOUND
+            from redgraf_env.agents import FOUND, LESSONS
             from redgraf_env.train.attack import attack_names
             from redgraf_env.train.worstcase import worstcase
 
-            names = attack_names(args.attack) + (list(FOUND) if args.attack == "all" else [])
+            names = attack_names(args.attack) + ([*FOUND, *LESSONS] if args.attack == "all" else [])
             worstcase(
                 args.algorithm,
                 args.scenario,

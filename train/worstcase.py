@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, FOUND, make_attack
+from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
 from redgraf_env.train.output import make_console, one_writer, write_json
 from redgraf_env.train.stress import fresh_folder
 from rich.console import Console
@@ -75,7 +75,7 @@ def worstcase(
     robustness_check: str = "strict",
     console: Console | None = None,
 ) -> dict:
-    """Solve the worst case, score ``attacks`` (default: the library and ``box_corner``) and write
+    """Solve the worst case, score ``attacks`` (default: the library, ``box_corner`` and ``coherent``) and write
     ``out/worstcase.json`` and ``out/optimality_<algorithm>.png``; returns the JSON payload."""
     console = console or make_console()
     sc = resolve_scenario(
@@ -85,7 +85,7 @@ def worstcase(
     x0 = Simulator(sc, algorithm, weights=weights).init(derive_rng(seed, "init", algorithm)).x[0]
     with console.status(f"{algorithm}: solving the {horizon}-step worst case (n = {sc.n}, F = {sc.F})"):
         wc = worst_case(sc, algorithm, x0, horizon, objective, weights, time_limit)
-    scores = score_attacks(sc, algorithm, x0, wc, attacks or [*ATTACKS, *FOUND], seed)
+    scores = score_attacks(sc, algorithm, x0, wc, attacks or [*ATTACKS, *FOUND, *LESSONS], seed)
     payload = {
         "algorithm": algorithm,
         "scenario": scenario,
