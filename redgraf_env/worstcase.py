@@ -30,6 +30,7 @@ the filter).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -183,6 +184,7 @@ class WorstCase:
     plan: Plan
     replay: float
     sizes: dict[str, int] = field(default_factory=dict)
+    formulation: str = "generic"
 
 
 def state_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> np.ndarray:
@@ -228,8 +230,10 @@ def worst_case(
     objective: str = "x_star",
     weights: str = "uniform",
     time_limit: float = 600.0,
+    generic: bool = False,
 ) -> WorstCase:
-    """The Byzantine nodes' best ``horizon``-step attack from ``x0`` (N, 1) on ``scenario`` (module docstring)."""
+    """The Byzantine nodes' best ``horizon``-step attack from ``x0`` (N, 1) on ``scenario`` (module docstring);
+    ``generic`` uses the per-value formulation even where the order-statistics one applies (they must agree)."""
     _check(scenario, algorithm, objective, weights)
     started = time.perf_counter()
     sim = Simulator(scenario, algorithm, weights="uniform")
@@ -242,15 +246,16 @@ def worst_case(
     eps = EPS * (1.0 + float(B.max()))
     m = Model()
     x = [{i: Lin(const=float(x0[i, 0])) for i in np.flatnonzero(reg)}]
-    messages: list[dict[tuple[int, int], Lin]] = []
-    binaries: list[dict[tuple[int, int], tuple[Lin, Lin]]] = []  # (lo, hi) of each Byzantine message
+    decoders: list[dict[tuple[int, int], Decoder]] = []  # per step, (receiver, slot) -> its message's rule
+    ordered = algorithm == "cwtm" and not generic and _everyone_hears_everyone(scenario, net)
     for k in range(horizon):
         # A message outside the regular states' range [-B_k, B_k] acts as one just outside it (below it: always
         # trimmed, since q_m is at least the smallest regular value with at most F Byzantine values; above alike),
         # so messages range over [-reach, reach] and every optimum over the box (or over all reals) is one here.
         reach = B[k] + 1.0
         M = 2 * reach + 2 * eps  # big-M of every comparison between a received value and a cut
-        step_msgs, step_bins, nxt = {}, {}, {}
+        step, nxt = {}, {}
+        extremes = _extremes(m, x[k], B[k], eps) if ordered else None
         for i in np.flatnonzero(reg):
             senders = net.in_neighbours[0, i]
             values = []  # (expression, bound, Byzantine slot or None)
@@ -260,19 +265,25 @@ def worst_case(
                 j = int(senders[slot])
                 if reg[j]:
                     values.append((x[k][j], B[k], None))
+                elif ordered:
+                    values.append((None, reach, slot))
                 else:
                     v = m.var(-reach, reach)
-                    step_msgs[(int(i), slot)] = v
                     values.append((v, reach, slot))
             own = x[k][i]
+            states = x[k]
             if algorithm == "dgd":
                 total = own + sum((v for v, _, _ in values), Lin())
                 x_tilde = total * (1.0 / (1 + len(values)))
+                for v, _, slot in values:
+                    if slot is not None:
+                        step[(int(i), slot)] = lambda val, v=v: ("value", val(v))
+            elif ordered:
+                x_tilde = _cwtm_ordered(m, int(i), states, extremes, B[k], step, values)
             else:
-                x_tilde = _cwtm(m, own, values, F, B[k], M, eps, step_bins, i)
+                x_tilde = _cwtm(m, own, values, F, B[k], M, eps, step, int(i), states)
             nxt[int(i)] = x_tilde * (1 - alpha * Q[i]) - alpha * bvec[i]
-        messages.append(step_msgs)
-        binaries.append(step_bins)
+        decoders.append(step)
         x.append(nxt)
     c = centre(scenario, objective)
     obj = m.var(0.0, B[-1] + abs(c))
@@ -301,14 +312,7 @@ def worst_case(
     optimum = -float(cost @ sol)
     value = lambda e: float(sum(cf * sol[v] for v, cf in e.terms.items()) + e.const)  # noqa: E731
     node, sign = max(choice, key=lambda key: value(choice[key]))
-    rules = []
-    for k in range(horizon):
-        step = {}
-        for (i, slot), v in messages[k].items():
-            lo_b, hi_b = (value(z) > 0.5 for z in binaries[k].get((i, slot), (Lin(), Lin())))
-            step[(i, slot)] = _rule(value(v), lo_b, hi_b, {j: value(e) for j, e in x[k].items()}, eps)
-        rules.append(step)
-    plan = Plan(rules, box)
+    plan = Plan([{key: decode(value) for key, decode in step.items()} for step in decoders], box)
     replayed = replay(scenario, algorithm, x0, plan, horizon, objective)
     gap = (upper - optimum) / max(abs(optimum), 1e-300)
     return WorstCase(
@@ -327,12 +331,19 @@ def worst_case(
         plan=plan,
         replay=replayed,
         sizes={"variables": len(m.lb), "binaries": int(sum(m.integer)), "rows": len(m.rows)},
+        formulation="order statistics" if ordered else "generic",
     )
 
 
-def _cwtm(m: Model, own: Lin, values: list, F: int, bound: float, M: float, eps: float, bins: dict, i) -> Lin:
+Decoder = Callable[[Callable[[Lin], float]], tuple]
+"""From the solution's values (a function of an expression), the replay rule of one message (``Plan``)."""
+
+
+def _cwtm(
+    m: Model, own: Lin, values: list, F: int, bound: float, M: float, eps: float, step: dict, i: int, states: dict
+) -> Lin:
     """x~_i of CWTM (d = 1, uniform weights) from the own value and the received ``values``, exactly (module
-    docstring); records each Byzantine message's (lo, hi) in ``bins``."""
+    docstring: the generic formulation); puts each Byzantine message's decoder in ``step``."""
     t, u = m.var(-bound, bound), m.var(-bound, bound)
     s_lo, s_hi = m.binary(), m.binary()
     m.le(t, own)
@@ -360,7 +371,11 @@ def _cwtm(m: Model, own: Lin, values: list, F: int, bound: float, M: float, eps:
         count_lo, count_hi = count_lo + lo, count_hi + hi
         tie_lo, tie_hi = tie_lo + lo + e, tie_hi + hi + g
         if slot is not None:
-            bins[(int(i), slot)] = (lo, hi)
+
+            def decode(val, v=v, lo=lo, hi=hi) -> tuple:
+                return _rule(val(v), val(lo) > 0.5, val(hi) > 0.5, {j: val(e) for j, e in states.items()}, eps)
+
+            step[(i, slot)] = decode
     m.le(count_lo, float(F))
     m.le(count_hi, float(F))
     m.le((1 - s_lo) * (F + 1), tie_lo)  # t = q_m: at least F + 1 values at or below it
@@ -374,6 +389,103 @@ def _cwtm(m: Model, own: Lin, values: list, F: int, bound: float, M: float, eps:
     for c, z in pick.items():
         m.le(x_tilde * c - (own + kept_sum), (1 - z) * span)
         m.le(own + kept_sum - x_tilde * c, (1 - z) * span)
+    return x_tilde
+
+
+def _everyone_hears_everyone(scenario: Scenario, net) -> bool:
+    """Whether every regular node hears every other regular node and exactly one Byzantine node (F = 1 on K_n, the
+    ``small`` family): the shape the order-statistics formulation (``_cwtm_ordered``) is derived for."""
+    reg = scenario.regular
+    if scenario.F != 1 or reg.sum() < 3:
+        return False
+    heard = scenario.graph.adjacency[np.ix_(reg, np.ones(scenario.n, dtype=bool))] | np.eye(scenario.n, dtype=bool)[reg]
+    return bool(heard[:, reg].all() and (heard[:, ~reg].sum(axis=1) == 1).all())
+
+
+@dataclass
+class Extremes:
+    """A step's smallest and largest regular states (``lo``, ``hi``), which nodes hold them (one-hot ``is_lo``,
+    ``is_hi``) and the sum ``total`` of all regular states."""
+
+    lo: Lin
+    hi: Lin
+    is_lo: dict[int, Lin]
+    is_hi: dict[int, Lin]
+    total: Lin
+    count: int
+
+
+def _extremes(m: Model, states: dict[int, Lin], bound: float, eps: float) -> Extremes:
+    """The smallest and largest of ``states``, exactly: one-hot selectors, the others at least ``eps`` inside (ties
+    at an extreme are the margin this formulation leaves out)."""
+    lo, hi = m.var(-bound, bound), m.var(-bound, bound)
+    is_lo, is_hi = {j: m.binary() for j in states}, {j: m.binary() for j in states}
+    m.eq(sum(is_lo.values(), Lin()), 1.0)
+    m.eq(sum(is_hi.values(), Lin()), 1.0)
+    span = 2 * bound + eps
+    for j, v in states.items():
+        m.le(lo + eps - is_lo[j] * span, v)  # every state at or above lo, the others strictly
+        m.le(v, lo + (1 - is_lo[j]) * span)  # the selected one is lo
+        m.le(v, hi - eps + is_hi[j] * span)
+        m.le(hi - (1 - is_hi[j]) * span, v)
+        m.le(is_lo[j] + is_hi[j], 1.0)
+    return Extremes(lo, hi, is_lo, is_hi, sum(states.values(), Lin()), len(states))
+
+
+def _cwtm_ordered(m: Model, i: int, states: dict[int, Lin], ext: Extremes, bound: float, step: dict, values) -> Lin:
+    """x~_i of CWTM with F = 1 where node i hears every regular node and one Byzantine node b (the order-statistics
+    formulation). With S, lo, hi the sum, smallest and largest of the R regular states, what b can make of x~_i is:
+
+    - own strictly inside (lo < x_i < hi): [(S - hi)/(R - 1), (S - lo)/(R - 1)] (b below lo, between, above hi),
+      and the ties b = lo, giving (S - hi + lo)/R, and b = hi, giving (S - lo + hi)/R (a value equal to a cut is kept);
+    - own the smallest: [(S - hi + lo)/R, S/R] (b = x_i up to above hi) and the tie b = hi, (S + hi)/(R + 1);
+    - own the largest: the mirror image.
+
+    One binary per (case, option) selects the piece; x~_i is bounded by the piece's ends."""
+    S, lo, hi, R = ext.total, ext.lo, ext.hi, ext.count
+    inner = 1 - ext.is_lo[i] - ext.is_hi[i]
+    pieces = {
+        ("inner", "range"): ((S - hi) * (1 / (R - 1)), (S - lo) * (1 / (R - 1)), inner),
+        ("inner", "tie_lo"): ((S - hi + lo) * (1 / R), (S - hi + lo) * (1 / R), inner),
+        ("inner", "tie_hi"): ((S - lo + hi) * (1 / R), (S - lo + hi) * (1 / R), inner),
+        ("lowest", "range"): ((S - hi + lo) * (1 / R), S * (1 / R), ext.is_lo[i]),
+        ("lowest", "tie_hi"): ((S + hi) * (1 / (R + 1)), (S + hi) * (1 / (R + 1)), ext.is_lo[i]),
+        ("highest", "range"): (S * (1 / R), (S - lo + hi) * (1 / R), ext.is_hi[i]),
+        ("highest", "tie_lo"): ((S + lo) * (1 / (R + 1)), (S + lo) * (1 / (R + 1)), ext.is_hi[i]),
+    }
+    x_tilde = m.var(-bound, bound)
+    pick = {key: m.binary() for key in pieces}
+    span = 4 * bound
+    for case in ("inner", "lowest", "highest"):
+        m.eq(
+            sum((z for (c, _), z in pick.items() if c == case), Lin()),
+            next(p[2] for (c, _), p in pieces.items() if c == case),
+        )
+    for key, (low, high, _) in pieces.items():
+        m.le(low - (1 - pick[key]) * span, x_tilde)
+        m.le(x_tilde, high + (1 - pick[key]) * span)
+    (slot,) = (sl for v, _, sl in values if sl is not None)
+
+    def decode(val) -> tuple:
+        case, option = max(pick, key=lambda key: val(pick[key]))
+        argmin = max(ext.is_lo, key=lambda j: val(ext.is_lo[j]))
+        argmax = max(ext.is_hi, key=lambda j: val(ext.is_hi[j]))
+        if option == "tie_lo":
+            return ("copy", argmin)
+        if option == "tie_hi":
+            return ("copy", argmax)
+        s_, lo_, hi_, xt = val(S), val(lo), val(hi), val(x_tilde)
+        tol = 1e-9 * (1 + abs(hi_) + abs(lo_))
+        if case == "inner":  # x~ = (S - lo - hi + b)/(R - 1), b in (lo, hi); the ends by b beyond them
+            b = xt * (R - 1) - (s_ - lo_ - hi_)
+            return ("low",) if b <= lo_ + tol else ("high",) if b >= hi_ - tol else ("value", b)
+        if case == "lowest":  # x~ = (S - hi + b)/R, b in [x_i, hi); S/R by b above hi
+            b = xt * R - s_ + hi_
+            return ("copy", i) if b <= lo_ + tol else ("high",) if b >= hi_ - tol else ("value", b)
+        b = xt * R - s_ + lo_  # own the largest: x~ = (S - lo + b)/R, b in (lo, x_i]; S/R by b below lo
+        return ("copy", i) if b >= hi_ - tol else ("low",) if b <= lo_ + tol else ("value", b)
+
+    step[(i, slot)] = decode
     return x_tilde
 
 

@@ -94,3 +94,14 @@ def test_worstcase_command_writes_the_json_and_scores_every_attack(tmp_path):
     assert set(payload["attacks"]) == {*ATTACKS, *FOUND, *LESSONS}
     assert all(s["optimality"] <= 1 + 1e-9 for s in payload["attacks"].values())
     assert (out / "optimality_cwtm.png").exists()
+
+
+@pytest.mark.parametrize(("n", "seed"), [(4, 2), (5, 3)])
+def test_the_two_formulations_agree(n, seed):
+    """The order-statistics formulation (F = 1 on K_n) and the generic per-value one are derived independently: the
+    same optimum, each replayed exactly."""
+    sc, x0 = small(seed, n=n)
+    fast, generic = worst_case(sc, "cwtm", x0, 2), worst_case(sc, "cwtm", x0, 2, generic=True)
+    assert fast.formulation == "order statistics" and generic.formulation == "generic"
+    assert fast.optimum == pytest.approx(generic.optimum, rel=1e-9)
+    assert generic.replay == pytest.approx(generic.optimum, rel=1e-9)

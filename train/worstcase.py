@@ -104,6 +104,7 @@ def worstcase(
         "box": wc.box,
         "eps": wc.eps,
         "sizes": wc.sizes,
+        "formulation": wc.formulation,
         "worst_node": wc.node,
         "worst_sign": wc.sign,
         "replay": wc.replay,
