@@ -198,6 +198,18 @@ def state_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> np.ndarray
     return np.array(B)
 
 
+def node_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> list[tuple[dict[int, float], dict[int, float]]]:
+    """Per step, intervals [low_i, high_i] holding each regular x_i[k] whatever the Byzantine nodes send: CWTM keeps
+    x~_i within [min_j low_j, max_j high_j], and the gradient step maps it monotonically (1 - alpha Q_i > 0)."""
+    reg = np.flatnonzero(scenario.regular)
+    c, d = 1 - scenario.alpha * scenario.functions.Q[:, 0, 0], -scenario.alpha * scenario.functions.b[:, 0]
+    out = [({i: float(x0[i, 0]) for i in reg}, {i: float(x0[i, 0]) for i in reg})]
+    for _ in range(horizon):
+        lo, hi = min(out[-1][0].values()), max(out[-1][1].values())
+        out.append(({i: c[i] * lo + d[i] for i in reg}, {i: c[i] * hi + d[i] for i in reg}))
+    return out
+
+
 def _check(scenario: Scenario, algorithm: str, objective: str, weights: str) -> None:
     if algorithm not in MODELLED:
         raise ConfigurationError(
@@ -242,6 +254,7 @@ def worst_case(
     F, alpha = scenario.F, scenario.alpha
     Q, bvec = scenario.functions.Q[:, 0, 0], scenario.functions.b[:, 0]
     B = state_bounds(scenario, x0, horizon)
+    intervals = node_bounds(scenario, x0, horizon)
     box = BOX_FACTOR * float(B.max()) + 1.0
     eps = EPS * (1.0 + float(B.max()))
     m = Model()
@@ -255,7 +268,7 @@ def worst_case(
         reach = B[k] + 1.0
         M = 2 * reach + 2 * eps  # big-M of every comparison between a received value and a cut
         step, nxt = {}, {}
-        extremes = _extremes(m, x[k], B[k], eps) if ordered else None
+        extremes = _extremes(m, x[k], intervals[k], eps) if ordered else None
         for i in np.flatnonzero(reg):
             senders = net.in_neighbours[0, i]
             values = []  # (expression, bound, Byzantine slot or None)
@@ -279,7 +292,7 @@ def worst_case(
                     if slot is not None:
                         step[(int(i), slot)] = lambda val, v=v: ("value", val(v))
             elif ordered:
-                x_tilde = _cwtm_ordered(m, int(i), states, extremes, B[k], step, values)
+                x_tilde = _cwtm_ordered(m, int(i), extremes, step, values)
             else:
                 x_tilde = _cwtm(m, own, values, F, B[k], M, eps, step, int(i), states)
             nxt[int(i)] = x_tilde * (1 - alpha * Q[i]) - alpha * bvec[i]
@@ -405,7 +418,7 @@ def _everyone_hears_everyone(scenario: Scenario, net) -> bool:
 @dataclass
 class Extremes:
     """A step's smallest and largest regular states (``lo``, ``hi``), which nodes hold them (one-hot ``is_lo``,
-    ``is_hi``) and the sum ``total`` of all regular states."""
+    ``is_hi``), the sum ``total`` of all regular states, and an interval [low, high] holding every one of them."""
 
     lo: Lin
     hi: Lin
@@ -413,26 +426,30 @@ class Extremes:
     is_hi: dict[int, Lin]
     total: Lin
     count: int
+    low: float
+    high: float
 
 
-def _extremes(m: Model, states: dict[int, Lin], bound: float, eps: float) -> Extremes:
-    """The smallest and largest of ``states``, exactly: one-hot selectors, the others at least ``eps`` inside (ties
-    at an extreme are the margin this formulation leaves out)."""
-    lo, hi = m.var(-bound, bound), m.var(-bound, bound)
+def _extremes(m: Model, states: dict[int, Lin], bounds: tuple[dict, dict], eps: float) -> Extremes:
+    """The smallest and largest of ``states`` (each within its interval of ``bounds``), exactly: one-hot selectors,
+    the others at least ``eps`` inside (ties at an extreme are the margin this formulation leaves out)."""
+    low, high = min(bounds[0].values()), max(bounds[1].values())
+    lo = m.var(low, min(bounds[1].values()))  # the smallest state is at most the smallest upper end
+    hi = m.var(max(bounds[0].values()), high)
     is_lo, is_hi = {j: m.binary() for j in states}, {j: m.binary() for j in states}
     m.eq(sum(is_lo.values(), Lin()), 1.0)
     m.eq(sum(is_hi.values(), Lin()), 1.0)
-    span = 2 * bound + eps
+    span = high - low + eps
     for j, v in states.items():
         m.le(lo + eps - is_lo[j] * span, v)  # every state at or above lo, the others strictly
         m.le(v, lo + (1 - is_lo[j]) * span)  # the selected one is lo
         m.le(v, hi - eps + is_hi[j] * span)
         m.le(hi - (1 - is_hi[j]) * span, v)
         m.le(is_lo[j] + is_hi[j], 1.0)
-    return Extremes(lo, hi, is_lo, is_hi, sum(states.values(), Lin()), len(states))
+    return Extremes(lo, hi, is_lo, is_hi, sum(states.values(), Lin()), len(states), low, high)
 
 
-def _cwtm_ordered(m: Model, i: int, states: dict[int, Lin], ext: Extremes, bound: float, step: dict, values) -> Lin:
+def _cwtm_ordered(m: Model, i: int, ext: Extremes, step: dict, values) -> Lin:
     """x~_i of CWTM with F = 1 where node i hears every regular node and one Byzantine node b (the order-statistics
     formulation). With S, lo, hi the sum, smallest and largest of the R regular states, what b can make of x~_i is:
 
@@ -453,9 +470,12 @@ def _cwtm_ordered(m: Model, i: int, states: dict[int, Lin], ext: Extremes, bound
         ("highest", "range"): (S * (1 / R), (S - lo + hi) * (1 / R), ext.is_hi[i]),
         ("highest", "tie_lo"): ((S + lo) * (1 / (R + 1)), (S + lo) * (1 / (R + 1)), ext.is_hi[i]),
     }
-    x_tilde = m.var(-bound, bound)
+    x_tilde = m.var(ext.low, ext.high)
+    # the hull of every piece of every case (valid without binaries; it carries the LP relaxation)
+    m.le((S - hi + lo) * (1 / R), x_tilde)
+    m.le(x_tilde, (S - lo + hi) * (1 / R))
     pick = {key: m.binary() for key in pieces}
-    span = 4 * bound
+    span = 2 * (ext.high - ext.low) + 1.0
     for case in ("inner", "lowest", "highest"):
         m.eq(
             sum((z for (c, _), z in pick.items() if c == case), Lin()),
