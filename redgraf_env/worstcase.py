@@ -1,8 +1,10 @@
 """The exact worst case on small networks: the Byzantine nodes' best T-step attack, solved as a MILP.
 
-The adversary is omniscient and sends a different message to every receiver at every step, any real number inside
-the box [-BOX, BOX] (``box``: ``BOX_FACTOR`` times the largest regular state the horizon can reach, so much wider than
-the regular spread). It maximises an ``objective`` of the regular states after ``horizon`` steps:
+The adversary is omniscient and sends a different message to every receiver at every step, any real number. For
+CWTM a message outside the regular states' range acts exactly as one just outside it (it is trimmed whatever its
+size), so the model ranges messages over the reach [-B_k - 1, B_k + 1] (B_k bounds every regular state at step k)
+and its optimum is the optimum over all reals; the replayed plan sends trimmed messages to +-``box`` (``BOX_FACTOR``
+times the largest B_k). It maximises an ``objective`` of the regular states after ``horizon`` steps:
 
 - ``x_star``: max_i |x_i[T] - x*| (d = 1: the maximum over regular nodes and both signs, exact);
 - ``x_c``: max_i |x_i[T] - x_c|, x_c the contraction centre (c*: the midpoint of the regular minimisers), the bound's
@@ -19,7 +21,9 @@ u), e_j / g_j (x_j equal to t / u) and s_lo / s_hi (t / u is the own value), and
 which hold iff t = min(q_m, x_i). "Strictly below" is modelled as x_j <= t - EPS (``eps``), so a state within EPS
 below a cut is the one place where the model and the filter can differ: the optimum is exact up to that margin. The
 average's products (kept_j x_j, kept_j x~_i) are linearised with big-M bounds that the horizon's state bound makes
-exact. DGD (no filter) is modelled as well; SDFD, SDMMFD and RVO are not yet.
+exact. DGD (no filter) is modelled too, but only to test the machinery: without a filter one message moves the
+average as far as it likes, so its "worst case" is the optimum over messages within the regular reach
+[-B_k - 1, B_k + 1] the model uses, not over all reals. SDFD, SDMMFD and RVO are not modelled yet.
 
 The solution is polished (binaries fixed, the LP re-solved with feasibility tolerances of 1e-10) and its plan
 (``Plan``) replayed through the simulator as an ordinary attack: each message is "far below", "far above", a copy of
