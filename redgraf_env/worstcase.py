@@ -46,8 +46,8 @@ from redgraf_env.scenario import Scenario
 from redgraf_env.simulator import Messages, Simulator, State
 
 OBJECTIVES = ("x_star", "x_c")
-MODELLED = ("cwtm", "dgd")
-"""Filters the MILP models exactly (in d = 1, uniform weights)."""
+MODELLED = ("cwtm", "rvo", "dgd")
+"""Filters the MILP models exactly (in d = 1, uniform weights; RVO for F = 1 on K_n)."""
 BOX_FACTOR = 10.0
 EPS = 1e-6
 DISP = False
@@ -264,7 +264,9 @@ def worst_case(
     m = Model()
     x = [{i: Lin(const=float(x0[i, 0])) for i in np.flatnonzero(reg)}]
     decoders: list[dict[tuple[int, int], Decoder]] = []  # per step, (receiver, slot) -> its message's rule
-    ordered = algorithm == "cwtm" and not generic and _everyone_hears_everyone(scenario, net)
+    ordered = algorithm in ("cwtm", "rvo") and not generic and _everyone_hears_everyone(scenario, net)
+    if algorithm == "rvo" and not ordered:
+        raise ConfigurationError("the exact worst case models RVO for F = 1 where every node hears every other (K_n)")
     for k in range(horizon):
         # A message outside the regular states' range [-B_k, B_k] acts as one just outside it (below it: always
         # trimmed, since q_m is at least the smallest regular value with at most F Byzantine values; above alike),
@@ -272,7 +274,7 @@ def worst_case(
         reach = B[k] + 1.0
         M = 2 * reach + 2 * eps  # big-M of every comparison between a received value and a cut
         step, nxt = {}, {}
-        extremes = _extremes(m, x[k], intervals[k], eps) if ordered else None
+        extremes = _extremes(m, x[k], intervals[k], eps, second=algorithm == "rvo") if ordered else None
         for i in np.flatnonzero(reg):
             senders = net.in_neighbours[0, i]
             values = []  # (expression, bound, Byzantine slot or None)
@@ -295,6 +297,8 @@ def worst_case(
                 for v, _, slot in values:
                     if slot is not None:
                         step[(int(i), slot)] = lambda val, v=v: ("value", val(v))
+            elif algorithm == "rvo":
+                x_tilde = _rvo_ordered(m, int(i), extremes, step, values)
             elif ordered:
                 x_tilde = _cwtm_ordered(m, int(i), extremes, step, values)
             else:
@@ -432,11 +436,16 @@ class Extremes:
     count: int
     low: float
     high: float
+    lo2: Lin | None = None  # the second smallest and largest (``second``)
+    hi2: Lin | None = None
 
 
-def _extremes(m: Model, states: dict[int, Lin], bounds: tuple[dict, dict], eps: float) -> Extremes:
+def _extremes(
+    m: Model, states: dict[int, Lin], bounds: tuple[dict, dict], eps: float, second: bool = False
+) -> Extremes:
     """The smallest and largest of ``states`` (each within its interval of ``bounds``), exactly: one-hot selectors,
-    the others at least ``eps`` inside (ties at an extreme are the margin this formulation leaves out)."""
+    the others at least ``eps`` inside (ties at an extreme are the margin this formulation leaves out); with
+    ``second``, also the second smallest and largest (the least and greatest of the others: no margin needed)."""
     low, high = min(bounds[0].values()), max(bounds[1].values())
     lo = m.var(low, min(bounds[1].values()))  # the smallest state is at most the smallest upper end
     hi = m.var(max(bounds[0].values()), high)
@@ -450,7 +459,25 @@ def _extremes(m: Model, states: dict[int, Lin], bounds: tuple[dict, dict], eps: 
         m.le(v, hi - eps + is_hi[j] * span)
         m.le(hi - (1 - is_hi[j]) * span, v)
         m.le(is_lo[j] + is_hi[j], 1.0)
-    return Extremes(lo, hi, is_lo, is_hi, sum(states.values(), Lin()), len(states), low, high)
+    ext = Extremes(lo, hi, is_lo, is_hi, sum(states.values(), Lin()), len(states), low, high)
+    if second:
+        ext.lo2, ext.hi2 = _second(m, states, is_lo, lo, low, high, 1), _second(m, states, is_hi, hi, low, high, -1)
+    return ext
+
+
+def _second(m: Model, states: dict[int, Lin], first: dict[int, Lin], extreme: Lin, low: float, high: float, s: int):
+    """The second smallest (``s`` = 1) or largest (-1) of ``states``: the extreme of the states ``first`` does not
+    select, through a one-hot selector of its own."""
+    value = m.var(low, high)
+    pick = {j: m.binary() for j in states}
+    m.eq(sum(pick.values(), Lin()), 1.0)
+    span = high - low
+    for j, v in states.items():
+        m.le(pick[j] + first[j], 1.0)
+        m.le((value - v) * s, first[j] * span)  # at most every state but the extreme one
+        m.le((v - value) * s, (1 - pick[j]) * span)  # and equal to the one picked
+    m.le((extreme - value) * s, 0.0)
+    return value
 
 
 def _cwtm_ordered(m: Model, i: int, ext: Extremes, step: dict, values) -> Lin:
@@ -508,6 +535,30 @@ def _cwtm_ordered(m: Model, i: int, ext: Extremes, step: dict, values) -> Lin:
             return ("copy", i) if b <= lo_ + tol else ("high",) if b >= hi_ - tol else ("value", b)
         b = xt * R - s_ + lo_  # own the largest: x~ = (S - lo + b)/R, b in (lo, x_i]; S/R by b below lo
         return ("copy", i) if b >= hi_ - tol else ("low",) if b <= lo_ + tol else ("value", b)
+
+    step[(i, slot)] = decode
+    return x_tilde
+
+
+def _rvo_ordered(m: Model, i: int, ext: Extremes, step: dict, values) -> Lin:
+    """x~_i of RVO in d = 1 with F = 1 where node i hears every regular node and one Byzantine node b: the safe point
+    is the midpoint of Safe_1 = [2nd smallest, 2nd largest] of the received values, so with y_1 <= y_2 <= ... <= y_R the
+    regular states, b below y_1 gives (y_1 + y_(R-1))/2, b in [y_1, y_2] gives (b + y_(R-1))/2, b in [y_2, y_(R-1)]
+    gives (y_2 + y_(R-1))/2, and so on up to (y_2 + y_R)/2 for b above y_R: x~_i is anywhere in
+    [(y_1 + y_(R-1))/2, (y_2 + y_R)/2], whatever node i's own value (the output is continuous in b: no ties)."""
+    x_tilde = m.var(ext.low, ext.high)
+    m.le((ext.lo + ext.hi2) * 0.5, x_tilde)
+    m.le(x_tilde, (ext.lo2 + ext.hi) * 0.5)
+    (slot,) = (sl for v, _, sl in values if sl is not None)
+
+    def decode(val) -> tuple:
+        lo_, lo2, hi2, hi_, xt = val(ext.lo), val(ext.lo2), val(ext.hi2), val(ext.hi), val(x_tilde)
+        tol = 1e-9 * (1 + abs(hi_) + abs(lo_))
+        if xt <= (lo2 + hi2) / 2:
+            b = 2 * xt - hi2
+            return ("low",) if b <= lo_ + tol else ("value", b)
+        b = 2 * xt - lo2
+        return ("high",) if b >= hi_ - tol else ("value", b)
 
     step[(i, slot)] = decode
     return x_tilde

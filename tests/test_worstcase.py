@@ -105,3 +105,15 @@ def test_the_two_formulations_agree(n, seed):
     assert fast.formulation == "order statistics" and generic.formulation == "generic"
     assert fast.optimum == pytest.approx(generic.optimum, rel=1e-9)
     assert generic.replay == pytest.approx(generic.optimum, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_no_library_attack_exceeds_the_optimum_on_rvo(seed):
+    """RVO in d = 1 (the safe point through an LP per node in the simulator): the plan replays, and no formula attack
+    exceeds the optimum (the searches, which simulate every candidate, are left out for time)."""
+    sc, x0 = small(seed, n=5, algorithm="rvo")
+    wc = worst_case(sc, "rvo", x0, 2)
+    assert wc.status.startswith("Optimization terminated") and wc.replay == pytest.approx(wc.optimum, rel=1e-9)
+    for name in [n for n in [*ATTACKS, *FOUND, *LESSONS] if n not in ("line_search", "cem")]:
+        value = replay(sc, "rvo", x0, make_attack(name), 2, "x_star", derive_rng(seed, "attack", name))
+        assert value <= wc.optimum * (1 + 1e-9), name

@@ -373,7 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     wc = sub.add_parser(
         "worstcase", help="the exact worst case on a small network (a MILP) and every attack scored against it"
     )
-    wc.add_argument("--algorithm", default="cwtm", choices=["cwtm"], help="the filter (modelled exactly)")
+    wc.add_argument("--algorithm", default="cwtm", choices=["cwtm", "rvo"], help="the filter (modelled exactly)")
     _scenario(wc)
     wc.set_defaults(scenario="small")
     wc.add_argument("--seed", type=_count(0), default=0, help="instance and x[0] seed")
