@@ -389,6 +389,7 @@ def test_conflicting_flags_on_resume_are_refused_naming_the_recorded_values(runs
     one_line([*resume, "--algorithm", "sdfd"], r"algorithm='sdfd' \(recorded: 'cwtm'\)")
     one_line([*resume, "--algo", "sac"], r"algo='sac' \(recorded: 'ppo'\)")
     one_line([*resume, "--seed", "3"], r"seed=3 \(recorded: 0\)")
+    one_line([*resume, "--allow-weak-graph"], r"robustness_check='warn' \(recorded: 'strict'\)")
     one_line([*resume, "--set", "n_envs=2"], "drop --config, --set and --overwrite")
     one_line([*resume, "--instance", str(tmp_path / "x.npz")], "instance=")
     assert main([*resume, "--algorithm", "cwtm", "--seed", "0"]) == 0  # the recorded values themselves are fine

@@ -666,7 +666,8 @@ def _resumed_config(out: Path, timesteps: int | None, given: dict[str, Any], ins
         given["task"] = get_task(given["task"]).id
     if instance is not None:
         given["instance"] = str(Path(instance).resolve())
-    recorded = {**config, "instance": (config.get("env") or {}).get("instance")}
+    env = config.get("env") or {}
+    recorded = {**config, "instance": env.get("instance"), "robustness_check": env.get("robustness_check", "strict")}
     conflicts = [
         f"{k}={v!r} (recorded: {recorded.get(k)!r})" for k, v in given.items() if v is not None and v != recorded.get(k)
     ]
