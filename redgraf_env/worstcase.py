@@ -192,8 +192,9 @@ class WorstCase:
 
 
 def state_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> np.ndarray:
-    """B_k >= max_i |x_i[k]| for k = 0..T whatever the Byzantine nodes send (CWTM and DGD keep x~_i within the
-    regular states' range): B_{k+1} = max_i |1 - alpha Q_i| B_k + alpha |b_i|."""
+    """B_k >= max_i |x_i[k]| for k = 0..T whatever the Byzantine nodes send (CWTM and RVO keep x~_i within the
+    regular states' range; for DGD, with messages inside the reach, this is the bound the model assumes):
+    B_{k+1} = max_i |1 - alpha Q_i| B_k + alpha |b_i|."""
     reg = scenario.regular
     Q, b = scenario.functions.Q[reg, 0, 0], scenario.functions.b[reg, 0]
     B = [float(np.abs(x0[reg]).max())]
