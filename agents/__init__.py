@@ -1,6 +1,7 @@
 """Attack policies (installed as ``redgraf_env.agents``): every attack is ``attack(sim, state, rng) -> Messages``.
 
-``make_attack(name, **params)`` builds one from ``ATTACKS``; ``load(path)`` wraps a trained Stable-Baselines3 policy
+``make_attack(name, **params)`` builds one by name (``redgraf_env.agents.registry``: this catalogue's and your own,
+``register_attack``); ``load(path)`` wraps a trained Stable-Baselines3 policy
 behind the same interface (see ``redgraf_env.agents.policy``).
 """
 
@@ -26,9 +27,8 @@ from redgraf_env.agents.attacks import (
     TwoFaced,
     View,
 )
+from redgraf_env.agents.registry import BUILT_IN, PLUGGED, make_attack, register_attack
 from redgraf_env.agents.search import CEM, BestFormula, BestKnown, Directional, LineSearch
-
-from redgraf_env.errors import ConfigurationError
 
 ATTACKS: dict[str, type[Attack]] = {
     cls.name: cls
@@ -69,19 +69,14 @@ FAMILIES: dict[str, type[Attack]] = {Directional.name: Directional}
 """Parameterised attack families, played with the parameters a search fitted (``cem``'s theta of ``directional``)."""
 
 
-def make_attack(name: str, **params) -> Attack:
-    """A fresh attack by name (``ATTACKS``, ``SELECTORS``, ``FOUND``, ``LESSONS``, ``FAMILIES`` or ``WHITE_BOX``), with its
-    parameters overridden by ``params``."""
-    if name == "whitebox":
-        from redgraf_env.agents.whitebox import WhiteBox
+def _whitebox(**params) -> Attack:
+    """The white-box attack, imported on first use (it needs torch)."""
+    from redgraf_env.agents.whitebox import WhiteBox
 
-        return WhiteBox(**params)
-    try:
-        cls = ATTACKS.get(name) or SELECTORS.get(name) or FOUND.get(name) or LESSONS.get(name) or FAMILIES[name]
-    except KeyError:
-        known = sorted([*ATTACKS, *SELECTORS, *FOUND, *LESSONS, *FAMILIES, *WHITE_BOX])
-        raise ConfigurationError(f"unknown attack {name!r}; choose one of {known}") from None
-    return cls(**params)
+    return WhiteBox(**params)
+
+
+BUILT_IN.update({**ATTACKS, **SELECTORS, **FOUND, **LESSONS, **FAMILIES, "whitebox": _whitebox})
 
 
 def load(path, **kwargs) -> Attack:
@@ -97,6 +92,7 @@ __all__ = [
     "FAMILIES",
     "FOUND",
     "LESSONS",
+    "PLUGGED",
     "SELECTORS",
     "WHITE_BOX",
     "Attack",
@@ -109,4 +105,5 @@ __all__ = [
     "View",
     "load",
     "make_attack",
+    "register_attack",
 ]

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from redgraf_env.agents.attacks import Attack
 
+from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.envs import make_base
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import (
     EnvOptions,
@@ -73,9 +74,9 @@ def load_model(config: dict, path: Path, env=None, tensorboard_log: str | None =
 
     from stable_baselines3.common.save_util import load_from_zip_file
 
-    from redgraf_env.views.sb3_vec_env import AttackVecEnv
+    from redgraf_env.agents.envs import make_vec_env
 
-    spaces = env if env is not None else AttackVecEnv(1, mode=config["mode"], **_options(config))
+    spaces = env if env is not None else make_vec_env(1, mode=config["mode"], seed=None, **_options(config))
     model = make_model(config, spaces, tensorboard_log)
     try:
         with zipfile.ZipFile(path) as archive:
@@ -258,7 +259,7 @@ class PolicyAttack(Attack):
         """Bind the policy's game to the simulator's networks (the same action rows and observations as in
         training, whichever options it was trained with)."""
         if self._bound is None or self._bound[0] is not sim:
-            self._bound = (sim, *bound_game(self.options, sim))
+            self._bound = (sim, *bound_game(self.options, sim, make_base(self.options)))
 
     def __call__(self, sim: Simulator, state: State, rng: np.random.Generator):
         self.reset(sim, state, rng)

@@ -14,8 +14,9 @@ from __future__ import annotations
 import weakref
 
 import numpy as np
-from redgraf_env.agents.attacks import Attack
 
+from redgraf_env.agents import registry
+from redgraf_env.agents.attacks import Attack
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.rollout import rollout, steady
 from redgraf_env.simulator import Messages, Simulator
@@ -150,16 +151,12 @@ class BestFormula(Attack):
     def candidates(self, search: Simulator) -> dict[str, np.ndarray | None]:
         """The attacks the lookahead ``search`` (copies of one instance) compares, by name, each with its parameters
         on that instance or None."""
-        from redgraf_env.game import RESIDUAL_BASES
-
-        return dict.fromkeys(RESIDUAL_BASES)
+        return dict.fromkeys(registry.RESIDUAL_BASES)
 
     @staticmethod
     def play(name: str, params: np.ndarray | None) -> Attack:
         """The attack ``name`` with its parameters per network (B, ...), or a formula attack's (None)."""
-        from redgraf_env.agents import make_attack
-
-        return make_attack(name) if params is None else Directional(params)
+        return registry.make_attack(name) if params is None else Directional(params)
 
     def choices(self, sim: Simulator) -> list[tuple[str, np.ndarray | None]]:
         """The chosen attack per network (name, parameters), searching the instances not seen before in this process,

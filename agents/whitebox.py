@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 import torch
-from redgraf_env.agents.attacks import Attack
 
+from redgraf_env.agents.attacks import Attack
 from redgraf_env.game import EnvOptions, bound_game, decode
 from redgraf_env.simulator import Messages, Simulator, State, honest_spread
 from redgraf_env.torch_dynamics import TorchDynamics
@@ -200,7 +200,7 @@ class WhiteBox(Attack):
         d_msg = scenario.d * (2 if dyn.has_y else 1)
         net_t = (torch.as_tensor(search.net.x_star), torch.as_tensor(search.net.regular))
         gen = torch.Generator().manual_seed(self.seed)
-        from redgraf_env.agents import make_attack
+        from redgraf_env.agents.registry import make_attack
 
         starts = [(None, math.atanh(v), f"{self.codec} {v:g}") for v in self.restarts]
         starts += [(name, 0.0, f"{name} + residual") for name in self.bases]
@@ -321,7 +321,7 @@ class _Replay:
     attack, its messages plus schedule[k] * range_r per receiver. The last row after T steps."""
 
     def __init__(self, codec: str, base: str | None, schedule) -> None:
-        from redgraf_env.agents import make_attack
+        from redgraf_env.agents.registry import make_attack
 
         self.codec, self.schedule = codec, schedule
         self.base = None if base in (None, "policy") else make_attack(base)

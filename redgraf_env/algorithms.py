@@ -274,8 +274,30 @@ ALGORITHMS: dict[str, Algorithm] = {
 ``redgraf_env.aggregators``, with no R*: the paper's theorem does not cover them)."""
 
 
-def get_algorithm(name: str) -> Algorithm:
+def get_algorithm(algorithm: str | Algorithm) -> Algorithm:
+    """The algorithm a name stands for (``ALGORITHMS``, case-insensitive), or ``algorithm`` itself when it is an
+    ``Algorithm`` (registered or not: ``dataclasses.replace(ALGORITHMS["cwtm"], filt=...)`` is a variant)."""
+    if isinstance(algorithm, Algorithm):
+        return algorithm
     try:
-        return ALGORITHMS[name.lower()]
+        return ALGORITHMS[algorithm.lower()]
     except (KeyError, AttributeError):
-        raise ConfigurationError(f"unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}") from None
+        raise ConfigurationError(f"unknown algorithm {algorithm!r}; choose one of {sorted(ALGORITHMS)}") from None
+
+
+def register_filter(algorithm: Algorithm, exist_ok: bool = False) -> Algorithm:
+    """Make your own filter (an ``Algorithm``: its ``filt`` and the facts about it) known by its name everywhere a
+    filter is named: the simulator, the evaluation, every environment view, the experiments, the CLI (``--plugin``).
+    A name already taken by another algorithm is refused; ``exist_ok`` accepts the same algorithm again. Spawned
+    processes (the benchmark's workers) see it when the module that registers it is a plug-in
+    (``redgraf_env.plugins.load_plugins``)."""
+    if not isinstance(algorithm, Algorithm):
+        raise ConfigurationError(f"register_filter takes an Algorithm, got {type(algorithm).__name__}")
+    name = algorithm.name
+    if not isinstance(name, str) or not name or name != name.lower() or not name.replace("_", "").isalnum():
+        raise ConfigurationError(f"a filter's name must be lower-case letters, digits and '_', got {name!r}")
+    known = ALGORITHMS.get(name)
+    if known is not None and not (exist_ok and known == algorithm):
+        raise ConfigurationError(f"a filter named {name!r} is already registered; give yours another name")
+    ALGORITHMS[name] = algorithm
+    return algorithm

@@ -80,6 +80,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -90,7 +91,7 @@ from redgraf_env.algorithms import get_algorithm
 from redgraf_env.checks import ROBUSTNESS_CHECKS
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.instance import resolve_scenario
-from redgraf_env.scenario import SCENARIOS, Scenario, ScenarioSpec
+from redgraf_env.scenario import Scenario, ScenarioSpec, get_scenario
 from redgraf_env.simulator import (
     Messages,
     Simulator,
@@ -99,6 +100,7 @@ from redgraf_env.simulator import (
     random_messages,
     regular_max_dist,
 )
+from redgraf_env.tasks import get_task
 from redgraf_env.theory import radius_factor
 
 REWARDS = ("mean", "max", "centroid", "gap")
@@ -108,16 +110,8 @@ DEAD_ZONE = 0.2
 """``residual`` actions with |a| <= DEAD_ZONE send the base attack's message unchanged (the rest is rescaled to
 [0, 1]): the base attacks sit on a filter's cut, where any outward push is trimmed, so an untrained policy's small
 outputs and exploration noise must not move them."""
-RESIDUAL_BASES = ("stealth", "mimic", "min_max", "min_sum", "alie", "ipm", "sign_flip", "dissensus", "isolation")
-"""The hand-made attacks a ``residual`` action refines: deterministic and stateless (``redgraf_env.agents``)."""
-FOUND_BASES = ("box_corner", "directional")
-"""``base_attack``s that a search found, deterministic and stateless like ``RESIDUAL_BASES``: ``box_corner`` (the
-white-box search's corner, ``redgraf_env.agents.FOUND``) and ``directional`` with ``base_params`` {theta: [a, c, z]},
-the family ``cem`` searches (``redgraf stress`` passes the theta its ``cem`` fitted)."""
-SELECTED_BASES = ("best_formula", "best_known")
-"""``base_attack``s besides ``RESIDUAL_BASES``, for ``fresh_instances``, where no single one is the strongest
-everywhere: per network, the one of them strongest on its instance (``redgraf_env.agents.BestFormula``), or the
-strongest of them, ``box_corner`` and a ``cem`` search there (``BestKnown``)."""
+BaseAttack = Callable[[Simulator, State, "np.random.Generator | None"], Messages]
+"""An attack as the game sees it (``redgraf_env.agents``'s are): ``attack(sim, state, rng) -> Messages``."""
 WEIGHTS = ("random", "uniform")
 INFO_KEYS = ("dist", "gap", "max_dist", "max_dist_xc", "ratio_R", "diameter", "rejected", "clipped")
 DEFAULT_INFOS = ("dist", "max_dist", "max_dist_xc", "ratio_R", "rejected")
@@ -155,11 +149,12 @@ class EnvOptions:
 
     def __post_init__(self) -> None:
         get_algorithm(self.algorithm)
+        get_scenario(self.scenario)
+        if not isinstance(self.base_attack, str) or not self.base_attack:
+            raise ConfigurationError(f"option base_attack={self.base_attack!r} must name an attack")
         for name, allowed in (
-            ("scenario", tuple(SCENARIOS)),
             ("weights", WEIGHTS),
             ("action_mode", ACTION_MODES),
-            ("base_attack", (*RESIDUAL_BASES, *FOUND_BASES, *SELECTED_BASES)),
             ("reward", REWARDS),
             ("observation", OBSERVATIONS),
             ("robustness_check", ROBUSTNESS_CHECKS),
@@ -183,12 +178,6 @@ class EnvOptions:
                 raise ConfigurationError(f"option {name}={value!r} must be a finite number > 0")
         if not isinstance(self.base_params, dict):
             raise ConfigurationError(f"option base_params must be a dict, got {self.base_params!r}")
-        try:
-            make_base(self)
-        except TypeError as e:
-            raise ConfigurationError(
-                f"option base_params={self.base_params!r} do not fit {self.base_attack!r}: {e}"
-            ) from None
         if not isinstance(self.scenario_options, dict):
             raise ConfigurationError(f"option scenario_options must be a dict, got {self.scenario_options!r}")
         known = {f.name for f in fields(ScenarioSpec)} - {"name"}
@@ -246,8 +235,6 @@ def resolve_options(task: str | None = None, **options: Any) -> EnvOptions:
     """A view's options: a benchmark task's frozen ones (``redgraf_env.tasks``; any option beside the task is refused,
     naming it and the task), else the given ones (unknown names refused)."""
     if task is not None:
-        from redgraf_env.tasks import get_task
-
         frozen = get_task(task)
         if options:
             raise ConfigurationError(
@@ -256,13 +243,6 @@ def resolve_options(task: str | None = None, **options: Any) -> EnvOptions:
             )
         options = frozen.options()
     return EnvOptions.from_dict(options)
-
-
-def make_base(options: EnvOptions):
-    """The ``residual`` codec's base attack: ``base_attack`` with its ``base_params`` (``redgraf_env.agents``)."""
-    from redgraf_env.agents import make_attack
-
-    return make_attack(options.base_attack, **options.base_params)
 
 
 # --- instances: the networks a batch plays on, and the agent -> receiver -> slot maps --------------------------------
@@ -338,9 +318,10 @@ class Game:
     has_y: bool
     max_receivers: int
     pad_in_degree: int | None
-    base: Instances | None  # the fixed instance, B copies (None with fresh_instances)
+    fixed: Instances | None  # the fixed instance, B copies (None with fresh_instances)
     spec: ScenarioSpec | None  # the recipe of fresh instances
     infos: tuple[str, ...]  # the info keys of every step
+    base: BaseAttack | None = None  # what the ``residual`` codec refines: the attack ``base_attack`` names, built above
 
     @property
     def d_msg(self) -> int:
@@ -386,8 +367,10 @@ def _simulator(options: EnvOptions, scenarios: list[Scenario], pad: int | None) 
     return Simulator(scenarios, options.algorithm, weights=options.weights, pad_in_degree=pad)
 
 
-def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -> Game:
-    """The game of ``n_envs`` networks under ``options``; ``first`` overrides the instance the options name."""
+def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None, base: BaseAttack | None = None) -> Game:
+    """The game of ``n_envs`` networks under ``options``; ``first`` overrides the instance the options name; ``base``
+    is the ``residual`` codec's base attack, built by the caller (``redgraf_env.agents.envs.make_base``: the game
+    knows attacks only as values)."""
     if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
         raise ConfigurationError(f"n_envs must be a positive integer, got {n_envs!r}")
     first = scenario_of(options) if first is None else first
@@ -404,14 +387,14 @@ def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -
     pad = n - 1 if fresh else None
     sim = _simulator(options, [first] * n_envs, pad)
     if fresh:
-        max_receivers, base = n - 1, None
+        max_receivers, fixed = n - 1, None
     else:
         byz_out = first.graph.adjacency[:, first.byzantine] & first.regular[:, None]
         max_receivers = int(byz_out.sum(axis=0).max())
-        base = bind(sim, max_receivers)
+        fixed = bind(sim, max_receivers)
     recipe = {**options.scenario_options, "max_byzantine": n_agents}
-    spec = replace(SCENARIOS[options.scenario], **recipe) if fresh else None
-    no_bound = base is not None and not np.isfinite(base.radius_factor).any()
+    spec = replace(get_scenario(options.scenario), **recipe) if fresh else None
+    no_bound = fixed is not None and not np.isfinite(fixed.radius_factor).any()
     infos = tuple(k for k in options.infos if not (k == "ratio_R" and no_bound))
     return Game(
         options=options,
@@ -422,16 +405,17 @@ def make_game(options: EnvOptions, n_envs: int, first: Scenario | None = None) -
         has_y=sim.has_y,
         max_receivers=max_receivers,
         pad_in_degree=pad,
-        base=base,
+        fixed=fixed,
         spec=spec,
         infos=infos,
+        base=base,
     )
 
 
-def bound_game(options: EnvOptions, sim: Simulator) -> tuple[Game, Instances]:
+def bound_game(options: EnvOptions, sim: Simulator, base: BaseAttack | None = None) -> tuple[Game, Instances]:
     """The game of ``options`` on ``sim``'s own networks and its maps: how an attack outside the game (a trained
     policy, a codec schedule) turns actions into messages for a simulator it is handed."""
-    game = make_game(options, sim.net.batch, first=sim.net.scenarios[0])
+    game = make_game(options, sim.net.batch, first=sim.net.scenarios[0], base=base)
     return game, bind(sim, game.max_receivers)
 
 
@@ -494,7 +478,7 @@ def reset(game: Game, rng: np.random.Generator, state: GameState | None = None, 
             scenarios[b] = fresh_scenario(game, rng)
         inst = bind(_simulator(game.options, scenarios, game.pad_in_degree), game.max_receivers)
     else:
-        inst = game.base
+        inst = game.fixed
     sim = inst.sim
     fresh = sim.init(rng)
     for _ in range(game.options.warm_start):
@@ -646,7 +630,12 @@ def decode(
     inboxes = out or tuple(np.zeros((B, net.n, net.max_in_degree, d)) for _ in channels)
     residual = opt.action_mode == "residual"
     if residual:  # the base attack's messages, then the push is added on the edges
-        base = make_base(opt)(inst.sim, state, None)
+        if game.base is None:
+            raise ConfigurationError(
+                "the residual codec refines a base attack, and this game has none: build the environment with "
+                "redgraf_env.parallel_env / make_vec_env / gymnasium.make (they build base_attack), or pass base="
+            )
+        base = game.base(inst.sim, state, None)
         for inbox, sent in zip(inboxes, (base.x, base.y), strict=False):
             np.copyto(inbox, sent)
     for c, (values, inbox) in enumerate(zip(channels, inboxes, strict=True)):

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -38,6 +39,9 @@ from redgraf_env.functions import LocalFunctions, Quadratics
 from redgraf_env.functions import from_arrays as functions_from_arrays
 from redgraf_env.io import atomic_write, load_npz
 from redgraf_env.scenario import FROM_DATA, Scenario, ScenarioSpec, make_scenario
+
+if TYPE_CHECKING:
+    from redgraf_env.algorithms import Algorithm
 
 FORMAT_VERSION = 1
 
@@ -210,10 +214,10 @@ def load_instance(path: str | Path, F: int | None = None) -> Scenario:
 
 
 def resolve_scenario(
-    name: str = "paper",
+    name: str | ScenarioSpec = "paper",
     seed: int = 44,
     instance: str | Path | None = None,
-    algorithm: str | None = None,
+    algorithm: str | Algorithm | None = None,
     robustness_check: str = "strict",
     **overrides,
 ) -> Scenario:
@@ -221,12 +225,13 @@ def resolve_scenario(
     else the named scenario drawn from ``seed`` with ``overrides``; with ``algorithm``, checked once
     (``redgraf_env.checks.check_setup``)."""
     if instance is None:
-        return make_scenario(name, seed=seed, algorithm=algorithm, robustness_check=robustness_check, **overrides)
-    if overrides:
+        scenario = make_scenario(name, seed=seed, **overrides)
+    elif overrides:
         raise ConfigurationError(
             f"an instance file fixes the scenario; drop the scenario options {sorted(overrides)} or edit the file"
         )
-    scenario = load_instance(instance)
+    else:
+        scenario = load_instance(instance)
     if algorithm is not None:
         check_setup(scenario, algorithm, robustness_check)
     return scenario

@@ -42,7 +42,6 @@ from functools import cached_property
 import numpy as np
 
 from redgraf_env import datasets, graphs
-from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import (
     ISOTROPIC_KAPPA,
@@ -236,27 +235,39 @@ SCENARIOS: dict[str, ScenarioSpec] = {
 }
 
 
-def make_scenario(
-    name: str = "paper",
-    seed: int = 0,
-    algorithm: str | None = None,
-    robustness_check: str = "strict",
-    robustness_time_limit: float = 60.0,
-    **overrides,
-) -> Scenario:
-    """Build a named scenario, with any ScenarioSpec field overridden; with ``algorithm``, checked against it
-    (``redgraf_env.checks.check_setup``: the filter's in-degree condition and, as ``robustness_check`` says, the
-    robustness the theory assumes)."""
-    if name not in SCENARIOS:
-        raise ConfigurationError(f"unknown scenario {name!r}; named scenarios are {sorted(SCENARIOS)}")
+def make_scenario(name: str | ScenarioSpec = "paper", seed: int = 0, **overrides) -> Scenario:
+    """Build a named scenario (``SCENARIOS``) or a ``ScenarioSpec`` of your own, with any ScenarioSpec field
+    overridden, drawn from ``seed``. Checking it against a filter is a layer above
+    (``redgraf_env.instance.resolve_scenario``, ``redgraf_env.checks.check_setup``)."""
+    spec = get_scenario(name)
     known = {f.name for f in fields(ScenarioSpec)}
     unknown = set(overrides) - known
     if unknown:
         raise ConfigurationError(f"unknown scenario options {sorted(unknown)}; valid ones are {sorted(known)}")
-    scenario = replace(SCENARIOS[name], **overrides).build(seed)
-    if algorithm is not None:
-        check_setup(scenario, algorithm, robustness_check, robustness_time_limit)
-    return scenario
+    return replace(spec, **overrides).build(seed)
+
+
+def get_scenario(scenario: str | ScenarioSpec) -> ScenarioSpec:
+    """The recipe a name stands for (``SCENARIOS``), or ``scenario`` itself when it is a ``ScenarioSpec``."""
+    if isinstance(scenario, ScenarioSpec):
+        return scenario
+    try:
+        return SCENARIOS[scenario]
+    except (KeyError, TypeError):
+        raise ConfigurationError(f"unknown scenario {scenario!r}; named scenarios are {sorted(SCENARIOS)}") from None
+
+
+def register_scenario(spec: ScenarioSpec, exist_ok: bool = False) -> ScenarioSpec:
+    """Make your own scenario family (a ``ScenarioSpec``) known by its ``name`` everywhere a scenario is named: every
+    command's ``--scenario`` (``--plugin``), the environments' ``scenario`` option, the experiments. A name already
+    taken by another recipe is refused; ``exist_ok`` accepts the same recipe again."""
+    if not isinstance(spec, ScenarioSpec):
+        raise ConfigurationError(f"register_scenario takes a ScenarioSpec, got {type(spec).__name__}")
+    known = SCENARIOS.get(spec.name)
+    if known is not None and not (exist_ok and known == spec):
+        raise ConfigurationError(f"a scenario named {spec.name!r} is already registered; give yours another name")
+    SCENARIOS[spec.name] = spec
+    return spec
 
 
 STABLE_STEP = 2.0

@@ -256,7 +256,7 @@ class Simulator:
         fused: bool = True,
     ) -> None:
         scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
-        self.algorithm = get_algorithm(algorithm) if isinstance(algorithm, str) else algorithm
+        self.algorithm = get_algorithm(algorithm)
         for s in scenarios:
             self.algorithm.check(s)
         if weights not in WEIGHTS:
@@ -271,6 +271,7 @@ class Simulator:
             fused
             and self.net.quadratic
             and fusable(self.algorithm.name, self.net.d)
+            and registered is not None
             and self.algorithm.filt is registered.filt
         )
         """Whether ``step`` runs the fused kernel (``redgraf_env.fused``; DGD, CWTM, SDFD, SDMMFD and 2-D RVO on

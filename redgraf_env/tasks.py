@@ -13,7 +13,7 @@ range, ``scale`` 0.2) over the strongest formula attack of its training instance
 reward max_i ||x_i - x*|| per step, episodes of ``horizon`` 100 agent steps after a 100-step warm start of the paper's
 random attack, the omniscient observation and random averaging weights: the defaults ``redgraf train`` learns with.
 
-The score (``redgraf_env.benchmark``) is the steady max_i ||x_i - x*|| of the exact simulator (the mean over the last 10%
+The score (``redgraf_env.train.scoring``) is the steady max_i ||x_i - x*|| of the exact simulator (the mean over the last 10%
 of ``steps`` steps) over ``episodes`` networks per evaluation instance and evaluation seed, averaged over them.
 
 The version rule: a change to a task's dynamics, options, reward or protocol is a new version, and the old version

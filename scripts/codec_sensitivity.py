@@ -12,16 +12,17 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from redgraf_env.agents import make_attack
-from redgraf_env.agents.attacks import Attack
-from redgraf_env.train.clone import teacher_actions
 from rich.console import Console
 from rich.table import Table
 
+from redgraf_env.agents import make_attack
+from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.envs import make_base
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, GameState, bound_game, decode, structured_actions
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
+from redgraf_env.train.clone import teacher_actions
 
 
 class ConstantCodec(Attack):
@@ -35,7 +36,7 @@ class ConstantCodec(Attack):
 
     def reset(self, sim, state, rng):
         if self._bound is None or self._bound[0] is not sim:
-            self._bound = (sim, *bound_game(self.options, sim))
+            self._bound = (sim, *bound_game(self.options, sim, make_base(self.options)))
 
     def __call__(self, sim, state, rng):
         self.reset(sim, state, rng)

@@ -18,14 +18,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from redgraf_env.agents import ATTACKS, FOUND, load, make_attack
-from redgraf_env.train.output import make_console, write_json
-from redgraf_env.train.train import train
 from rich.table import Table
 
+from redgraf_env.agents import ATTACKS, FOUND, load, make_attack
 from redgraf_env.evaluation import evaluate
 from redgraf_env.scenario import make_scenario
 from redgraf_env.statistics import seed_statistics
+from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.train import train
 
 
 def main() -> None:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import ray
 from ray.cluster_utils import Cluster
+
 from redgraf_env.train.benchmark import run_job
 from redgraf_env.train.output import atomic_write, to_json
 from redgraf_env.train.ray_engine import sweep

@@ -37,7 +37,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.n:
         for F in args.F:
-            sc = make_scenario("small", seed=args.seed, n=n, F=F, robustness_check="off")
+            sc = make_scenario("small", seed=args.seed, n=n, F=F)
             x0 = (
                 Simulator(sc, args.algorithm, weights="uniform")
                 .init(derive_rng(args.seed, "init", args.algorithm))

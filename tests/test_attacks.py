@@ -6,15 +6,15 @@ import json
 
 import numpy as np
 import pytest
-from redgraf_env.agents import ATTACKS, View, make_attack
-from redgraf_env.agents.attacks import ALIE, bisection
-from redgraf_env.train.cli import main
 from scipy.stats import norm
 
+from redgraf_env.agents import ATTACKS, View, make_attack
+from redgraf_env.agents.attacks import ALIE, bisection
 from redgraf_env.filters import cw_mm_filt, dist_filt
 from redgraf_env.rollout import rollout, steady
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator, State
+from redgraf_env.train.cli import main
 
 FAST = {"cem": {"population": 4, "iterations": 2, "horizon": 10}}
 
@@ -267,8 +267,7 @@ def test_best_formula_plays_each_instances_strongest_formula_attack(monkeypatch)
     instance (recomputed here by hand), two instances in one batch each with its own choice; a second simulator of
     the same instances reuses the choices (no further rollout)."""
     import redgraf_env.agents.search as search
-
-    from redgraf_env.game import RESIDUAL_BASES
+    from redgraf_env.agents.registry import RESIDUAL_BASES
 
     monkeypatch.setattr(search, "_CHOICES", {})
     instances = [make_scenario("paper", seed=s, n=8, F=1, graph="complete", byzantine=(0,)) for s in (1, 2)]
@@ -305,13 +304,12 @@ def test_best_known_adds_box_corner_and_a_cem_search_per_instance(monkeypatch):
     each instance, in that instance's own lookahead (recomputed here by hand: the choice does not depend on the other
     instances of the batch), and plays each network's choice: a ``cem`` choice is ``Directional`` with that instance's
     theta. Two weak formula attacks only, so that the search wins somewhere."""
+    import redgraf_env.agents.registry as registry
     import redgraf_env.agents.search as search
     from redgraf_env.agents import BestKnown, Directional
 
-    import redgraf_env.game as game
-
     monkeypatch.setattr(search, "_CHOICES", {})
-    monkeypatch.setattr(game, "RESIDUAL_BASES", ("sign_flip", "ipm"))
+    monkeypatch.setattr(registry, "RESIDUAL_BASES", ("sign_flip", "ipm"))
     instances = [make_scenario("paper", seed=s, n=8, F=1, graph="complete", byzantine=(0,)) for s in (1, 2, 3)]
     attack = BestKnown(episodes=2, horizon=20, seed=5, cem=FAST["cem"])
     sim = Simulator(instances, "sdmmfd")

@@ -13,14 +13,15 @@ import gymnasium
 import numpy as np
 import pettingzoo
 import pytest
-from redgraf_env.train.cli import main
 
 import redgraf_env
-from redgraf_env import benchmark as bm
+from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import RESIDUAL_BASES, EnvOptions, resolve_options
+from redgraf_env.game import EnvOptions, resolve_options
 from redgraf_env.statistics import aggregate_scores, improvement, performance_profile
 from redgraf_env.tasks import FILTERS, INSTANCES, TASKS, TEST_SEEDS, TRAIN_SEEDS, get_task, latest, select
+from redgraf_env.train import scoring as bm
+from redgraf_env.train.cli import main
 
 REFERENCE = bm.load_reference()
 
@@ -207,6 +208,7 @@ def test_tune_two_workers_share_a_study(tmp_path):
     suggestions, the best trial's hyperparameters are written as a config ``redgraf train --config`` reads, and
     another study's folder is refused."""
     import yaml
+
     from redgraf_env.train.train import load_config
 
     def hyperparams(trial: str) -> dict:
@@ -236,6 +238,7 @@ def test_tune_two_workers_share_a_study(tmp_path):
 
 def test_tune_pruners():
     import optuna
+
     from redgraf_env.train.tune import _pruner
 
     assert isinstance(_pruner("median"), optuna.pruners.MedianPruner)
@@ -272,6 +275,7 @@ def test_tune_search_space_is_valid_config(algo):
     """Every algorithm's sampled hyperparameters are keys its SB3 class (or our action noise) accepts, and its
     default configuration is a point of the search space (every study's first trial)."""
     import optuna
+
     from redgraf_env.train.train import load_config
     from redgraf_env.train.tune import _overrides, default_params, sample
 
@@ -288,6 +292,7 @@ def test_shipped_tuned_configs_load_for_their_task():
     """Every YAML in ``train/configs/tuned`` names a registered task and the algorithm of its file name, leaves the
     task's frozen env options alone, and loads as that algorithm's configuration."""
     import yaml
+
     from redgraf_env.train.train import load_config
     from redgraf_env.train.tune import TUNED_DIR, tuned_config
 

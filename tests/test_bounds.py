@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from redgraf_env.agents import ATTACKS, make_attack
 
+from redgraf_env.agents import ATTACKS, make_attack
 from redgraf_env.evaluation import TOLERANCE, evaluate, verdict
 from redgraf_env.scenario import make_scenario
 from redgraf_env.theory import analyse

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
-from redgraf_env.train.cli import main
 
 from redgraf_env.io import atomic_write, check_writable, to_json
+from redgraf_env.train.cli import main
 
 
 @pytest.mark.parametrize(
@@ -72,9 +72,8 @@ def test_strict_atomic_json(tmp_path):
     ],
 )
 def test_bad_configurations_are_explained(tmp_path, text, set_, match):
-    from redgraf_env.train.train import load_config
-
     from redgraf_env.errors import ConfigurationError
+    from redgraf_env.train.train import load_config
 
     config = None
     if text is not None:

@@ -10,11 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from redgraf_env.train.cli import main
-from redgraf_env.train.clone import teacher_actions, whitebox_overrides
 
+from redgraf_env.agents.envs import make_base
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import DEAD_ZONE, EnvOptions, decode, make_game, reset, structured_actions
+from redgraf_env.train.cli import main
+from redgraf_env.train.clone import teacher_actions, whitebox_overrides
 
 
 @pytest.mark.parametrize("mode", ["residual", "quantile"])
@@ -25,7 +26,7 @@ def test_teacher_actions_invert_the_codec(algorithm, per_receiver, mode):
     options = EnvOptions(  # no warm start: the y channel has not converged yet (its spread would be rounding)
         algorithm=algorithm, action_mode=mode, base_attack="mimic", per_receiver=per_receiver, warm_start=0
     )
-    game = make_game(options, 3)
+    game = make_game(options, 3, base=make_base(options))
     rng = np.random.default_rng(0)
     state = reset(game, rng)
     size = (3, game.n_agents, game.action_size)
@@ -75,7 +76,6 @@ def test_a_constant_teacher_is_cloned_exactly(tmp_path):
     """A teacher whose action is the same in every state (here the white-box search's constant 0.999 schedule in
     the ``rank`` codec) becomes the policy head's bias: the clone plays it for every observation."""
     from redgraf_env.agents import load
-
     from redgraf_env.rollout import rollout
     from redgraf_env.scenario import make_scenario
     from redgraf_env.simulator import Simulator
@@ -99,7 +99,6 @@ def test_clone_constant_starts_the_policy_at_that_action(tmp_path):
     """``clone.constant=1`` in the ``rank`` codec: the cloned policy plays the codec's corner for any observation, and
     scores what the corner scores (``scripts/codec_sensitivity.py --constants 1``) on the same episodes."""
     from redgraf_env.agents import load
-
     from redgraf_env.evaluation import evaluate
     from redgraf_env.scenario import make_scenario
 
@@ -146,9 +145,8 @@ def test_collect_on_evaluation_episodes_starts_from_x0():
     """``clone.episodes=evaluation``: the data's episodes start at x[0] (no warm start) and run ``length`` steps,
     where the training's start after the warm start and run ``horizon`` steps."""
     from redgraf_env.agents import make_attack
-    from redgraf_env.train.clone import collect
-
     from redgraf_env.game import observe
+    from redgraf_env.train.clone import collect
 
     game = make_game(EnvOptions(algorithm="cwtm", horizon=10, warm_start=5, action_mode="rank"), 2)
     obs, acts, _ = collect(game, make_attack("stealth"), 1, 0, length=25)
@@ -188,7 +186,6 @@ def test_a_policy_cloned_from_stealth_scores_within_10_percent_of_it(tmp_path):
     messages interpolate between ranks, cannot: ``stealth`` sits on a knife edge (its exact quantile actions plus
     noise of 0.02 score 0.265 against its 0.367, README), while the nearest rank absorbs the clone's error."""
     from redgraf_env.agents import load, make_attack
-
     from redgraf_env.evaluation import evaluate
     from redgraf_env.scenario import make_scenario
 
@@ -237,7 +234,6 @@ def test_whitebox_overrides_contain_the_plans_pushes():
 def test_train_clones_the_whitebox_attack(tmp_path):
     """``clone.attack=whitebox`` with the search's parameters: the clone is recorded, kept as ``cloned`` and plays."""
     from redgraf_env.agents import load
-
     from redgraf_env.rollout import rollout
     from redgraf_env.scenario import make_scenario
     from redgraf_env.simulator import Simulator

@@ -11,6 +11,7 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import redgraf_env
+from redgraf_env.agents.envs import make_base
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import r_star_per_episode
 from redgraf_env.functions import average_value
@@ -42,7 +43,8 @@ def rng(seed=0):
 
 
 def started(n_envs=2, seed=1, **options):
-    game = make_game(EnvOptions(**{**FAST, **options}), n_envs)
+    opts = EnvOptions(**{**FAST, **options})
+    game = make_game(opts, n_envs, base=make_base(opts))
     return game, reset(game, rng(seed))
 
 
@@ -94,7 +96,7 @@ def test_every_view_defaults_to_the_readme_instance():
         AttackVectorEnv(2).game,
     ]
     for game in views:
-        np.testing.assert_array_equal(game.base.sim.net.x_star[0], x_star)
+        np.testing.assert_array_equal(game.fixed.sim.net.x_star[0], x_star)
 
 
 def test_every_view_pickles_and_steps_the_same():
@@ -121,7 +123,7 @@ def test_reset_seed_changes_the_start_not_the_instance():
     c, _ = env.reset(seed=2)
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     game = env.game
-    assert env._state.inst is game.base  # the fixed instance: a seed never changes it
+    assert env._state.inst is game.fixed  # the fixed instance: a seed never changes it
     fresh = redgraf_env.parallel_env(fresh_instances=True, **FAST)
     fresh.reset(seed=1)
     q1 = fresh.game_state.inst.scenarios[0].functions.Q
@@ -491,7 +493,7 @@ def test_bad_calls_are_explained():
 def test_fuzzed_raw_messages_keep_states_finite():
     env = redgraf_env.parallel_env("sdmmfd", **FAST)
     env.reset(seed=0)
-    net = env.game.base.sim.net
+    net = env.game.fixed.sim.net
     r = rng(0)
     pool = np.array([np.nan, np.inf, -np.inf, 1e300, -1e300, MESSAGE_LIMIT, 0.0, 3.0])
     for _ in range(10):
@@ -583,7 +585,6 @@ def test_residual_actions_refine_the_base_attack(algorithm, base, params):
     """Zero and dead-zone actions send the base attack's messages exactly (with its ``base_params``); a = 1 adds
     (scale / 2) range_r away from x*."""
     from redgraf_env.agents import make_attack
-
     from redgraf_env.game import DEAD_ZONE
 
     options = dict(algorithm=algorithm, action_mode="residual", base_attack=base, base_params=params, scale=0.2)
@@ -607,9 +608,11 @@ def test_residual_actions_refine_the_base_attack(algorithm, base, params):
 
 def test_base_params_are_checked_against_their_attack():
     with pytest.raises(ConfigurationError, match="base_params"):
-        EnvOptions(base_attack="stealth", base_params={"theta": [1.0, 0.0, 0.0]})
+        make_base(EnvOptions(base_attack="stealth", base_params={"theta": [1.0, 0.0, 0.0]}))
     with pytest.raises(ConfigurationError, match="3 finite numbers"):
-        EnvOptions(base_attack="directional", base_params={"theta": [1.0, float("nan"), 0.0]})
+        make_base(EnvOptions(base_attack="directional", base_params={"theta": [1.0, float("nan"), 0.0]}))
+    with pytest.raises(ConfigurationError, match="base_attack='nothing' is not one of"):
+        redgraf_env.parallel_env(base_attack="nothing")
     with pytest.raises(ConfigurationError, match="must be a dict"):
         EnvOptions(base_params=[1.0])
 
@@ -632,11 +635,11 @@ def test_an_extreme_directional_base_keeps_the_regular_states_finite(algorithm, 
 def test_an_untrained_residual_policy_scores_as_its_base():
     """The residual's warm start: an untrained PPO policy over ``stealth`` scores within 10% of ``stealth`` under the
     evaluation protocol (its outputs sit in the dead zone)."""
-    from redgraf_env.agents import make_attack
-    from redgraf_env.agents.policy import PolicyAttack
     from stable_baselines3 import PPO
 
-    from redgraf_env.envs import make_vec_env
+    from redgraf_env.agents import make_attack
+    from redgraf_env.agents.envs import make_vec_env
+    from redgraf_env.agents.policy import PolicyAttack
     from redgraf_env.evaluation import evaluate
     from redgraf_env.scenario import make_scenario
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from redgraf_env.agents import make_attack
 
+from redgraf_env.agents import make_attack
 from redgraf_env.evaluation import Evaluation, evaluate, strongest_attack, verdict, violations
 
 

@@ -3,6 +3,7 @@
 import json
 
 import pytest
+
 from redgraf_env.train import stress as stress_module
 from redgraf_env.train.cli import main
 

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis.extra.numpy import arrays
-from redgraf_env.train import baseline
 from test_hostile import SCENARIO, D, K, N, crafted, message_arrays, state_arrays
 
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Messages, Simulator, State, random_messages
+from redgraf_env.train import baseline
 
 FUSED = ["dgd", "cwtm", "sdfd", "sdmmfd", "rvo"]
 

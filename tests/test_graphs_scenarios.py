@@ -4,6 +4,7 @@ import pytest
 from redgraf_env import graphs
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import ISOTROPIC_KAPPA
+from redgraf_env.instance import resolve_scenario
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
 
@@ -102,7 +103,7 @@ def test_step_size_as_a_fraction_of_one_over_L():
 def test_too_few_in_neighbours_is_explained():
     sparse = dict(n=12, F=2, graph="circulant", graph_r=2, byzantine=(0,))  # in-degree 4
     with pytest.raises(ConfigurationError, match=r"more than 2F = 4 in-neighbours"):
-        make_scenario("paper", seed=0, algorithm="cwtm", **sparse)
+        resolve_scenario("paper", 0, algorithm="cwtm", **sparse)
     sc = make_scenario("paper", seed=0, n=12, F=1, graph="circulant", graph_r=2, byzantine=(0,))
     Simulator(sc, "cwtm")  # 4 >= 2F + 1 = 3
     with pytest.raises(ConfigurationError, match=r"\(2d\+1\)F = 5"):
@@ -113,7 +114,7 @@ def test_unknown_options_are_explained():
     with pytest.raises(ConfigurationError, match="unknown scenario options"):
         make_scenario("paper", seed=0, bogus=1)
     with pytest.raises(ConfigurationError, match="unknown algorithm"):
-        make_scenario("paper", seed=0, algorithm="median")
+        resolve_scenario("paper", 0, algorithm="median")
 
 
 def test_bottleneck_topologies():
@@ -128,7 +129,7 @@ def test_bottleneck_topologies():
     bell = dumbbell_graph(40, 2)
     assert (bell.in_degree[:38] == 18 + 2).all() and (bell.in_degree[38:] == 39).all()
     assert not bell.adjacency[:19, 19:38].any()  # the cliques meet only through the bridge
-    sc = make_scenario("dumbbell", 44, robustness_check="off")
+    sc = make_scenario("dumbbell", 44)
     assert list(np.flatnonzero(sc.byzantine)) == [38, 39]
     regular = sc.graph.adjacency[np.ix_(sc.regular, sc.regular)]
     reach = np.eye(38, dtype=bool)
@@ -136,13 +137,12 @@ def test_bottleneck_topologies():
         reach = reach | (reach.astype(int) @ regular.astype(int) > 0)
     assert not reach.all()  # the regular graph is disconnected
     from redgraf_env.agents import make_attack
-
     from redgraf_env.rollout import rollout
 
     run = rollout(Simulator([sc], "dgd"), make_attack("none"), 3, rng())  # honest twins of a named Byzantine set
     assert np.isfinite(run.metrics["max_dist"]).all()
     with pytest.raises(ConfigurationError, match="robust"):
-        make_scenario("two_cliques", 44, algorithm="cwtm")
+        resolve_scenario("two_cliques", 44, algorithm="cwtm")
     for bad in (lambda: torus_graph(35), lambda: two_cliques_graph(41, 1), lambda: dumbbell_graph(41, 2)):
         with pytest.raises(ConfigurationError):
             bad()

@@ -6,11 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from redgraf_env.train.attack import attack_command
-from redgraf_env.train.cli import main
-from redgraf_env.train.reproduce import reproduce
 
-from redgraf_env.envs import make_vec_env
+from redgraf_env.agents.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.instance import (
     adjacency_from_edges,
@@ -21,6 +18,9 @@ from redgraf_env.instance import (
     save_instance,
 )
 from redgraf_env.simulator import Simulator
+from redgraf_env.train.attack import attack_command
+from redgraf_env.train.cli import main
+from redgraf_env.train.reproduce import reproduce
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "data" / "reference_seed44_alpha0.04.npz"
 needs_reference = pytest.mark.skipif(not REFERENCE.exists(), reason="shared/data is not beside this checkout")
@@ -180,7 +180,7 @@ def test_every_entry_point_takes_an_instance(small, tmp_path):
     attack = attack_command("cwtm", "random,stealth", episodes=2, steps=10, instance=path, robustness_check="off")
     assert attack["scenario"] == "tiny" and set(attack["attacks"]) == {"random", "stealth"}
     venv = make_vec_env(2, "sdfd", instance=str(path))
-    assert venv.game.base.sim.net.n == small.n and venv.game.n_agents == 1
+    assert venv.game.fixed.sim.net.n == small.n and venv.game.n_agents == 1
     venv.reset()
     with pytest.raises(ConfigurationError, match="fixes the instance"):
         make_vec_env(2, "cwtm", instance=str(path), fresh_instances=True)

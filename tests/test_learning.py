@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 import torch
-from redgraf_env.agents import make_attack
 from sklearn.linear_model import LogisticRegression, Ridge
 
 import redgraf_env
+from redgraf_env.agents import make_attack
 from redgraf_env.datasets import DATASETS, load, shards, split
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate

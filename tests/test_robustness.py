@@ -10,6 +10,7 @@ import pytest
 
 from redgraf_env import graphs
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.instance import resolve_scenario
 from redgraf_env.robustness import RobustnessWarning, check_robustness, reachability, robustness
 from redgraf_env.scenario import make_scenario
 
@@ -104,13 +105,13 @@ def test_scenario_checks_robustness():
     # a ring of 12 with 3 neighbours each side: 6 in-neighbours, enough for RVO's in-degree but far from 7-robust
     kwargs = dict(n=12, F=2, graph="circulant", graph_r=3, byzantine=(0,))
     with pytest.raises(ConfigurationError, match=r"RVO needs a 7-robust graph.*at most \d-robust: S1 = "):
-        make_scenario("paper", seed=0, algorithm="rvo", **kwargs)
+        resolve_scenario("paper", 0, algorithm="rvo", **kwargs)
     with pytest.warns(RobustnessWarning, match="7-robust"):
-        make_scenario("paper", seed=0, algorithm="rvo", robustness_check="warn", **kwargs)
+        resolve_scenario("paper", 0, algorithm="rvo", robustness_check="warn", **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        make_scenario("paper", seed=0, algorithm="rvo", robustness_check="off", **kwargs)
-        make_scenario("paper", seed=44, algorithm="sdmmfd")
+        resolve_scenario("paper", 0, algorithm="rvo", robustness_check="off", **kwargs)
+        resolve_scenario("paper", 44, algorithm="sdmmfd")
 
 
 def test_uncertified_is_a_warning():

@@ -3,13 +3,13 @@ import json
 
 import numpy as np
 import pytest
-from redgraf_env.train.cli import main
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Messages, Simulator, honest_spread, random_messages
 from redgraf_env.theory import analyse
+from redgraf_env.train.cli import main
 
 
 def stubborn(target):

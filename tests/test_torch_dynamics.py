@@ -101,7 +101,6 @@ def test_soft_surrogate_tends_to_the_exact_step(paper44):
 @pytest.mark.slow
 def test_whitebox_keeps_its_best_start_and_respects_r_star():
     from redgraf_env.agents import make_attack
-
     from redgraf_env.evaluation import evaluate, violations
     from redgraf_env.scenario import make_scenario
 
@@ -119,7 +118,6 @@ def test_whitebox_keeps_its_best_start_and_respects_r_star():
 
 def test_torch_observation_equals_the_games(paper44):
     from redgraf_env.agents.whitebox import TorchCodec
-
     from redgraf_env.game import GameState, observe
 
     sim = Simulator([paper44] * 2, "sdfd")

@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from redgraf_env.agents import load
-from redgraf_env.train import stress as stress_module
-from redgraf_env.train.cli import main
-from redgraf_env.train.train import load_checkpoint, load_config
 
+from redgraf_env.agents import load
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.io import load_npz
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
+from redgraf_env.train import stress as stress_module
+from redgraf_env.train.cli import main
+from redgraf_env.train.train import load_checkpoint, load_config
 
 pytestmark = pytest.mark.slow  # every test here trains
 
@@ -203,8 +203,8 @@ def test_the_residual_base_is_the_strongest_attack_a_residual_can_start_from():
     its fitted theta as a ``directional`` base whose overrides read back as the same doubles; ``line_search`` (no
     fixed parameters) is never one."""
     from redgraf_env.agents import make_attack
-
-    from redgraf_env.game import EnvOptions, make_base
+    from redgraf_env.agents.envs import make_base
+    from redgraf_env.game import EnvOptions
 
     class Scored:
         def __init__(self, v):

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from redgraf_env.agents import load
-from redgraf_env.train.cli import main
 
+from redgraf_env.agents import load
 from redgraf_env.io import FolderBusyError, publish_folder, settle_folder, staging, write_checksums, writer
+from redgraf_env.train.cli import main
 
 pytestmark = pytest.mark.slow  # the fixtures train
 
@@ -107,7 +107,7 @@ def test_loading_a_poisoned_run_never_runs_its_payload(runs, tmp_path, algo, eve
     """Item 1: a payload in every pickled entry of SB3's zips (those entries are never read: every path still loads),
     or in every saved file (tensors and npz refuse it in one line), loaded through agents.load (every folder),
     --resume, clone.run and the benchmark's scoring: no marker file."""
-    import redgraf_env.benchmark as bm
+    import redgraf_env.train.scoring as bm
 
     run = tmp_path / "run"
     shutil.copytree(runs[algo], run)
@@ -502,7 +502,7 @@ def test_frozen_tasks_are_frozen_in_every_view():
 
 def test_a_bare_string_is_an_attack_name_never_a_folder(tmp_path, monkeypatch):
     """Item 12: `evaluate_runs("random", ...)` plays the random attack even beside a folder named random."""
-    import redgraf_env.benchmark as bm
+    import redgraf_env.train.scoring as bm
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "random").mkdir()

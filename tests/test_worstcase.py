@@ -8,12 +8,12 @@ import json
 
 import numpy as np
 import pytest
-from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
-from redgraf_env.train.cli import main
 
+from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Messages, Simulator
+from redgraf_env.train.cli import main
 from redgraf_env.worstcase import centre, replay, state_bounds, worst_case
 
 

@@ -10,12 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, Attack, make_attack
-from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from redgraf_env.agents import ATTACKS, Attack, make_attack
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, evaluate, strength
 from redgraf_env.instance import resolve_scenario
@@ -23,6 +22,7 @@ from redgraf_env.plotting import save_figure
 from redgraf_env.rollout import TAIL
 from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
+from redgraf_env.train.output import make_console, write_json
 
 
 def attack_names(spec: str) -> list[str]:

@@ -6,8 +6,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train import baseline
-from redgraf_env.train.output import make_console, provenance, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -15,6 +13,8 @@ from rich.table import Table
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
+from redgraf_env.train import baseline
+from redgraf_env.train.output import make_console, provenance, write_json
 
 REFERENCE_MS = {"sdmmfd": 5.6, "sdfd": 4.7, "cwtm": 2.0, "rvo": 267.0}
 """The reference code's time per iteration of one N = 40 network (REFERENCE 1: numba column; RVO pure Python)."""
@@ -175,7 +175,7 @@ def bench_env(
         vecs, sims = [], []
         for _ in range(max(repeats, 5)):  # alternated, so both see the same machine state
             vecs.append(_rate(lambda v=venv, a=action: v.step(a), n, steps, 1))
-            sims.append(n / time_step(venv.game.base.sim, derive_rng(0, "bench-env", n), 1, 0.2))
+            sims.append(n / time_step(venv.game.fixed.sim, derive_rng(0, "bench-env", n), 1, 0.2))
         vec, sim = float(np.median(vecs)), float(np.median(sims))
         ratio[str(n)] = float(np.median(np.array(vecs) / np.array(sims)))
         rows.append({"view": "vec", "n_envs": n, "steps_per_s": vec, "simulator_steps_per_s": sim})

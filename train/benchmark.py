@@ -1,28 +1,30 @@
 """``redgraf benchmark``: train SB3 algorithms on the benchmark's tasks over several seeds, score them, and report
 with rliable; ``redgraf benchmark --calibrate`` recomputes the frozen reference figures; ``redgraf tasks`` lists the
-tasks (``redgraf_env.tasks``, ``redgraf_env.benchmark``)."""
+tasks (``redgraf_env.tasks``, ``redgraf_env.train.scoring``)."""
 
 from __future__ import annotations
 
 import datetime
 import time
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS
-from redgraf_env.train.output import claim_folder, commit, make_console, one_writer, provenance, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from redgraf_env import benchmark as bm
+from redgraf_env.agents import ATTACKS
+from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import RESIDUAL_BASES, EnvOptions, make_game
+from redgraf_env.game import EnvOptions, make_game
 from redgraf_env.io import atomic_write, read_json, to_json
 from redgraf_env.plotting import save_figure
 from redgraf_env.tasks import TASKS, get_task
+from redgraf_env.train import scoring as bm
+from redgraf_env.train.output import claim_folder, commit, make_console, one_writer, provenance, write_json
 
-PACKAGE_REFERENCE = Path(__file__).resolve().parents[1] / "redgraf_env" / "data" / bm.REFERENCE_FILE
+PACKAGE_REFERENCE = Path(str(resources.files("redgraf_env").joinpath("data", bm.REFERENCE_FILE)))
 
 
 def calibrate(
@@ -64,7 +66,7 @@ def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
         "format_version": bm.FORMAT_VERSION,
         "commit": commit(),
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "protocol": "redgraf_env.benchmark: steady max_i ||x_i - x*|| (mean of the last 10% of steps), mean over "
+        "protocol": "redgraf_env.train.scoring: steady max_i ||x_i - x*|| (mean of the last 10% of steps), mean over "
         "each task's episodes, test instances and evaluation seeds",
         "attacks": attacks,
         "tasks": {t: entries[t] for t in TASKS if t in entries},

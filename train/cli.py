@@ -530,9 +530,8 @@ def main(argv: list[str] | None = None) -> int:
 
             tasks_table(json_path=args.json_path, markdown=args.markdown)
         elif args.command == "benchmark":
-            from redgraf_env.train.benchmark import PACKAGE_REFERENCE, benchmark_command, calibrate
-
             from redgraf_env.tasks import latest
+            from redgraf_env.train.benchmark import PACKAGE_REFERENCE, benchmark_command, calibrate
 
             if args.calibrate:
                 tasks = latest() if args.tasks is None else args.tasks

@@ -25,16 +25,16 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents.attacks import Attack
 from rich.console import Console
 
+from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.envs import make_base
+from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import (
     DEAD_ZONE,
-    RESIDUAL_BASES,
     Game,
     GameState,
-    make_base,
     observe,
     quantile_actions,
     reset,
@@ -193,6 +193,7 @@ def clone(model, env, config: dict, console: Console) -> dict:
     ``clone.constant``; returns a report (data size, the loss before and after, the teacher's reward per step on the
     data, whether it was a constant)."""
     import torch
+
     from redgraf_env.train.train import _base
 
     settings = {**DEFAULTS, **(config.get("clone") or {})}

@@ -16,8 +16,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.attack import attack_names, run_attacks
-from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.table import Table
 
@@ -28,6 +26,8 @@ from redgraf_env.evaluation import evaluate
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.plotting import save_figure
 from redgraf_env.theory import analyse
+from redgraf_env.train.attack import attack_names, run_attacks
+from redgraf_env.train.output import make_console, write_json
 
 
 def compare(
@@ -106,9 +106,8 @@ def compare(
 def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, instance, options) -> float:
     """A PPO attacker of ``timesteps`` steps against ``alg`` (residual over its strongest formula attack)."""
     from redgraf_env.agents import load
+    from redgraf_env.agents.registry import RESIDUAL_BASES
     from redgraf_env.train.train import eval_every, scenario_overrides, train
-
-    from redgraf_env.game import RESIDUAL_BASES
 
     base = max((n for n in RESIDUAL_BASES if n in figures), key=figures.get, default=None)
     if base is None:

@@ -12,14 +12,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import make_console, one_writer, write_json
-from redgraf_env.train.stress import BUDGETS, _fmt, fresh_folder, stress_one
 from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.plotting import save_figure
 from redgraf_env.scenario import make_scenario
+from redgraf_env.train.output import make_console, one_writer, write_json
+from redgraf_env.train.stress import BUDGETS, _fmt, fresh_folder, stress_one
 
 FIELDS = (
     "strongest",

@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.algorithms import ALGORITHMS
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.robustness import robustness
+from redgraf_env.train.output import make_console, write_json
 
 NEEDS = [a for a in ALGORITHMS.values() if a.robustness_needed is not None]
 

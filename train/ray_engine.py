@@ -16,15 +16,15 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents.policy import PolicyAttack
-from redgraf_env.train.output import make_console
 from rich.console import Console
 
-from redgraf_env import benchmark as bm
+from redgraf_env.agents.policy import PolicyAttack
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.tasks import get_task
+from redgraf_env.train import scoring as bm
+from redgraf_env.train.output import make_console
 
 POLICY = "byzantine"
 """The one RLlib policy every Byzantine agent maps to (parameter sharing)."""
@@ -106,7 +106,7 @@ def rllib_train(
     console: Console | None = None,
 ) -> dict:
     """Train RLlib PPO for ``iterations`` iterations of ``batch`` env steps on ``task`` (one env per runner, the
-    driver only), save its checkpoint in ``out/checkpoint`` and score it (``redgraf_env.benchmark``); the summary
+    driver only), save its checkpoint in ``out/checkpoint`` and score it (``redgraf_env.train.scoring``); the summary
     (per-iteration episode returns, raw and normalised score) goes to ``out/summary.json``."""
     require_ray()
     import ray

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.train.output import make_console, write_json
 from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
@@ -17,6 +16,7 @@ from redgraf_env.rollout import rollout
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
 from redgraf_env.theory import analyse
+from redgraf_env.train.output import make_console, write_json
 
 
 def _summary(values: np.ndarray) -> dict[str, float]:

@@ -18,25 +18,25 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, FOUND, Attack, Directional, load, make_attack
-from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
-from redgraf_env.train.clone import whitebox_overrides
-from redgraf_env.train.output import make_console, one_writer, write_json
-from redgraf_env.train.train import scenario_overrides, train
 from rich.console import Console
 from rich.panel import Panel
 from rich.table import Table
 
+from redgraf_env.agents import ATTACKS, FOUND, Attack, Directional, load, make_attack
+from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, verdict, violations
-from redgraf_env.game import RESIDUAL_BASES
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.plotting import save_figure
 from redgraf_env.scenario import Scenario
 from redgraf_env.statistics import seed_statistics
 from redgraf_env.theory import analyse
+from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
+from redgraf_env.train.clone import whitebox_overrides
+from redgraf_env.train.output import make_console, one_writer, write_json
+from redgraf_env.train.train import scenario_overrides, train
 
 
 @dataclass(frozen=True)

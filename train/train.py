@@ -28,6 +28,9 @@ from typing import Any
 
 import numpy as np
 import yaml
+from rich.console import Console
+
+from redgraf_env.agents.envs import make_vec_env
 from redgraf_env.agents.policy import (
     REPLAY,
     PolicyAttack,
@@ -40,14 +43,6 @@ from redgraf_env.agents.policy import (
     save_normalizer,
     sb3_class,
 )
-from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
-from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
-from redgraf_env.train.clone import check_settings as check_clone
-from redgraf_env.train.clone import clone, set_constant
-from redgraf_env.train.output import make_console, provenance
-from rich.console import Console
-
-from redgraf_env.envs import make_vec_env
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, GameState, make_game, scenario_of, validation_scenarios
@@ -66,6 +61,11 @@ from redgraf_env.io import (
 )
 from redgraf_env.simulator import State
 from redgraf_env.tasks import get_task
+from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
+from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
+from redgraf_env.train.clone import check_settings as check_clone
+from redgraf_env.train.clone import clone, set_constant
+from redgraf_env.train.output import make_console, provenance
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 OFF_POLICY = ("sac", "td3")
@@ -238,8 +238,7 @@ def choose_base(config: dict, console: Console) -> str:
     """``base_attack: auto``: the ``RESIDUAL_BASES`` attack with the largest steady max_i ||x_i - x*|| on the run's
     instance under its evaluation protocol (recorded in ``config.yaml`` in place of "auto")."""
     from redgraf_env.agents import make_attack
-
-    from redgraf_env.game import RESIDUAL_BASES
+    from redgraf_env.agents.registry import RESIDUAL_BASES
 
     options = EnvOptions.from_config({**config, "env": {**config["env"], "base_attack": RESIDUAL_BASES[0]}})
     scenario, ev = scenario_of(options), config["eval"]
@@ -334,10 +333,10 @@ def _restore_run(folder: Path, model, env) -> dict[str, np.ndarray]:
     rollout must restore after SB3 has drawn its noise (``RunCallback``)."""
     arrays = load_npz(folder / "resume.npz")
     base = _base(env)
-    if base.game.base is None:  # fresh instances: the batch's instances are not saved, so SB3 starts new episodes
+    if base.game.fixed is None:  # fresh instances: the batch's instances are not saved, so SB3 starts new episodes
         return {"drawn": np.asarray(False)}
     sim = State(arrays["x"], arrays.get("y"), int(arrays["k"]))
-    base._state = GameState(base.game.base, sim, arrays["t"], arrays["last"])
+    base._state = GameState(base.game.fixed, sim, arrays["t"], arrays["last"])
     model._last_obs = arrays["last_obs"]
     model._last_episode_starts = arrays["last_episode_starts"]
     if "last_original_obs" in arrays:

@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 import yaml
-from redgraf_env.train.output import claim_folder, make_console
-from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
 from rich.console import Console
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.io import atomic_write, check_writable, writer
 from redgraf_env.tasks import get_task
+from redgraf_env.train.output import claim_folder, make_console
+from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
 
 TUNED_DIR = Path(__file__).resolve().parent / "configs" / "tuned"
 PRUNERS = ("median", "none")

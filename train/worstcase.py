@@ -12,18 +12,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
-from redgraf_env.train.output import make_console, one_writer, write_json
-from redgraf_env.train.stress import fresh_folder
 from rich.console import Console
 from rich.table import Table
 
+from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
 from redgraf_env.errors import RunFailedError
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.plotting import save_figure
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator
+from redgraf_env.train.output import make_console, one_writer, write_json
+from redgraf_env.train.stress import fresh_folder
 from redgraf_env.worstcase import WorstCase, replay, worst_case
 
 TOLERANCE = 1e-9

@@ -11,6 +11,17 @@ from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import Game, GameState
 
 
+def require_base(game: Game) -> None:
+    """A ``residual`` codec needs its base attack as a value (``base=``); the constructors that take names build it
+    (``redgraf_env.parallel_env``, ``make_vec_env``, ``gymnasium.make``)."""
+    if game.options.action_mode == "residual" and game.base is None:
+        raise ConfigurationError(
+            f"action_mode='residual' refines a base attack ({game.options.base_attack!r}), given as a value: pass "
+            "base=redgraf_env.agents.make_attack(...), or build the environment with redgraf_env.parallel_env, "
+            "redgraf_env.make_vec_env or gymnasium.make, which build it from base_attack"
+        )
+
+
 def seeded_rng(seed: int | None) -> np.random.Generator:
     """The game's generator for ``reset(seed=...)``: Gymnasium's ``np_random`` (OS entropy when ``seed`` is None)."""
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
@@ -53,6 +64,6 @@ def render(game: Game, state: GameState | None, mode: str | None, b: int = 0) ->
 
 def agent_names(game: Game) -> list[str]:
     """``byzantine_<node>`` for a fixed instance, ``byzantine_<k>`` (k-th Byzantine node) with fresh instances."""
-    if game.base is None:
+    if game.fixed is None:
         return [f"byzantine_{k}" for k in range(game.n_agents)]
-    return [f"byzantine_{int(v)}" for v in game.base.agent_nodes[0]]
+    return [f"byzantine_{int(v)}" for v in game.fixed.agent_nodes[0]]

@@ -12,8 +12,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import GameState, check_actions, make_game, observe, reset, resolve_options, step
-from redgraf_env.views.common import no_options, render, seeded_rng
+from redgraf_env.game import BaseAttack, GameState, check_actions, make_game, observe, reset, resolve_options, step
+from redgraf_env.views.common import no_options, render, require_base, seeded_rng
 
 
 def _spaces(game) -> tuple[spaces.Box, spaces.Box]:
@@ -48,9 +48,12 @@ class JointAttackEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"]}
 
-    def __init__(self, render_mode: str | None = None, task: str | None = None, **options: Any) -> None:
+    def __init__(
+        self, render_mode: str | None = None, task: str | None = None, base: BaseAttack | None = None, **options: Any
+    ) -> None:
         self.options = resolve_options(task, **options)
-        self.game = make_game(self.options, 1)
+        self.game = make_game(self.options, 1, base=base)
+        require_base(self.game)
         self.render_mode = render_mode
         self.observation_space, self.action_space = _spaces(self.game)
         self._state: GameState | None = None
@@ -76,6 +79,10 @@ class JointAttackEnv(gym.Env):
         return render(self.game, self._state, self.render_mode)
 
 
+VECTOR_ARGUMENTS = ("render_mode", "autoreset_mode", "max_episode_steps")
+"""``AttackVectorEnv``'s arguments that are not options of the game."""
+
+
 class AttackVectorEnv(VectorEnv):
     """``num_envs`` networks advanced as one batch, with the spaces of ``JointAttackEnv`` per network.
 
@@ -98,6 +105,7 @@ class AttackVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
         task: str | None = None,
+        base: BaseAttack | None = None,
         **options: Any,
     ) -> None:
         if max_episode_steps is not None and task is None:  # gymnasium.make_vec passes the registered one
@@ -111,7 +119,8 @@ class AttackVectorEnv(VectorEnv):
                 f"task {task} freezes its horizon ({self.options.horizon}); max_episode_steps={max_episode_steps} "
                 "would make it another task"
             )
-        self.game = make_game(self.options, num_envs)
+        self.game = make_game(self.options, num_envs, base=base)
+        require_base(self.game)
         self.num_envs = self.game.n_envs
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}

@@ -9,6 +9,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from redgraf_env.game import (
+    BaseAttack,
     GameState,
     check_actions,
     make_game,
@@ -19,7 +20,7 @@ from redgraf_env.game import (
     step_messages,
 )
 from redgraf_env.simulator import Messages
-from redgraf_env.views.common import agent_names, info_dicts, no_options, render, seeded_rng
+from redgraf_env.views.common import agent_names, info_dicts, no_options, render, require_base, seeded_rng
 
 
 class ParallelAttackEnv(ParallelEnv):
@@ -39,9 +40,12 @@ class ParallelAttackEnv(ParallelEnv):
 
     metadata = {"name": "redgraf_v1", "render_modes": ["rgb_array", "human"], "is_parallelizable": True}
 
-    def __init__(self, render_mode: str | None = None, task: str | None = None, **options: Any) -> None:
+    def __init__(
+        self, render_mode: str | None = None, task: str | None = None, base: BaseAttack | None = None, **options: Any
+    ) -> None:
         self.options = resolve_options(task, **options)
-        self.game = make_game(self.options, 1)
+        self.game = make_game(self.options, 1, base=base)
+        require_base(self.game)
         self.render_mode = render_mode
         self.possible_agents = agent_names(self.game)
         self.agents: list[str] = []

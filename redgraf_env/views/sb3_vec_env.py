@@ -9,8 +9,8 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.game import GameState, make_game, observe, reset, resolve_options, step
-from redgraf_env.views.common import info_dicts, no_options, render, seeded_rng
+from redgraf_env.game import BaseAttack, GameState, make_game, observe, reset, resolve_options, step
+from redgraf_env.views.common import info_dicts, no_options, render, require_base, seeded_rng
 
 MODES = ("joint", "shared")
 
@@ -30,13 +30,20 @@ class AttackVecEnv(VecEnv):
     """
 
     def __init__(
-        self, n_envs: int, mode: str = "joint", render_mode: str | None = None, task: str | None = None, **options: Any
+        self,
+        n_envs: int,
+        mode: str = "joint",
+        render_mode: str | None = None,
+        task: str | None = None,
+        base: BaseAttack | None = None,
+        **options: Any,
     ) -> None:
         if mode not in MODES:
             raise ConfigurationError(f"mode must be one of {MODES}, got {mode!r}")
         self.mode, self.render_mode = mode, render_mode
         self.options = resolve_options(task, **options)
-        self.game = g = make_game(self.options, n_envs)
+        self.game = g = make_game(self.options, n_envs, base=base)
+        require_base(g)
         self._per = 1 if mode == "joint" else g.n_agents
         low, high = g.obs_bounds(joint=mode == "joint")
         size = g.action_size * (g.n_agents if mode == "joint" else 1)

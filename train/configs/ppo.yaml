@@ -3,7 +3,7 @@ algo: ppo
 n_envs: 16
 mode: shared          # one env per Byzantine node, parameters shared; "joint" = one env per network
 normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
-env:                  # redgraf_env.envs.EnvOptions
+env:                  # redgraf_env.game.EnvOptions
   horizon: 100
   warm_start: 100
   reward: max           # the quantity the evaluation ranks by: max_i ||x_i - x*||

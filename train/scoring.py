@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from redgraf_env.agents import load, make_attack
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate as evaluate_attack
 from redgraf_env.instance import resolve_scenario
@@ -44,7 +45,6 @@ def _attack(policy):
     """The attack ``policy`` names: a ``Path`` or ``"run:PATH"`` is a ``redgraf train`` run folder (its learned
     attacker; nothing in it is unpickled), any other string an attack name (never a folder of that name), anything
     else the attack itself."""
-    from redgraf_env.agents import load, make_attack
 
     if isinstance(policy, Path):
         return load(policy)
@@ -114,7 +114,6 @@ def normalized_score(task: str | Task, raw: float | np.ndarray, data: dict | Non
 def calibrate_task(task: str | Task, attacks: Sequence[str], progress=None) -> dict[str, Any]:
     """Every reference attack's raw figure on the task and the resulting {"random", "reference", ...} entry.
     ConfigurationError when no attack beats the random one (the score would be undefined)."""
-    from redgraf_env.agents import make_attack
 
     task = get_task(task)
     figures = {}
