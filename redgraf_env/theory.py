@@ -185,7 +185,7 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
             cap_rate=None,
             anytime=False,
             robustness_needed=None,
-            reason=f"{alg} is not covered by Theorem 'thm: contraction' (it filters nothing), so R* does not apply",
+            reason=f"{alg} is not covered by Theorem 'thm: contraction' (no states contraction property, no gamma), so R* does not apply",
         )
     gamma = facts.gamma(d)
     if facts.centre == "y[inf]":

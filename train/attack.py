@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from redgraf_env.agents import ATTACKS, Attack, make_attack
+from redgraf_env.agents import ATTACKS, PLUGGED, Attack, make_attack
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, evaluate, strength
 from redgraf_env.instance import resolve_scenario
@@ -26,10 +26,11 @@ from redgraf_env.train.output import make_console, write_json
 
 
 def attack_names(spec: str) -> list[str]:
-    """Comma-separated names; "all" stands for every attack of ``ATTACKS`` (not the white-box attack)."""
+    """Comma-separated names; "all" stands for every attack of ``ATTACKS`` (not the white-box attack) and every
+    registered one (``PLUGGED``: ``redgraf_env.register_attack``)."""
     names = []
     for item in (s.strip() for s in spec.split(",") if s.strip()):
-        names += list(ATTACKS) if item == "all" else [item]
+        names += [*ATTACKS, *PLUGGED] if item == "all" else [item]
     if not names:
         raise ConfigurationError("--attack names no attack; give names or 'all'")
     for name in names:

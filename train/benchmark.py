@@ -202,10 +202,14 @@ def run_job(job: dict) -> dict:
     return score
 
 
-def _one_thread() -> None:
+def _worker_start() -> None:
+    """A spawned worker: one torch thread, and the parent's plug-ins (``redgraf_env.plugins``)."""
     import torch
 
+    from redgraf_env.plugins import load_plugins
+
     torch.set_num_threads(1)
+    load_plugins()
 
 
 def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None:
@@ -218,7 +222,7 @@ def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None
     failures = []
     context = multiprocessing.get_context("spawn")
     with (
-        ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context, initializer=_one_thread) as pool,
+        ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context, initializer=_worker_start) as pool,
         Progress(console=console) as bar,
     ):
         total = bar.add_task(f"training, {workers} processes", total=len(jobs))

@@ -7,7 +7,6 @@ import math
 import sys
 from pathlib import Path
 
-from redgraf_env.algorithms import ALGORITHMS
 from redgraf_env.errors import ConfigurationError, RunFailedError
 
 
@@ -74,7 +73,17 @@ def _algos(text: str) -> list[str]:
     return names
 
 
+def _algorithm(text: str) -> str:
+    """An argparse type: a registered filter's name (imported when given, so that ``--help`` stays light)."""
+    names = _names(text)
+    if len(names) != 1:
+        raise argparse.ArgumentTypeError(f"give one algorithm, got {text!r}")
+    return names[0]
+
+
 def _names(text: str) -> list[str]:
+    from redgraf_env.algorithms import ALGORITHMS
+
     names = [t.strip().lower() for t in text.split(",") if t.strip()]
     if not names:
         raise argparse.ArgumentTypeError("give at least one algorithm")
@@ -188,10 +197,31 @@ OPTION_HELP = {
 """Help of the options that state no more than their name."""
 
 
+ALGORITHM_HELP = "the filter: dgd, cwtm, sdfd, sdmmfd, rvo, an aggregator (redgraf graph lists them) or a plug-in's"
+PLUGIN_HELP = (
+    "import a module (a name, or a .py path) that registers your own filter, attack or scenario before the command "
+    "runs (redgraf_env.plugins); repeatable, anywhere on the line"
+)
+
+
+def _plugins(argv: list[str]) -> list[str]:
+    """``--plugin MODULE`` options, wherever they are on the line, loaded (``redgraf_env.plugins.load_plugins``);
+    the rest of the line is returned."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--plugin", action="append", default=[])
+    found, rest = pre.parse_known_args(argv)
+    if found.plugin:
+        from redgraf_env.plugins import load_plugins
+
+        load_plugins(found.plugin)
+    return rest
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redgraf", description="REDGRAF Byzantine-resilient optimisation toolkit")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    parser.add_argument("--plugin", metavar="MODULE", action="append", default=[], help=PLUGIN_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Section 6 experiment (Figure 3)")
@@ -234,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     _instance(gra)
 
     att = sub.add_parser("attack", help="evaluate attacks on one filter: steady-state table, curves, JSON")
-    att.add_argument("--algorithm", default="cwtm", choices=sorted(ALGORITHMS))
+    att.add_argument("--algorithm", default="cwtm", type=_algorithm, help=ALGORITHM_HELP)
     att.add_argument(
         "--attack",
         default="all",
@@ -305,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     bmk.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
 
     tra = sub.add_parser("train", help="train an SB3 attacker against one filter (resumable)")
-    tra.add_argument("--algorithm", choices=sorted(ALGORITHMS), help="the filter to attack (default cwtm)")
+    tra.add_argument("--algorithm", type=_algorithm, help=f"{ALGORITHM_HELP} (default cwtm)")
     tra.add_argument("--algo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm (default ppo)")
     tra.add_argument("--scenario", help="a named scenario (default paper)")
     tra.add_argument("--instance-seed", type=_count(0), help="seed of the scenario instance (default 44)")
@@ -429,6 +459,11 @@ class CommandError(SystemExit):
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        argv = _plugins(argv)
+    except ConfigurationError as err:
+        raise CommandError(f"redgraf: configuration error: {err}", USAGE) from None
     args = build_parser().parse_args(argv)
     if not getattr(args, "no_tune", False):
         from redgraf_env.allocator import tune_allocator

@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.panel import Panel
 from rich.table import Table
 
-from redgraf_env.agents import ATTACKS, FOUND, Attack, Directional, load, make_attack
+from redgraf_env.agents import ATTACKS, FOUND, PLUGGED, Attack, Directional, load, make_attack
 from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
@@ -140,7 +140,9 @@ def stress_one(
     where a bound whose assumptions hold is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
     attacks: dict[str, Attack] = {}
-    results = run_attacks(sc, algorithm, [*ATTACKS, *FOUND], budget.episodes, budget.steps, seed, console, attacks)
+    results = run_attacks(
+        sc, algorithm, [*ATTACKS, *FOUND, *PLUGGED], budget.episodes, budget.steps, seed, console, attacks
+    )
     learned, cloned = {}, {}
     base, base_attack, base_sets = residual_base(results, attacks)
     warm = None
@@ -231,7 +233,7 @@ def stress_one(
                 break
     console.print(ranked_table(algorithm, results))
     attack_figure(algorithm, results, out / f"curves_{algorithm}.png", top=6)
-    hand = {name: _means(ev) for name, ev in results.items() if name in ATTACKS}
+    hand = {name: _means(ev) for name, ev in results.items() if name in ATTACKS or name in PLUGGED}
     best_hand = max(hand, key=lambda n: hand[n]["max_dist"])
     return {
         "theory": theory,

@@ -15,7 +15,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
+from redgraf_env.agents import ATTACKS, FOUND, LESSONS, PLUGGED, make_attack
 from redgraf_env.errors import RunFailedError
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.io import atomic_write, to_json
@@ -85,7 +85,7 @@ def worstcase(
     x0 = Simulator(sc, algorithm, weights=weights).init(derive_rng(seed, "init", algorithm)).x[0]
     with console.status(f"{algorithm}: solving the {horizon}-step worst case (n = {sc.n}, F = {sc.F})"):
         wc = worst_case(sc, algorithm, x0, horizon, objective, weights, time_limit)
-    scores = score_attacks(sc, algorithm, x0, wc, attacks or [*ATTACKS, *FOUND, *LESSONS], seed)
+    scores = score_attacks(sc, algorithm, x0, wc, attacks or [*ATTACKS, *FOUND, *LESSONS, *PLUGGED], seed)
     payload = {
         "algorithm": algorithm,
         "scenario": scenario,
