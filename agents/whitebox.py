@@ -57,7 +57,7 @@ class TorchCodec:
 
     def __init__(self, sim: Simulator, mode: str, scale: float = 1.2) -> None:
         net = sim.net
-        game, inst = bound_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=mode), sim)
+        game, inst = bound_game(EnvOptions(algorithm=sim.algorithm, action_mode=mode), sim)
         self.game, self.regular_nodes = game, torch.as_tensor(inst.regular_nodes)
         self.r_star, self.out_mask = torch.as_tensor(inst.r_star), torch.as_tensor(inst.out_mask, dtype=torch.float64)
         self.mode, self.scale, self.d, self.shape = mode, scale, net.d, (net.batch, net.n, net.max_in_degree, net.d)
@@ -334,7 +334,7 @@ class _Replay:
 
     def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
         if self._bound is None or self._bound[0] is not sim:
-            game, inst = bound_game(EnvOptions(algorithm=sim.algorithm.name, action_mode=self.codec), sim)
+            game, inst = bound_game(EnvOptions(algorithm=sim.algorithm, action_mode=self.codec), sim)
             torch_codec = TorchCodec(sim, self.codec) if self.closed_loop else None
             self._bound = (sim, game, inst, torch_codec)
         _, game, inst, torch_codec = self._bound

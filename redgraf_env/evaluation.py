@@ -71,7 +71,7 @@ def bounds_per_episode(sim: Simulator, run: Rollout) -> tuple[np.ndarray, np.nda
     """R*, C (module docstring) and the any-time excesses of each episode of ``run``: (R*, C, anytime)."""
     net = sim.net
     r_c = regular_max_dist(net.local_minimisers, sim.contraction_centre(run.final), net.regular)
-    theories = [analyse(s, sim.algorithm.name, sim.alpha) for s in net.scenarios]
+    theories = [analyse(s, sim.algorithm, sim.alpha) for s in net.scenarios]
     R = np.array([th.radius_factor for th in theories]) * r_c
     C = np.array([th.cap_factor for th in theories]) * r_c
     anytime = {}

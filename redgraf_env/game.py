@@ -288,7 +288,7 @@ def bind(sim: Simulator, max_receivers: int) -> Instances:
     out_mask = np.take_along_axis(sends, regular_nodes[:, None, :], axis=2)
     adj_reg = np.take_along_axis(np.take_along_axis(adj, regular_nodes[:, :, None], 1), regular_nodes[:, None, :], 2)
     hears = (out_mask.astype(np.int64) @ adj_reg.astype(np.int64)) > 0
-    alg = sim.algorithm.name
+    alg = sim.algorithm
     return Instances(
         sim=sim,
         agent_nodes=agent_nodes,

@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from redgraf_env.algorithms import get_algorithm
+from redgraf_env.algorithms import Algorithm, get_algorithm
 from redgraf_env.scenario import Scenario
 
 
@@ -136,7 +136,9 @@ class Theory:
         return math.nan if self.cap is None else self.cap / self.r_c
 
 
-def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_inf: np.ndarray | None = None) -> Theory:
+def analyse(
+    scenario: Scenario, algorithm: str | Algorithm, alpha: float | None = None, y_inf: np.ndarray | None = None
+) -> Theory:
     """Compute and explain the theory's quantities.
 
     For SDMMFD/SDFD the contraction centre is y[inf], which only a run reveals: pass its estimate ``y_inf`` (e.g. the
@@ -238,11 +240,11 @@ def analyse(scenario: Scenario, algorithm: str, alpha: float | None = None, y_in
     )
 
 
-def radius_factor(scenario: Scenario, algorithm: str, alpha: float | None = None) -> float:
+def radius_factor(scenario: Scenario, algorithm: str | Algorithm, alpha: float | None = None) -> float:
     """``Theory.radius_factor`` of (scenario, algorithm, alpha)."""
     return analyse(scenario, algorithm, alpha).radius_factor
 
 
-def cap_factor(scenario: Scenario, algorithm: str, alpha: float | None = None) -> float:
+def cap_factor(scenario: Scenario, algorithm: str | Algorithm, alpha: float | None = None) -> float:
     """``Theory.cap_factor`` of (scenario, algorithm, alpha)."""
     return analyse(scenario, algorithm, alpha).cap_factor

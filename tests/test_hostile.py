@@ -167,10 +167,12 @@ _GAMES: dict = {}
 
 
 def _game(mode: str):
+    from redgraf_env.agents.envs import make_base
     from redgraf_env.game import EnvOptions, make_game, reset
 
     if mode not in _GAMES:
-        game = make_game(EnvOptions(algorithm="sdmmfd", action_mode=mode, per_receiver=True, warm_start=5), 2)
+        options = EnvOptions(algorithm="sdmmfd", action_mode=mode, per_receiver=True, warm_start=5)
+        game = make_game(options, 2, base=make_base(options))
         _GAMES[mode] = (game, reset(game, np.random.default_rng(0)))
     return _GAMES[mode]
 

@@ -188,18 +188,23 @@ def set_constant(model, action) -> None:
         model.actor_target.load_state_dict(model.actor.state_dict())
 
 
+def unwrapped(env):
+    """The AttackVecEnv under SB3's wrappers."""
+    while hasattr(env, "venv"):
+        env = env.venv
+    return env
+
+
 def clone(model, env, config: dict, console: Console) -> dict:
     """Regress ``model``'s deterministic action on the teacher's (``config["clone"]``), or set it to
     ``clone.constant``; returns a report (data size, the loss before and after, the teacher's reward per step on the
     data, whether it was a constant)."""
     import torch
 
-    from redgraf_env.train.train import _base
-
     settings = {**DEFAULTS, **(config.get("clone") or {})}
     if config["mode"] != "shared":
         raise ConfigurationError("clone needs mode=shared (the configs' default): one row per agent")
-    game = _base(env).game
+    game = unwrapped(env).game
     if settings["constant"] is not None:
         a = float(settings["constant"])
         set_constant(model, np.full(game.action_size, a))

@@ -64,7 +64,7 @@ from redgraf_env.tasks import get_task
 from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
 from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
 from redgraf_env.train.clone import check_settings as check_clone
-from redgraf_env.train.clone import clone, set_constant
+from redgraf_env.train.clone import clone, set_constant, unwrapped
 from redgraf_env.train.output import make_console, provenance
 
 CONFIG_DIR = Path(__file__).parent / "configs"
@@ -277,13 +277,6 @@ def build_model(config: dict, env, tb: Path):
     return model
 
 
-def _base(env):
-    """The AttackVecEnv under SB3's wrappers."""
-    while hasattr(env, "venv"):
-        env = env.venv
-    return env
-
-
 def _rng_files(model, env) -> tuple[str, bytes]:
     """The RNG states as (JSON, npz bytes): numpy's legacy MT19937 and torch's as arrays, Python's and the game's
     PCG64 as JSON (integers as strings: PCG64's are 128-bit)."""
@@ -291,7 +284,7 @@ def _rng_files(model, env) -> tuple[str, bytes]:
 
     kind, keys, pos, has_gauss, gauss = np.random.get_state()
     version, internal, gauss_next = random.getstate()
-    game = _base(env).rng.bit_generator.state
+    game = unwrapped(env).rng.bit_generator.state
     meta = {
         "numpy": {"kind": kind, "pos": int(pos), "has_gauss": int(has_gauss), "cached_gaussian": float(gauss)},
         "python": {"version": version, "gauss_next": gauss_next},
@@ -307,7 +300,7 @@ def _resume_arrays(model, env, drawn: bool) -> dict[str, np.ndarray]:
     """What a run in the middle of training holds besides weights and RNGs (after an update): the game's states,
     SB3's last observation and episode starts, and, when ``drawn`` (taken at a rollout's start, after SB3 drew that
     rollout's gSDE noise), the exploration matrices that the resumed run's first rollout must put back."""
-    game = _base(env)._state
+    game = unwrapped(env)._state
     arrays = {
         "x": game.sim.x,
         "k": np.asarray(game.sim.k),
@@ -332,7 +325,7 @@ def _restore_run(folder: Path, model, env) -> dict[str, np.ndarray]:
     """Put the game's states and SB3's last observation back (``_resume_arrays``); returns the arrays the first
     rollout must restore after SB3 has drawn its noise (``RunCallback``)."""
     arrays = load_npz(folder / "resume.npz")
-    base = _base(env)
+    base = unwrapped(env)
     if base.game.fixed is None:  # fresh instances: the batch's instances are not saved, so SB3 starts new episodes
         return {"drawn": np.asarray(False)}
     sim = State(arrays["x"], arrays.get("y"), int(arrays["k"]))
@@ -356,7 +349,7 @@ def _restore_rng(folder: Path, env) -> int:
     random.setstate((p["version"], tuple(int(v) for v in arrays["python_internal"]), p["gauss_next"]))
     torch.set_rng_state(torch.from_numpy(arrays["torch"]))
     game = meta["game"]
-    base = _base(env)
+    base = unwrapped(env)
     base.rng = np.random.Generator(getattr(np.random, game["bit_generator"])())
     base.rng.bit_generator.state = {**game, "state": {k: int(v) for k, v in game["state"].items()}}
     return int(meta["num_timesteps"])
