@@ -23,6 +23,7 @@ import random
 import re
 import shutil
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +68,7 @@ from redgraf_env.train.clone import check_settings as check_clone
 from redgraf_env.train.clone import clone, set_constant, unwrapped
 from redgraf_env.train.output import make_console, provenance
 
-CONFIG_DIR = Path(__file__).parent / "configs"
+CONFIG_DIR = Path(str(resources.files("redgraf_env.train").joinpath("configs")))
 OFF_POLICY = ("sac", "td3")
 
 

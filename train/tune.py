@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,7 @@ from redgraf_env.tasks import get_task
 from redgraf_env.train.output import claim_folder, make_console
 from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
 
-TUNED_DIR = Path(__file__).resolve().parent / "configs" / "tuned"
+TUNED_DIR = Path(str(resources.files("redgraf_env.train").joinpath("configs", "tuned")))
 PRUNERS = ("median", "none")
 MANIFEST = "tune.json"
 
