@@ -19,9 +19,19 @@ def test_the_readme_has_snippets():
 @pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(SNIPPETS)))
 def test_snippet_runs(index, tmp_path, monkeypatch, capsys):
+    from redgraf_env.agents.registry import PLUGGED
+    from redgraf_env.algorithms import ALGORITHMS
+    from redgraf_env.scenario import SCENARIOS
+
+    saved = [(registry, dict(registry)) for registry in (ALGORITHMS, SCENARIOS, PLUGGED)]
     monkeypatch.chdir(tmp_path)
     os.makedirs("runs", exist_ok=True)
-    exec(compile(SNIPPETS[index], f"README.md snippet {index}", "exec"), {"__name__": "__readme__"})
+    try:
+        exec(compile(SNIPPETS[index], f"README.md snippet {index}", "exec"), {"__name__": "__readme__"})
+    finally:  # a snippet may register its own parts: undone after it
+        for registry, copy in saved:
+            registry.clear()
+            registry.update(copy)
     out = capsys.readouterr().out
     if "learned" in SNIPPETS[index]:  # the environments' example: the learned attacker beats the random one
         learned, random = (
