@@ -22,6 +22,16 @@ in-neighbours with i itself. Three guarantees, each holding for every averaging-
   of a box with centre c and half-widths r lies in the box with centre A_i c - alpha b_i and half-widths |A_i| r
   (|.| entrywise), rounded outward.
 
+With **uniform weights** CWTM's output is the mean of what W-MSR keeps, and a count bounds it more tightly (per
+coordinate; the lower end is the same with signs flipped). Sort the upper ends of N_i's boxes, h_(1) >= ... >=
+h_(p). W-MSR removes a value from the top only when it is among the F largest above the own value, so the regular
+values removed from the top are the a largest regular ones (a <= F), those removed from the bottom the c smallest
+(c <= F), and the kept regular values are the ones ranked a+1 .. p-c; a kept Byzantine value (beta of them, at most
+b_i, the node's Byzantine in-neighbours) is at most the a-th largest regular value (the largest when a = 0: then
+everything above the own value was removed). The removed Byzantine values, b_i - beta, fit in the 2F - a - c
+removals left. Order statistics grow with each value, so
+x~_i <= max over (a, c, beta) of (h_(a+1) + ... + h_(p-c) + beta h_(max(a, 1))) / (p - a - c + beta).
+
 Iterating from a box that holds x[0] (a point, or the recipe's initial range) gives a box per node and step:
 **every** trajectory stays inside, so max_i max_{x in B_i[k]} ||x - x*|| bounds max_i ||x_i[k] - x*|| at every step
 k, and its limit (the iteration converges when max_i ||(|A_i|)||_inf < 1) bounds the limsup. It holds for every
@@ -46,8 +56,9 @@ RANGE = ("cwtm", "sdmmfd", "rvo", "cwmed")
 """Filters whose output lies in the range of the regular values received (module docstring)."""
 DISTANCE = ("sdfd",)
 """Filters whose output lies in a ball around the own auxiliary value y_i."""
-KIND = "every weight draw"
-"""What the bound holds for: every Byzantine behaviour and every draw of positive averaging weights."""
+KINDS = {"random": "every weight draw", "uniform": "uniform weights"}
+"""What the bound holds for (beside every Byzantine behaviour): every draw of positive averaging weights, or the
+uniform weights (where CWTM's count applies; the other filters' bound is the every-draw one)."""
 ROUNDING = 8 * np.finfo(float).eps
 """Relative outward rounding of every box (the arithmetic of the affine image is floating point)."""
 
@@ -117,12 +128,14 @@ def certify(
     alpha: float | None = None,
     x0: np.ndarray | None = None,
     steps: int | None = None,
+    weights: str = "random",
     tol: float = 1e-12,
     max_steps: int = 200_000,
 ) -> Certificate:
     """The certificate of ``algorithm`` on ``scenario`` (module docstring). ``x0`` (N, d): the start, else the
     recipe's initial range [init_low, init_high]^d; ``steps``: iterate exactly that many steps (the bound at step
-    ``steps``), else until the boxes move by less than ``tol`` (relative) or ``max_steps``."""
+    ``steps``), else until the boxes move by less than ``tol`` (relative) or ``max_steps``; ``weights``: "random"
+    (the bound holds for every draw) or "uniform" (CWTM's count applies)."""
     started = time.perf_counter()
     alg = get_algorithm(algorithm)
     kind = guarantee(alg)
@@ -131,6 +144,9 @@ def certify(
             f"{alg.name} has no certified bound: its output is not confined by the regular values it receives "
             f"(certified filters: {', '.join((*RANGE, *DISTANCE))})"
         )
+    if weights not in KINDS:
+        raise ConfigurationError(f"weights must be one of {tuple(KINDS)}, got {weights!r}")
+    counted = weights == "uniform" and alg.name == "cwtm"
     fn = scenario.functions
     if not isinstance(fn, Quadratics):
         raise ConfigurationError("the certified bound needs quadratic local functions (its gradient step is affine)")
@@ -140,6 +156,7 @@ def certify(
     A = np.eye(d) - alpha * fn.Q  # (N, d, d)
     shift = -alpha * fn.b
     rate = float(np.abs(A[reg]).sum(-1).max())
+    n_byz = (scenario.graph.adjacency.astype(bool) & scenario.byzantine[None, :]).sum(1)
     if x0 is None:
         spec = scenario.spec
         lo, hi = np.full((scenario.n, d), float(spec.init_low)), np.full((scenario.n, d), float(spec.init_high))
@@ -152,6 +169,9 @@ def certify(
     while k < (max_steps if steps is None else steps):
         if kind == "range":
             tlo, thi = _received(lo, hi, hears)
+            if counted:
+                tlo = np.maximum(tlo, -_trimmed_mean_top(-hi, -lo, hears, n_byz, scenario.F))
+                thi = np.minimum(thi, _trimmed_mean_top(lo, hi, hears, n_byz, scenario.F))
         else:
             rho = _distance_radius(lo, hi, ylo, yhi, hears)
             tlo, thi = ylo - rho[:, None], yhi + rho[:, None]
@@ -177,7 +197,7 @@ def certify(
     return Certificate(
         algorithm=alg.name,
         guarantee=kind,
-        kind=KIND,
+        kind=KINDS["uniform" if counted else "random"],
         lo=lo,
         hi=hi,
         per_step=np.array(per_step),
@@ -195,3 +215,26 @@ def _distance_radius(lo, hi, ylo, yhi, hears) -> np.ndarray:
     gap = np.maximum(np.abs(hi[None, :, :] - ylo[:, None, :]), np.abs(yhi[:, None, :] - lo[None, :, :]))  # (i, j, d)
     far = np.sqrt(np.square(gap).sum(-1))
     return np.where(hears, far, -np.inf).max(1)
+
+
+def _trimmed_mean_top(lo: np.ndarray, hi: np.ndarray, hears: np.ndarray, n_byz: np.ndarray, f: int) -> np.ndarray:
+    """Per node and coordinate, the largest mean of what W-MSR can keep with uniform weights (module docstring):
+    (N, d) from the boxes of the regular values each node hears."""
+    top = -np.sort(-np.where(hears[:, :, None], hi[None], -np.inf), axis=1)  # (i, rank, d), the regular ones first
+    p = hears.sum(1)  # regular values heard, the own one included
+    ranked = np.where(np.isfinite(top), top, 0.0)
+    csum = np.concatenate([np.zeros_like(ranked[:, :1]), np.cumsum(ranked, axis=1)], axis=1)  # csum[:, k] = top k
+    rows = np.arange(len(p))
+    best = np.full(top[:, 0].shape, -np.inf)
+    for a in range(f + 1):
+        for c in range(f + 1):
+            kept = p - a - c
+            for beta in range(int(n_byz.max()) + 1):
+                ok = (kept >= 1) & (beta <= n_byz) & (n_byz - beta <= 2 * f - a - c)
+                if not ok.any():
+                    continue
+                regular_sum = csum[rows, np.clip(p - c, 0, None)] - csum[:, a]
+                cap = top[:, max(a, 1) - 1]
+                mean = (regular_sum + beta * cap) / np.maximum(kept + beta, 1)[:, None]
+                best = np.where(ok[:, None], np.maximum(best, mean), best)
+    return best

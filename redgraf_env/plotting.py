@@ -139,3 +139,39 @@ def network_figure(scenario, title: str = ""):
     ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def certificate_figure(scenario, certificates: dict, title: str = ""):
+    """One panel per filter: the box that holds each regular node's state (``redgraf_env.certify``; 1-D: an interval
+    per node, else the first two coordinates), the regular minimisers x_i* and x*, and the certified radius."""
+    reg = np.flatnonzero(scenario.regular)
+    fig, axes = plt.subplots(1, len(certificates), figsize=(4.2 * len(certificates), 3.8), squeeze=False)
+    x_star, xs = scenario.x_star, scenario.local_minimisers
+    for ax, (name, cert) in zip(axes[0], certificates.items(), strict=True):
+        lo, hi = cert.lo[reg], cert.hi[reg]
+        if not np.isfinite(cert.bound):  # a diverging iteration: nothing to draw but the minimisers
+            lo = hi = np.full_like(lo, np.nan)
+        if scenario.d == 1:
+            ax.hlines(np.arange(reg.size), lo[:, 0], hi[:, 0], color="tab:blue", lw=3, label="box of x_i")
+            ax.plot(xs[reg, 0], np.arange(reg.size), "k|", ms=10, label="x_i*")
+            ax.axvline(x_star[0], color="tab:red", lw=1, label="x*")
+            for side in (-1, 1):
+                ax.axvline(x_star[0] + side * cert.bound, color="tab:red", ls="--", lw=1)
+            ax.set_ylabel("regular node")
+            ax.set_xlabel("x")
+        else:
+            for a, b in zip(lo, hi, strict=True):
+                ax.add_patch(plt.Rectangle((a[0], a[1]), b[0] - a[0], b[1] - a[1], fill=False, ec="tab:blue", lw=0.8))
+            ax.plot(xs[reg, 0], xs[reg, 1], "k.", ms=4, label="x_i*")
+            ax.plot(*x_star[:2], "r*", ms=10, label="x*")
+            if np.isfinite(cert.bound):
+                ax.add_patch(plt.Circle(x_star[:2], cert.bound, fill=False, ec="tab:red", ls="--", label="certified"))
+            ax.set_aspect("equal")
+            ax.autoscale_view()
+        bound = "diverges" if not np.isfinite(cert.bound) else f"{cert.bound:.3g}"
+        ax.set_title(f"{name}: certified {bound} ({cert.kind})", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig

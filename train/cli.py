@@ -176,7 +176,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
     """Refuse output paths that cannot be written before any computation starts."""
     from redgraf_env.io import check_writable
 
-    for name in ("json_path", "write", "reference_out") + (("plot",) if args.command == "graph" else ()):
+    for name in ("json_path", "write", "reference_out") + (("plot",) if args.command in ("graph", "certify") else ()):
         check_writable(getattr(args, name, None), "--" + {"json_path": "json"}.get(name, name.replace("_", "-")))
     for name in ("out", "trace") + (("plot",) if args.command in ("attack", "compare") else ()):
         check_writable(getattr(args, name, None), f"--{name}", folder=True)
@@ -262,6 +262,20 @@ def build_parser() -> argparse.ArgumentParser:
     gra.add_argument("--json", type=Path, default=None, dest="json_path")
     gra.add_argument("--plot", type=Path, default=None, help="PNG file for a render of the network")
     _instance(gra)
+
+    cer = sub.add_parser("certify", help="a certified bound on what any Byzantine behaviour can do, per filter")
+    cer.add_argument(
+        "--algorithms", type=_names, default=None, help="filters, comma-separated (default cwtm,sdmmfd,sdfd,rvo)"
+    )
+    _scenario(cer)
+    cer.add_argument("--seed", type=_count(0), default=44, help="scenario seed")
+    cer.add_argument(
+        "--weights", choices=["random", "uniform"], default="random", help="averaging weights the bound holds for"
+    )
+    cer.add_argument("--json", type=Path, default=None, dest="json_path")
+    cer.add_argument("--plot", type=Path, default=None, help="PNG file for the boxes that hold every state")
+    _instance(cer)
+    _allow_weak_graph(cer)
 
     att = sub.add_parser("attack", help="evaluate attacks on one filter: steady-state table, curves, JSON")
     att.add_argument("--algorithm", default="cwtm", type=_algorithm, help=ALGORITHM_HELP)
@@ -507,6 +521,20 @@ def main(argv: list[str] | None = None) -> int:
                 json_path=args.json_path,
                 plot=args.plot,
                 instance=args.instance,
+                **dict(args.scenario_options),
+            )
+        elif args.command == "certify":
+            from redgraf_env.train.certify import certify_command
+
+            certify_command(
+                args.algorithms,
+                args.scenario,
+                args.seed,
+                args.weights,
+                json_path=args.json_path,
+                plot=args.plot,
+                instance=args.instance,
+                robustness_check=args.robustness_check,
                 **dict(args.scenario_options),
             )
         elif args.command == "attack":

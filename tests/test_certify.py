@@ -1,0 +1,123 @@
+"""The certified bound (``redgraf_env.certify``): by hand on a tiny instance, never exceeded by any attack of the
+library at any step, never below the exact worst case of small networks, and exact where the system is monotone."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
+from redgraf_env.certify import certify, guarantee
+from redgraf_env.errors import ConfigurationError
+from redgraf_env.evaluation import evaluate
+from redgraf_env.instance import from_arrays
+from redgraf_env.scenario import make_scenario
+from redgraf_env.train.cli import main
+from redgraf_env.worstcase import worst_case
+
+ROOT = Path(__file__).resolve().parents[1]
+PLAYED = [a for a in (*ATTACKS, *FOUND, *LESSONS) if a not in ("line_search", "cem")]
+"""Every attack of the library but the two searches (each a few seconds per instance: the stress test plays them)."""
+
+
+def tiny():
+    """K_4, node 3 Byzantine, F = 1, d = 1, f_i(x) = (x - x_i*)^2 / 2 with x* = (0, 1, 2), alpha = 1/2."""
+    xs = np.array([0.0, 1.0, 2.0, 0.0])
+    return from_arrays(
+        adjacency=1 - np.eye(4, dtype=int), byzantine=[3], Q=np.ones((4, 1, 1)), b=-xs[:, None], alpha=0.5, F=1
+    )
+
+
+def test_the_bound_by_hand_on_a_tiny_instance():
+    """Every node hears every regular one, so the range is [L, H] = [min lo, max hi] for all; the fixed point of
+    lo_i = L/2 + x_i*/2, hi_i = H/2 + x_i*/2 is L = 0, H = 2: boxes [0, 1], [0.5, 1.5], [1, 2] and, with x* = 1,
+    the bound max |x - 1| = 1 over them."""
+    cert = certify(tiny(), "cwtm")
+    np.testing.assert_allclose(cert.lo[:3, 0], [0.0, 0.5, 1.0], atol=1e-9)
+    np.testing.assert_allclose(cert.hi[:3, 0], [1.0, 1.5, 2.0], atol=1e-9)
+    assert cert.bound == pytest.approx(1.0, abs=1e-9) and cert.converged and cert.kind == "every weight draw"
+    assert np.isnan(cert.lo[3]).all()  # the Byzantine node has no box
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("scenario", "seed", "algorithm", "weights"),
+    [
+        ("small", 1, "cwtm", "uniform"),
+        ("small", 2, "cwtm", "random"),
+        ("small", 1, "rvo", "random"),
+        ("small", 1, "sdmmfd", "uniform"),
+        ("small", 1, "sdfd", "random"),
+        ("tight", 44, "cwtm", "uniform"),
+        ("tight", 44, "cwtm", "random"),
+        ("tight", 44, "rvo", "random"),
+        ("tight", 44, "sdmmfd", "uniform"),
+        ("paper", 44, "cwtm", "uniform"),
+    ],
+)
+def test_no_attack_of_the_library_ever_exceeds_the_bound(scenario, seed, algorithm, weights):
+    """At every step of every episode, from starts in the recipe's initial range (the certificate's start box)."""
+    sc = make_scenario(scenario, seed=seed)
+    steps = 80
+    cert = certify(sc, algorithm, steps=steps, weights=weights)
+    for name in PLAYED:
+        run = evaluate(sc, algorithm, make_attack(name), 3, steps, seed=1, weights=weights, record=True).run
+        worst = run.metrics["max_dist"].max(axis=1)  # per step, over the episodes
+        assert (worst <= cert.per_step[: worst.size]).all(), (name, float((worst - cert.per_step).max()))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_bound_is_never_below_the_exact_worst_case(seed):
+    """Against the exact optimum of ``redgraf worstcase`` (the committed CWTM figures of docs/worstcase.md, T = 4,
+    and a fresh RVO solve at T = 3), from the same x[0]: certified / optimum in [1, 1.05] for CWTM."""
+    sc = make_scenario("small", seed=seed)
+    found = json.loads((ROOT / "docs" / f"worstcase_cwtm_seed{seed}.json").read_text())
+    x0 = np.array(found["x0"]).reshape(sc.n, 1)
+    cert = certify(sc, "cwtm", x0=x0, steps=found["horizon"], weights="uniform")
+    assert found["optimum"] <= cert.per_step[-1] <= 1.05 * found["optimum"]
+    exact = worst_case(sc, "rvo", x0, horizon=3, time_limit=120)
+    assert "Optimal" in exact.status and exact.gap <= 1e-5
+    assert exact.optimum <= certify(sc, "rvo", x0=x0, steps=3).per_step[-1]
+
+
+def test_where_the_system_is_monotone_an_attack_reaches_the_bound():
+    """d = 1, uniform weights, K_n (the small scenario): ``mimic`` reaches CWTM's limit bound: the bracket is 1."""
+    sc = make_scenario("small", seed=1)
+    bound = certify(sc, "cwtm", weights="uniform").bound
+    reached = evaluate(sc, "cwtm", make_attack("mimic"), 2, 300, seed=0, weights="uniform").mean("max_dist")
+    assert bound >= reached >= 0.999 * bound
+
+
+def test_filters_without_a_guarantee_are_refused_and_the_command_writes_its_json(tmp_path):
+    assert guarantee("krum") is None and guarantee("dgd") is None and guarantee("cwtm") == "range"
+    with pytest.raises(ConfigurationError, match="no certified bound"):
+        certify(make_scenario("paper", seed=44), "krum")
+    out = tmp_path / "cert.json"
+    assert (
+        main(
+            [
+                "certify",
+                "--scenario",
+                "small",
+                "--seed",
+                "1",
+                "--algorithms",
+                "cwtm,krum",
+                "--weights",
+                "uniform",
+                "--json",
+                str(out),
+                "--plot",
+                str(tmp_path / "cert.png"),
+            ]
+        )
+        == 0
+    )
+    payload = json.loads(out.read_text())
+    assert payload["certificates"]["krum"]["certified"] is None
+    assert payload["certificates"]["cwtm"]["kind"] == "uniform weights"
+    assert payload["certificates"]["cwtm"]["certified"] > 0 and (tmp_path / "cert.png").stat().st_size > 0
