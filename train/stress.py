@@ -24,6 +24,7 @@ from rich.table import Table
 
 from redgraf_env.agents import ATTACKS, FOUND, PLUGGED, Attack, Directional, load, make_attack
 from redgraf_env.agents.registry import RESIDUAL_BASES
+from redgraf_env.certify import certify, guarantee
 from redgraf_env.checks import check_setup
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, verdict, violations
@@ -219,9 +220,11 @@ def stress_one(
     assumptions = theory["R_star"] is not None and robust is True
     contraction = robust is True  # the any-time bounds need the contraction (robustness) and alpha <= 1/L~ only
     found = verdict(results, theory["R_star_bound"], theory["cap_bound"])
+    certified = _certified(sc, algorithm, results, budget.steps)
     violation = False
     for name, ev in results.items():
         checks = (
+            (_above_certificate(ev, certified), "the certified bound"),
             (violations(ev) if assumptions else np.zeros(len(ev.R_star), bool), "the R* bound (steady state)"),
             (anytime_violations(ev) if contraction else np.zeros(len(ev.R_star), bool), "the any-time bound"),
             (anytime_violations(ev, "cap") if contraction else np.zeros(len(ev.R_star), bool), "the cap C"),
@@ -249,9 +252,36 @@ def stress_one(
         **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned, kept)} if learned else {}),
         "best_hand_made": {"name": best_hand, "max_dist": hand[best_hand]["max_dist"]},
         **found,
+        **{k: v for k, v in certified.items() if k != "_per_step"},
         "violation": violation,
         "_results": results,
     }
+
+
+def _certified(sc, algorithm: str, results: dict[str, Evaluation], steps: int) -> dict:
+    """The certified bound (``redgraf_env.certify``, every weight draw: the stress test's weights are random) and
+    the bracket it makes with the strongest attack: certified / the largest mean steady max_i ||x_i - x*||."""
+    if guarantee(algorithm) is None:
+        return {"certified": None, "certified_kind": None, "certified_xc": None, "bracket": None, "_per_step": None}
+    limit, per_step = certify(sc, algorithm), certify(sc, algorithm, steps=steps).per_step
+    strongest = max(ev.mean("max_dist") for ev in results.values())
+    finite = np.isfinite(limit.bound)
+    return {
+        "certified": limit.bound if finite else None,
+        "certified_kind": limit.kind,
+        "certified_xc": limit.bound_xc,
+        "bracket": limit.bound / strongest if finite and strongest > 0 else None,
+        "_per_step": per_step,
+    }
+
+
+def _above_certificate(ev: Evaluation, certified: dict) -> np.ndarray:
+    """Per episode, whether max_i ||x_i[k] - x*|| ever exceeded the certified bound at step k (a bug, never noise)."""
+    bound = certified["_per_step"]
+    if bound is None or ev.run is None:
+        return np.zeros(len(ev.R_star), bool)
+    dist = ev.run.metrics["max_dist"]
+    return (dist > bound[: dist.shape[0], None]).any(axis=0)
 
 
 def _iqms(learned: dict) -> dict:
@@ -380,6 +410,8 @@ def _table(name: str, budget: str, report: dict) -> Table:
         "/C",
         "floor",
         "effect",
+        "certified",
+        "bracket",
         "learned/random",
         "learned/best hand",
         "any-time",
@@ -404,6 +436,8 @@ def _table(name: str, budget: str, report: dict) -> Table:
             _fmt(r["cap_tightness"]),
             _fmt(r["floor"], 4),
             _fmt(r["attack_effect"]),
+            _fmt(r.get("certified"), 4),
+            _fmt(r.get("bracket")),
             *ratios,
             anytime,
             "[bold red]YES[/]" if r["violation"] else "no",
