@@ -47,6 +47,7 @@ def run_attacks(
     seed: int = 44,
     console: Console | None = None,
     played: dict[str, Attack] | None = None,
+    weights: str = "random",
 ) -> dict[str, Evaluation]:
     """Evaluate the named attacks on one instance with a progress bar; ``played``, if given, keeps each attack as it
     played (a search with the parameters it fitted)."""
@@ -58,7 +59,7 @@ def run_attacks(
             bar.update(task, description=f"{algorithm}: {name}")
             played[name] = make_attack(name)
             results[name] = evaluate(
-                sc, algorithm, played[name], episodes, steps, seed, progress=lambda n: bar.advance(task, n)
+                sc, algorithm, played[name], episodes, steps, seed, weights, progress=lambda n: bar.advance(task, n)
             )
     return results
 

@@ -393,6 +393,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _scenario_options(st)
     st.add_argument("--budget", choices=["quick", "standard", "full"], default="quick")
+    st.add_argument(
+        "--weights",
+        choices=["random", "uniform"],
+        default="random",
+        help="averaging weights of every run (the certified bound is the one for these weights)",
+    )
     st.add_argument("--seed", type=_count(0), default=44, help="instance seed, also of the evaluation")
     st.add_argument("--seeds", type=_seeds, default=[0], help="training seeds of the learned attacker, e.g. 0,1,2,3,4")
     st.add_argument("--out", type=Path, default=Path("runs/stress"))
@@ -648,6 +654,7 @@ def main(argv: list[str] | None = None) -> int:
                 scenario_options=dict(args.scenario_options),
                 warm_start=args.warm_start,
                 training=args.set,
+                weights=args.weights,
             )
         elif args.command == "worstcase":
             from redgraf_env.agents import FOUND, LESSONS

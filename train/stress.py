@@ -87,10 +87,10 @@ def learned_statistics(
     return {**stats, "seeds": list(evaluations), "models": str(models)}
 
 
-def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad: np.ndarray, why: str, budget, seed, out, console):
+def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad, why: str, budget, seed, out, console, weights):
     """Re-run ``attack`` recording its trajectory and save the first bad episode with its bounds."""
     b = int(np.flatnonzero(bad)[0])
-    rerun = evaluate(sc, algorithm, attack, budget.episodes, budget.steps, seed, record=True)
+    rerun = evaluate(sc, algorithm, attack, budget.episodes, budget.steps, seed, weights=weights, record=True)
     path = out / f"counterexample_{algorithm}_{ev.name}.npz"
     cap = np.nan if ev.cap is None else ev.cap[b]
     np.savez_compressed(
@@ -133,6 +133,7 @@ def stress_one(
     scenario_options: dict | None = None,
     warm_start: bool = False,
     training: tuple[str, ...] = (),
+    weights: str = "random",
 ) -> dict:
     """Every attack (and a PPO attacker trained within the budget per training seed in ``seeds``, the instance
     unchanged; with ``warm_start``, cloned from the white-box attack first, which ``whitebox`` alone only scores;
@@ -140,17 +141,20 @@ def stress_one(
     the verdict (``evaluation.verdict``, every seed's attacker a candidate) and the figures; counterexamples are saved
     where a bound whose assumptions hold is broken."""
     rob = check_setup(sc, algorithm, robustness_check)  # the one check of this (instance, filter)
+
+    def play(attack: Attack, s: int = seed) -> Evaluation:
+        return evaluate(sc, algorithm, attack, budget.episodes, budget.steps, s, weights=weights)
+
     attacks: dict[str, Attack] = {}
-    results = run_attacks(
-        sc, algorithm, [*ATTACKS, *FOUND, *PLUGGED], budget.episodes, budget.steps, seed, console, attacks
-    )
+    names = [*ATTACKS, *FOUND, *PLUGGED]
+    results = run_attacks(sc, algorithm, names, budget.episodes, budget.steps, seed, console, attacks, weights)
     learned, cloned = {}, {}
     base, base_attack, base_sets = residual_base(results, attacks)
     warm = None
     if whitebox or warm_start:
         with console.status(f"{algorithm}: white-box search"):
             attacks["whitebox"] = wb = make_attack("whitebox", horizon=budget.steps)
-            results["whitebox"] = evaluate(sc, algorithm, wb, budget.episodes, budget.steps, seed)
+            results["whitebox"] = play(wb)
         console.print(
             f"{algorithm}: white-box search {wb.seconds:.0f} s, exact scores of its candidates {wb.exact_scores}"
         )
@@ -184,6 +188,7 @@ def stress_one(
                 *start,
                 f"eval.episodes={budget.episodes}",
                 f"eval.steps={budget.steps}",
+                *([f"env.weights={weights}"] if weights != "random" else []),
                 *scenario_overrides(scenario_options or {}),
                 *training,
             ],
@@ -193,11 +198,11 @@ def stress_one(
         model_dir = out / "models" / algorithm / f"seed-{s}"
         best = train_seed(s, model_dir, warm or ())["best_max_dist"]
         if warm:
-            cloned[s] = evaluate(sc, algorithm, load(model_dir, which="cloned"), budget.episodes, budget.steps, seed)
+            cloned[s] = play(load(model_dir, which="cloned"))
             # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start whose best, on the
             # training seed's episodes, is below ``base`` there may be worse than none: that seed is trained again
             # without it, and the run whose best (same episodes) is higher is the learned attacker
-            floor = evaluate(sc, algorithm, base_attack, budget.episodes, budget.steps, s).mean("max_dist")
+            floor = play(base_attack, s).mean("max_dist")
             kept[s] = bool(best >= floor)
             if not kept[s]:
                 warm_dir, scratch_dir = (model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch"))
@@ -213,14 +218,14 @@ def stress_one(
                 )
         name = learned_name(s)
         attacks[name] = load(model_dir)
-        learned[s] = results[name] = evaluate(sc, algorithm, attacks[name], budget.episodes, budget.steps, seed)
+        learned[s] = results[name] = play(attacks[name])
         learned[s].name = name
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
     contraction = robust is True  # the any-time bounds need the contraction (robustness) and alpha <= 1/L~ only
     found = verdict(results, theory["R_star_bound"], theory["cap_bound"])
-    certified = _certified(sc, algorithm, results, budget.steps)
+    certified = _certified(sc, algorithm, results, budget.steps, weights)
     violation = False
     for name, ev in results.items():
         checks = (
@@ -232,7 +237,7 @@ def stress_one(
         for bad, why in checks:
             if bad.any():
                 violation = True
-                _save_counterexample(sc, algorithm, attacks[name], ev, bad, why, budget, seed, out, console)
+                _save_counterexample(sc, algorithm, attacks[name], ev, bad, why, budget, seed, out, console, weights)
                 break
     console.print(ranked_table(algorithm, results))
     attack_figure(algorithm, results, out / f"curves_{algorithm}.png", top=6)
@@ -258,12 +263,14 @@ def stress_one(
     }
 
 
-def _certified(sc, algorithm: str, results: dict[str, Evaluation], steps: int) -> dict:
-    """The certified bound (``redgraf_env.certify``, every weight draw: the stress test's weights are random) and
-    the bracket it makes with the strongest attack: certified / the largest mean steady max_i ||x_i - x*||."""
+def _certified(sc, algorithm: str, results: dict[str, Evaluation], steps: int, weights: str) -> dict:
+    """The certified bound (``redgraf_env.certify`` for the run's weights: every draw for random ones, CWTM's count
+    for uniform ones) and the bracket it makes with the strongest attack: certified / the largest mean steady
+    max_i ||x_i - x*||."""
     if guarantee(algorithm) is None:
         return {"certified": None, "certified_kind": None, "certified_xc": None, "bracket": None, "_per_step": None}
-    limit, per_step = certify(sc, algorithm), certify(sc, algorithm, steps=steps).per_step
+    limit = certify(sc, algorithm, weights=weights)
+    per_step = certify(sc, algorithm, steps=steps, weights=weights).per_step
     strongest = max(ev.mean("max_dist") for ev in results.values())
     finite = np.isfinite(limit.bound)
     return {
@@ -474,6 +481,7 @@ def stress(
     scenario_options: dict | None = None,
     warm_start: bool = False,
     training: tuple[str, ...] = (),
+    weights: str = "random",
 ) -> dict:
     """Stress-test every algorithm on every scenario (or on ``instance``) into ``out``, a fresh folder
     (``fresh_folder``): OUT/<scenario>/ holds the figures, OUT/report.md and OUT/results.json everything.
@@ -511,6 +519,7 @@ def stress(
                 scenario_options,
                 warm_start,
                 tuple(training),
+                weights,
             )
         for r in report.values():
             r.pop("_results")
@@ -518,7 +527,7 @@ def stress(
         tightness_figure(report, folder / "tightness.png")
         results[name] = {"instance": None if instance is None else str(instance), "algorithms": report}
     atomic_write(out / "report.md", _markdown({n: r["algorithms"] for n, r in results.items()}, budget, seed))
-    payload = {"budget": budget, "seed": seed, "training_seeds": list(seeds), "scenarios": results}
+    payload = {"budget": budget, "seed": seed, "weights": weights, "training_seeds": list(seeds), "scenarios": results}
     payload["scenario_options"] = scenario_options or {}
     payload["training_overrides"] = list(training)
     atomic_write(out / "results.json", to_json(payload))
