@@ -193,6 +193,9 @@ def test_stress_smoke(tmp_path, monkeypatch):
         (entry["achieved"] - entry["floor"]) / (entry["cap"] - entry["floor"])
     )
     assert "max_dist_xc" in entry["attacks"]["stealth"]
+    assert payload["weights"] == "random" and entry["certified_kind"] == "every weight draw"
+    if entry["certified"] is not None:  # the bracket is certified / the strongest attack's max_i ||x_i - x*||
+        assert entry["bracket"] >= 1.0 and entry["certified"] >= max(e["max_dist"] for e in scored.values())
     for name in ("report.md", "results.json", "isotropic/tightness.png", "isotropic/curves_cwtm.png"):
         assert (out / name).stat().st_size > 100
     assert make_scenario("isotropic", seed=44).r_star > 0

@@ -449,6 +449,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--budget", choices=["quick", "standard", "full"], default="quick", help="episodes x steps per attack"
     )
     fr.add_argument("--learned", action="store_true", help="also train a PPO attacker at every point (slow)")
+    fr.add_argument("--weights", choices=["random", "uniform"], default="random", help="averaging weights of every run")
     fr.add_argument("--seed", type=_count(0), default=44, help="instance seed")
     fr.add_argument("--out", type=Path, default=Path("runs/frontier"), help="a fresh folder for the run")
     fr.add_argument("--json", type=Path, default=None, dest="json_path", help="also write the JSON payload here")
@@ -691,6 +692,7 @@ def main(argv: list[str] | None = None) -> int:
                 learned=args.learned,
                 robustness_check=args.robustness_check,
                 overwrite=args.overwrite,
+                weights=args.weights,
             )
     except ConfigurationError as err:
         if args.debug:

@@ -31,6 +31,9 @@ FIELDS = (
     "cap_tightness",
     "attack_effect",
     "over_floor",
+    "certified",
+    "certified_kind",
+    "bracket",
 )
 
 
@@ -76,10 +79,13 @@ def _markdown(points: list[dict], algorithms: list[str], budget: str, seed: int)
         f"# Tightness frontier: budget {budget}, instance seed {seed}",
         "",
         "Per (kappa, alpha / (1/L~)) and filter: the strongest attack, its mean steady max_i ‖x_i − x_c‖ over R* and "
-        "over C, the attack-free floor (`none`), best / floor and the attack effect (best − floor) / (C − floor).",
+        "over C, the attack-free floor (`none`), best / floor, the attack effect (best − floor) / (C − floor), the "
+        "certified bound on max_i ‖x_i − x*‖ (`redgraf_env.certify`) and the bracket certified / the strongest "
+        "attack's max_i ‖x_i − x*‖.",
         "",
-        "| kappa | alpha L~ | filter | strongest | best | R* | best / R* | C | best / C | floor | best / floor | effect |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| kappa | alpha L~ | filter | strongest | best | R* | best / R* | C | best / C | floor | best / floor | effect "
+        "| certified | bracket |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in points:
         for alg in algorithms:
@@ -87,7 +93,8 @@ def _markdown(points: list[dict], algorithms: list[str], budget: str, seed: int)
             lines.append(
                 f"| {p['kappa']:g} | {p['alpha_fraction']:g} | {alg} | {f['strongest']} | {_fmt(f['achieved'], 4)} | "
                 f"{_fmt(f['R_star'], 4)} | {_fmt(f['tightness'])} | {_fmt(f['cap'], 4)} | {_fmt(f['cap_tightness'])} | "
-                f"{_fmt(f['floor'], 4)} | {_fmt(f['over_floor'])} | {_fmt(f['attack_effect'])} |"
+                f"{_fmt(f['floor'], 4)} | {_fmt(f['over_floor'])} | {_fmt(f['attack_effect'])} | "
+                f"{_fmt(f['certified'], 4)} | {_fmt(f['bracket'])} |"
             )
     return "\n".join([*lines, "", "![frontier](frontier.png)", ""])
 
@@ -105,8 +112,10 @@ def frontier(
     robustness_check: str = "strict",
     overwrite: bool = False,
     console: Console | None = None,
+    weights: str = "random",
 ) -> dict:
-    """Run the sweep into ``out`` (a fresh folder, as ``redgraf stress``); returns the JSON payload."""
+    """Run the sweep into ``out`` (a fresh folder, as ``redgraf stress``) with ``weights`` averaging weights;
+    returns the JSON payload."""
     import torch
 
     torch.set_num_threads(1)
@@ -122,7 +131,17 @@ def frontier(
             point = {"kappa": kappa, "alpha_fraction": frac, "alpha": sc.alpha, "filters": {}}
             for alg in algorithms:
                 console.rule(f"kappa = {kappa:g}, alpha = {frac:g} / L~ = {sc.alpha:.4g}: {alg}")
-                r = stress_one(sc, alg, plan, seed, folder, console, robustness_check, seeds=(0,) if learned else ())
+                r = stress_one(
+                    sc,
+                    alg,
+                    plan,
+                    seed,
+                    folder,
+                    console,
+                    robustness_check,
+                    seeds=(0,) if learned else (),
+                    weights=weights,
+                )
                 point["filters"][alg] = {
                     **{k: r[k] for k in FIELDS},
                     "R_star_bound": r["R_star_bound"],
@@ -134,7 +153,18 @@ def frontier(
                 }
             points.append(point)
     table = Table(title=f"tightness frontier ({budget}): best attack's mean steady max‖x_i−x_c‖")
-    for col in ("kappa", "alpha L~", "filter", "strongest", "best/R*", "best/C", "best/floor", "effect"):
+    for col in (
+        "kappa",
+        "alpha L~",
+        "filter",
+        "strongest",
+        "best/R*",
+        "best/C",
+        "best/floor",
+        "effect",
+        "certified",
+        "bracket",
+    ):
         table.add_column(col, justify="right")
     for p in points:
         for alg in algorithms:
@@ -148,9 +178,11 @@ def frontier(
                 _fmt(f["cap_tightness"]),
                 _fmt(f["over_floor"]),
                 _fmt(f["attack_effect"]),
+                _fmt(f["certified"], 4),
+                _fmt(f["bracket"]),
             )
     console.print(table)
-    payload = {"budget": budget, "seed": seed, "learned": learned, "points": points}
+    payload = {"budget": budget, "seed": seed, "weights": weights, "learned": learned, "points": points}
     atomic_write(out / "frontier.json", to_json(payload))  # the results first: a figure cannot lose them
     atomic_write(out / "frontier.md", _markdown(points, algorithms, budget, seed))
     frontier_figure(points, algorithms, out / "frontier.png")
