@@ -25,7 +25,7 @@ from redgraf_env.evaluation import evaluate
 from redgraf_env.scenario import make_scenario
 from redgraf_env.statistics import seed_statistics
 from redgraf_env.train.output import make_console, write_json
-from redgraf_env.train.train import train
+from redgraf_env.train.train import parse_overrides, train
 
 
 def main() -> None:
@@ -72,13 +72,13 @@ def main() -> None:
         out=args.out,
         overwrite=True,
         console=console,
-        overrides=[
-            "env.fresh_instances=true",
-            f"env.instance_seeds=[{lo}, {hi}]",
-            f"env.base_attack={args.base}",
-            *([f"eval.instances={args.validation}"] if args.validation else []),
-            *args.set,
-        ],
+        overrides={
+            "env.fresh_instances": True,
+            "env.instance_seeds": [lo, hi],
+            "env.base_attack": args.base,
+            **({"eval.instances": args.validation} if args.validation else {}),
+            **parse_overrides(args.set),
+        },
     )
     learned = load(args.out)
     n_agents = make_scenario("paper", seed=lo).byzantine.sum()

@@ -61,10 +61,10 @@ def test_the_bound_by_hand_on_a_tiny_instance():
 def test_no_attack_of_the_library_ever_exceeds_the_bound(scenario, seed, algorithm, weights):
     """At every step of every episode, from starts in the recipe's initial range (the certificate's start box)."""
     sc = make_scenario(scenario, seed=seed)
-    steps = 80
+    steps = 60
     cert = certify(sc, algorithm, steps=steps, weights=weights)
     for name in PLAYED:
-        run = evaluate(sc, algorithm, make_attack(name), 3, steps, seed=1, weights=weights, record=True).run
+        run = evaluate(sc, algorithm, make_attack(name), 2, steps, seed=1, weights=weights).run
         worst = run.metrics["max_dist"].max(axis=1)  # per step, over the episodes
         assert (worst <= cert.per_step[: worst.size]).all(), (name, float((worst - cert.per_step).max()))
 

@@ -206,26 +206,27 @@ def test_whitebox_overrides_contain_the_plans_pushes():
     """A residual plan keeps its base and a scale whose largest push is 0.8 of the action's; a codec schedule or the
     closed-loop policy is cloned into its codec, when that codec has an inverse."""
     rows = np.array([[[0.5, -1.6, 0.0, 0.0]]])
-    assert whitebox_overrides(("mimic", rows), 300) == [
-        "clone.attack=whitebox",
-        "clone.params={horizon: 300}",
-        "clone.episodes=evaluation",
-        "env.base_attack=mimic",
-        "env.base_params={}",
-        "env.scale=4",
-    ]
-    assert whitebox_overrides(("stealth", 0 * rows), 150)[3:] == [
-        "env.base_attack=stealth",
-        "env.base_params={}",
-        "env.scale=2.5",
-    ]
-    codec = [
-        "clone.attack=whitebox",
-        "clone.params={horizon: 150}",
-        "clone.episodes=evaluation",
-        "env.action_mode=quantile",
-        "env.per_receiver=false",
-    ]
+    assert whitebox_overrides(("mimic", rows), 300) == {
+        "clone.attack": "whitebox",
+        "clone.params": {"horizon": 300},
+        "clone.episodes": "evaluation",
+        "env.base_attack": "mimic",
+        "env.base_params": {},
+        "env.scale": 4,
+    }
+    stealth = whitebox_overrides(("stealth", 0 * rows), 150)
+    assert {k: stealth[k] for k in ("env.base_attack", "env.base_params", "env.scale")} == {
+        "env.base_attack": "stealth",
+        "env.base_params": {},
+        "env.scale": 2.5,
+    }
+    codec = {
+        "clone.attack": "whitebox",
+        "clone.params": {"horizon": 150},
+        "clone.episodes": "evaluation",
+        "env.action_mode": "quantile",
+        "env.per_receiver": False,
+    }
     assert whitebox_overrides((None, rows), 150) == codec
     assert whitebox_overrides(("policy", object()), 150) == codec
     assert whitebox_overrides((None, rows), 150, codec="oriented") is None

@@ -221,12 +221,12 @@ def test_the_residual_base_is_the_strongest_attack_a_residual_can_start_from():
     attacks = {"stealth": make_attack("stealth"), "box_corner": make_attack("box_corner"), "cem": cem}
     scores = {"stealth": 0.3, "box_corner": 0.2, "cem": 0.31, "line_search": 0.5}
     name, attack, sets = stress_module.residual_base({k: Scored(v) for k, v in scores.items()}, attacks)
-    assert name == "cem" and sets[0] == "env.base_attack=directional"
+    assert name == "cem" and sets["env.base_attack"] == "directional"
     options = EnvOptions.from_config(load_config("ppo", overrides=sets))
     assert np.array_equal(make_base(options).theta, cem.theta) and np.array_equal(attack.theta, cem.theta)
     scores["box_corner"] = 0.4
     name, attack, sets = stress_module.residual_base({k: Scored(v) for k, v in scores.items()}, attacks)
-    assert (name, sets) == ("box_corner", ["env.base_attack=box_corner"]) and attack is attacks["box_corner"]
+    assert (name, sets) == ("box_corner", {"env.base_attack": "box_corner"}) and attack is attacks["box_corner"]
 
 
 def test_a_fresh_instance_run_is_scored_on_its_validation_instances(tmp_path, monkeypatch):

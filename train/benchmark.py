@@ -192,7 +192,7 @@ def run_job(job: dict) -> dict:
         overwrite=not resume,
         progress_bar=False,
         console=make_console(),
-        overrides=[] if resume else [eval_every(job["timesteps"])],
+        overrides={} if resume else eval_every(job["timesteps"]),
     )
     runs = bm.evaluate_runs(folder, task)
     raw = float(np.mean(runs))

@@ -58,7 +58,7 @@ DEFAULTS = {
 }
 
 
-def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str = "quantile") -> list[str] | None:
+def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str = "quantile") -> dict | None:
     """``redgraf train`` overrides that warm-start a policy from a fitted white-box attack whose played plan is
     ``plan`` (``WhiteBox.theta``: (base, schedule)) through the search's ``codec``: clone it (the same search,
     ``horizon`` steps, found again in the process's cache). A residual over a ``RESIDUAL_BASES`` attack keeps that
@@ -70,16 +70,13 @@ def whitebox_overrides(plan: tuple[str | None, object], horizon: int, codec: str
     holds (the ``oriented`` codec, which has no inverse)."""
     base, schedule = plan
     # the plan is a schedule from x[0]: its data is recorded on episodes as the evaluation plays them
-    clone = ["clone.attack=whitebox", f"clone.params={{horizon: {horizon}}}", "clone.episodes=evaluation"]
+    clone = {"clone.attack": "whitebox", "clone.params": {"horizon": horizon}, "clone.episodes": "evaluation"}
     if base in RESIDUAL_BASES:
-        return [
-            *clone,
-            f"env.base_attack={base}",
-            "env.base_params={}",
-            f"env.scale={2.5 * max(1.0, float(np.abs(schedule).max())):.6g}",
-        ]
+        scale = float(f"{2.5 * max(1.0, float(np.abs(schedule).max())):.6g}")  # 6 significant digits
+        scale = int(scale) if scale.is_integer() else scale
+        return {**clone, "env.base_attack": base, "env.base_params": {}, "env.scale": scale}
     if base in (None, "policy") and codec in INVERTIBLE_CODECS:
-        return [*clone, f"env.action_mode={codec}", "env.per_receiver=false"]
+        return {**clone, "env.action_mode": codec, "env.per_receiver": False}
     return None
 
 

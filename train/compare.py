@@ -124,7 +124,7 @@ def _learned(sc, alg, figures, timesteps, episodes, steps, seed, out, console, i
         instance=instance,
         progress_bar=False,
         console=console,
-        overrides=[f"env.base_attack={base}", eval_every(timesteps), *scenario_overrides(options)],
+        overrides={"env.base_attack": base, **eval_every(timesteps), **scenario_overrides(options)},
         overwrite=True,
     )
     return evaluate(sc, alg, load(folder), episodes, steps, seed).mean("max_dist")

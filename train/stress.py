@@ -37,7 +37,7 @@ from redgraf_env.theory import analyse
 from redgraf_env.train.attack import attack_figure, ranked_table, run_attacks
 from redgraf_env.train.clone import whitebox_overrides
 from redgraf_env.train.output import make_console, one_writer, write_json
-from redgraf_env.train.train import scenario_overrides, train
+from redgraf_env.train.train import parse_overrides, scenario_overrides, train
 
 
 @dataclass(frozen=True)
@@ -106,17 +106,20 @@ def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad, why: str, b
     )
 
 
-def residual_base(results: dict[str, Evaluation], attacks: dict[str, Attack]) -> tuple[str, Attack, list[str]]:
+def residual_base(results: dict[str, Evaluation], attacks: dict[str, Attack]) -> tuple[str, Attack, dict]:
     """The learned attackers' ``residual`` base: the strongest attack of the run (steady max_i ||x_i - x*||) that a
     residual can start from, a formula attack (``RESIDUAL_BASES``), one a search found (``FOUND``) or the
     ``directional`` theta that ``cem`` fitted; its name, the attack it plays and the ``redgraf train`` overrides."""
     startable = [name for name in (*RESIDUAL_BASES, *FOUND, "cem") if name in results]
     name = max(startable, key=lambda n: results[n].mean("max_dist"))
     if name != "cem":
-        return name, attacks[name], [f"env.base_attack={name}"]
+        return name, attacks[name], {"env.base_attack": name}
     theta = attacks[name].theta
-    exact = ", ".join(f"{float(t):.17e}" for t in theta)  # a YAML float that reads back as the same double
-    return name, Directional(theta), ["env.base_attack=directional", f"env.base_params.theta=[{exact}]"]
+    return (
+        name,
+        Directional(theta),
+        {"env.base_attack": "directional", "env.base_params.theta": [float(t) for t in theta]},
+    )
 
 
 def stress_one(
@@ -168,7 +171,7 @@ def stress_one(
             )
     kept = {}
 
-    def train_seed(s: int, folder: Path, start: list[str] | tuple[str, ...]) -> dict:
+    def train_seed(s: int, folder: Path, start: dict) -> dict:
         return train(
             algorithm,
             "ppo",
@@ -183,20 +186,20 @@ def stress_one(
             robustness_check=robustness_check,
             # the callback keeps the policy that scores best under the stress test's own protocol (its episodes
             # and steps; the training seed's episodes, so the stress test's stay unseen)
-            overrides=[
-                *base_sets,
-                *start,
-                f"eval.episodes={budget.episodes}",
-                f"eval.steps={budget.steps}",
-                *([f"env.weights={weights}"] if weights != "random" else []),
-                *scenario_overrides(scenario_options or {}),
-                *training,
-            ],
+            overrides={
+                **base_sets,
+                **start,
+                "eval.episodes": budget.episodes,
+                "eval.steps": budget.steps,
+                **({"env.weights": weights} if weights != "random" else {}),
+                **scenario_overrides(scenario_options or {}),
+                **parse_overrides(training),
+            },
         )
 
     for s in seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
-        best = train_seed(s, model_dir, warm or ())["best_max_dist"]
+        best = train_seed(s, model_dir, warm or {})["best_max_dist"]
         if warm:
             cloned[s] = play(load(model_dir, which="cloned"))
             # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start whose best, on the
@@ -207,7 +210,7 @@ def stress_one(
             if not kept[s]:
                 warm_dir, scratch_dir = (model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch"))
                 model_dir.rename(warm_dir)
-                scratch = train_seed(s, scratch_dir, ())["best_max_dist"]
+                scratch = train_seed(s, scratch_dir, {})["best_max_dist"]
                 kept[s] = bool(scratch < best)
                 (warm_dir if kept[s] else scratch_dir).rename(model_dir)
                 console.print(

@@ -22,7 +22,7 @@ import json
 import random
 import re
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -186,14 +186,30 @@ def _check_values(config: dict) -> None:
         )
 
 
-def eval_every(timesteps: int) -> str:
+Overrides = Mapping[str, Any] | Sequence[str]
+"""Changes to a run's configuration: {"section.key": value} (typed values; the library's callers), or the command
+line's ``key.sub=value`` strings (``--set``, read as YAML values by ``parse_overrides``)."""
+
+
+def eval_every(timesteps: int) -> dict[str, int]:
     """The override that evaluates a run of ``timesteps`` steps at least four times (at most every 10,000 steps)."""
-    return f"eval.freq={min(10_000, max(timesteps // 4, 1))}"
+    return {"eval.freq": min(10_000, max(timesteps // 4, 1))}
 
 
-def load_config(algo: str, config_file: Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> dict:
-    """The algorithm's YAML defaults, merged with ``config_file`` and ``key.sub=value`` overrides (YAML values);
-    unknown keys are refused (``_check_keys``)."""
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``key.sub=value`` strings (``--set``) as {"key.sub": value}, each value read as YAML (a later key wins)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if not isinstance(item, str) or "=" not in item:
+            raise ConfigurationError(f"overrides look like key.sub=value, got {item!r}")
+        key, value = item.split("=", 1)
+        out[key] = _scalar(value)
+    return out
+
+
+def load_config(algo: str, config_file: Path | None = None, overrides: Overrides = ()) -> dict:
+    """The algorithm's YAML defaults, merged with ``config_file`` and the ``overrides`` (``Overrides``, applied in
+    order); unknown keys are refused (``_check_keys``)."""
     path = CONFIG_DIR / f"{algo}.yaml"
     if not path.exists():
         raise ConfigurationError(
@@ -201,24 +217,22 @@ def load_config(algo: str, config_file: Path | None = None, overrides: list[str]
         )
     defaults = _read_yaml(path, "configuration")
     config = _merge(defaults, _read_yaml(config_file, "--config")) if config_file is not None else dict(defaults)
-    for item in overrides:
-        if "=" not in item:
-            raise ConfigurationError(f"overrides look like key.sub=value, got {item!r}")
-        key, value = item.split("=", 1)
+    changes = overrides if isinstance(overrides, Mapping) else parse_overrides(overrides)
+    for key, value in changes.items():
         node: dict = config
         *parents, leaf = key.split(".")
         for p in parents:
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
-                raise ConfigurationError(f"override {item!r}: {p!r} is not a section")
-        node[leaf] = _scalar(value)
+                raise ConfigurationError(f"override {key}={value!r}: {p!r} is not a section")
+        node[leaf] = value
     _check_keys(config, defaults)
     return config
 
 
-def scenario_overrides(options: dict) -> list[str]:
-    """The ``--set`` items that give a run's environment these scenario options (``EnvOptions.scenario_options``)."""
-    return [f"env.scenario_options.{key}={value}" for key, value in options.items()]
+def scenario_overrides(options: dict) -> dict[str, Any]:
+    """The overrides that give a run's environment these scenario options (``EnvOptions.scenario_options``)."""
+    return {f"env.scenario_options.{key}": value for key, value in options.items()}
 
 
 def _scalar(text: str) -> Any:
@@ -678,7 +692,7 @@ def _resumed_config(out: Path, timesteps: int | None, given: dict[str, Any], ins
 def _new_config(
     algo: str,
     config_file: Path | None,
-    overrides: list[str] | tuple[str, ...],
+    overrides: Overrides,
     run: dict[str, Any],
     instance: Path | None,
     robustness_check: str,
@@ -718,7 +732,7 @@ def train(
     seed: int | None = None,
     out: Path = Path("runs/train"),
     config_file: Path | None = None,
-    overrides: list[str] | tuple[str, ...] = (),
+    overrides: Overrides = (),
     resume: bool = False,
     instance_seed: int | None = None,
     progress_bar: bool = True,

@@ -15,7 +15,6 @@ the tuned one is never worse than it on the study's objective.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -105,9 +104,9 @@ def default_params(algo: str) -> dict[str, Any]:
     return defaults.params
 
 
-def _overrides(params: dict[str, Any]) -> list[str]:
-    """``key=value`` overrides of the hyperparameters (JSON values, which the YAML reader parses)."""
-    return [f"hyperparams.{k}={json.dumps(v)}" for k, v in params.items()]
+def _overrides(params: dict[str, Any]) -> dict[str, Any]:
+    """The overrides of the hyperparameters."""
+    return {f"hyperparams.{k}": v for k, v in params.items()}
 
 
 def _pruner(name: str):
@@ -239,7 +238,7 @@ def _optimize(study, task_id: str, algo: str, trials: int, timesteps: int, out: 
             seed=seed,
             out=folder,
             task=task_id,
-            overrides=[eval_every(timesteps), *_overrides(params)],
+            overrides={**eval_every(timesteps), **_overrides(params)},
             progress_bar=False,
             console=console,
             on_evaluation=report,
