@@ -9,8 +9,12 @@ Which point of Safe we return matters: projecting the own state onto Safe, or ta
 direction, stalls consensus (REFERENCE 3). We return the mean of its 2d coordinate-extreme points (the points of
 Safe with the largest and smallest value of each coordinate; on a face, its midpoint in the 2-D path), which converges.
 
-Two exact methods:
+Three exact methods:
 
+- ``"1d"`` (d = 1, the default there): Safe_F is the interval between the (F+1)-th smallest and the (F+1)-th largest
+  value (every (|X| - F)-subset's hull contains it, and dropping the F smallest or the F largest reaches its ends), so
+  the point is their midpoint, read off a sort; a NaN, or an infinite order statistic, makes the node keep its own
+  value, as the LP path does.
 - ``"lp"`` (any d): each extreme is a linear programme over z and, for every S, convex weights lambda_S with
   sum_j lambda_S,j x_j = z (HiGHS through ``scipy.optimize.linprog``). C(|X|, F) subsets: exact, but slow.
 - ``"2d"`` (d = 2, the default there): Safe is the intersection of the closed half-planes bounded by a line through
@@ -48,7 +52,7 @@ from numba import njit
 from scipy import sparse
 from scipy.optimize import linprog
 
-METHODS = ("auto", "2d", "lp")
+METHODS = ("auto", "1d", "2d", "lp")
 _ON_LINE = 1e-11  # in the unit frame: a point this close to a line (plus rounding) is on it
 _SAME = 1e-11  # in the unit frame: two points this close are treated as one point when drawing lines
 _TOL = 1e-10  # in the unit frame: clipping keeps vertices this far outside a half-plane
@@ -75,7 +79,11 @@ def safe_point(V: np.ndarray, X: np.ndarray, f: int, method: str = "auto") -> tu
     lead = V.shape[:-1]
     rows = np.ascontiguousarray(X.reshape(-1, d, m), dtype=float)  # a view of the usual C-ordered float X
     valid = np.ascontiguousarray(V.reshape(-1, m))
-    if method == "2d" or (method == "auto" and d == 2):
+    if method == "1d" or (method == "auto" and d == 1):
+        if d != 1:
+            raise ValueError(f"the '1d' safe-point method needs d = 1, got d = {d}")
+        point, ok = _safe_points_1d(rows[:, 0], valid, f)
+    elif method == "2d" or (method == "auto" and d == 2):
         if d != 2:
             raise ValueError(f"the '2d' safe-point method needs d = 2, got d = {d}")
         point, ok = np.empty((rows.shape[0], 2)), np.empty(rows.shape[0], dtype=np.bool_)
@@ -235,6 +243,18 @@ def safe_extremes_lp(points: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray
                 return None
             out[side, l] = res.x[:d]
     return out * scale + centre
+
+
+def _safe_points_1d(values: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
+    """The 1-D safe point per node (the module docstring's ``"1d"``): (S, 1) points and the nodes it exists for."""
+    low = np.sort(np.where(valid, values, np.inf), axis=1)
+    high = -np.sort(np.where(valid, -values, np.inf), axis=1)
+    count = valid.sum(1)
+    k = min(f, values.shape[1] - 1)
+    with np.errstate(invalid="ignore"):
+        mid = (low[:, k] + high[:, k]) / 2  # an infinite value beyond the F trimmed ones leaves it finite
+    ok = (count >= safe_size(1, f)) & ~np.isnan(np.where(valid, values, 0.0)).any(1) & np.isfinite(mid)
+    return np.where(ok, mid, 0.0)[:, None], ok
 
 
 def _safe_points_lp(rows: np.ndarray, valid: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:

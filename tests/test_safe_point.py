@@ -459,3 +459,31 @@ def test_generic_sets_skip_the_depth_check():
     far[0] = 1e6
     _, _, q, nv, lines = sp._frame_region(far, 2, poly, work, h)
     assert lines > 0 and not sp._clear_of_lines(q, h, lines, *sp._extreme_mean(poly, nv))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    values=st.lists(
+        st.one_of(st.floats(-1e6, 1e6), st.sampled_from([np.inf, -np.inf, np.nan, 1e300])), min_size=3, max_size=9
+    ),
+    f=st.integers(1, 2),
+    data=st.data(),
+)
+def test_the_1d_closed_form_is_the_lp_path(values, f, data):
+    """d = 1: the midpoint of the (F+1)-th smallest and largest values equals the LP's mean of Safe's extremes (to
+    rounding) wherever the LP path answers, falls back where it does on finite values (with an infinite value
+    beyond the F trimmed ones the closed form still answers, the LP path cannot scale it), and lies in Safe."""
+    m = len(values)
+    X = np.array(values, dtype=float)[None, None, :]
+    V = np.array([True, *data.draw(st.lists(st.booleans(), min_size=m - 1, max_size=m - 1))])[None, :]
+    fast, fast_fb = safe_point(V, X, f, "1d")
+    slow, slow_fb = safe_point(V, X, f, "lp")
+    if not np.isinf(X[0, 0][V[0]]).any():
+        assert (fast_fb == slow_fb).all()
+    assert not (fast_fb & ~slow_fb).any()  # the closed form answers wherever the LP path does
+    scale = np.abs(np.where(V[0], X[0, 0], 0.0)[np.isfinite(X[0, 0])]).max(initial=1.0)
+    if not slow_fb[0]:
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-9 * scale)
+    kept = np.sort(X[0, 0][V[0]])
+    if not fast_fb[0]:
+        assert kept[f] <= fast[0, 0] <= kept[-f - 1]
