@@ -32,6 +32,14 @@ everything above the own value was removed). The removed Byzantine values, b_i -
 removals left. Order statistics grow with each value, so
 x~_i <= max over (a, c, beta) of (h_(a+1) + ... + h_(p-c) + beta h_(max(a, 1))) / (p - a - c + beta).
 
+The same count bounds SDMMFD's uniform mean, coordinate by coordinate, with up to F(2d - 1) values more removed
+(its distance filter's F and the other coordinates' trims, 2F each): the kept regular values, sorted, are still
+each at most the (a + i)-th largest regular one, so the bound removes the extra ones from the bottom (or spends them
+on Byzantine values). RVO in d = 1 has its own rule: the safe point is the midpoint of the (F+1)-th smallest and
+largest received values (``safe_point``), which grows with every value, so its largest is reached with the regular
+values at their upper ends and the b_i Byzantine ones above everything: ((F+1-b_i)-th largest regular upper end +
+(F+1)-th smallest regular upper end) / 2, for every weight draw (RVO has no weights).
+
 Iterating from a box that holds x[0] (a point, or the recipe's initial range) gives a box per node and step:
 **every** trajectory stays inside, so max_i max_{x in B_i[k]} ||x - x*|| bounds max_i ||x_i[k] - x*|| at every step
 k, and its limit (the iteration converges when max_i ||(|A_i|)||_inf < 1) bounds the limsup. It holds for every
@@ -100,6 +108,19 @@ class Certificate:
         }
 
 
+def _counted(name: str, weights: str, d: int, f: int):
+    """The sharper bound on the filter's output for these weights, or None: CWTM's count and SDMMFD's (its distance
+    filter and its other coordinates' trims remove up to F(2d - 1) values more) with uniform weights, RVO's safe
+    point in d = 1 (no weights)."""
+    if weights == "uniform" and name == "cwtm":
+        return _trimmed_mean_top
+    if weights == "uniform" and name == "sdmmfd":
+        return lambda lo, hi, hears, n_byz, f: _trimmed_mean_top(lo, hi, hears, n_byz, f, extra=f * (2 * d - 1))
+    if name == "rvo" and d == 1:
+        return _safe_point_top
+    return None
+
+
 def guarantee(algorithm: str | Algorithm) -> str | None:
     """ "range", "distance" or None (no certificate) for a filter."""
     name = get_algorithm(algorithm).name
@@ -146,7 +167,7 @@ def certify(
         )
     if weights not in KINDS:
         raise ConfigurationError(f"weights must be one of {tuple(KINDS)}, got {weights!r}")
-    counted = weights == "uniform" and alg.name == "cwtm"
+    counted = _counted(alg.name, weights, scenario.d, scenario.F)
     fn = scenario.functions
     if not isinstance(fn, Quadratics):
         raise ConfigurationError("the certified bound needs quadratic local functions (its gradient step is affine)")
@@ -169,9 +190,9 @@ def certify(
     while k < (max_steps if steps is None else steps):
         if kind == "range":
             tlo, thi = _received(lo, hi, hears)
-            if counted:
-                tlo = np.maximum(tlo, -_trimmed_mean_top(-hi, -lo, hears, n_byz, scenario.F))
-                thi = np.minimum(thi, _trimmed_mean_top(lo, hi, hears, n_byz, scenario.F))
+            if counted is not None:
+                tlo = np.maximum(tlo, -counted(-hi, -lo, hears, n_byz, scenario.F))
+                thi = np.minimum(thi, counted(lo, hi, hears, n_byz, scenario.F))
         else:
             rho = _distance_radius(lo, hi, ylo, yhi, hears)
             tlo, thi = ylo - rho[:, None], yhi + rho[:, None]
@@ -197,7 +218,7 @@ def certify(
     return Certificate(
         algorithm=alg.name,
         guarantee=kind,
-        kind=KINDS["uniform" if counted else "random"],
+        kind=KINDS["uniform" if counted is not None and alg.name != "rvo" else "random"],
         lo=lo,
         hi=hi,
         per_step=np.array(per_step),
@@ -217,9 +238,13 @@ def _distance_radius(lo, hi, ylo, yhi, hears) -> np.ndarray:
     return np.where(hears, far, -np.inf).max(1)
 
 
-def _trimmed_mean_top(lo: np.ndarray, hi: np.ndarray, hears: np.ndarray, n_byz: np.ndarray, f: int) -> np.ndarray:
+def _trimmed_mean_top(
+    lo: np.ndarray, hi: np.ndarray, hears: np.ndarray, n_byz: np.ndarray, f: int, extra: int = 0
+) -> np.ndarray:
     """Per node and coordinate, the largest mean of what W-MSR can keep with uniform weights (module docstring):
-    (N, d) from the boxes of the regular values each node hears."""
+    (N, d) from the boxes of the regular values each node hears. ``extra``: values some other stage may remove
+    besides (SDMMFD's distance filter and its other coordinates' trims), counted as regular ones removed from the
+    bottom or as Byzantine ones removed."""
     top = -np.sort(-np.where(hears[:, :, None], hi[None], -np.inf), axis=1)  # (i, rank, d), the regular ones first
     p = hears.sum(1)  # regular values heard, the own one included
     ranked = np.where(np.isfinite(top), top, 0.0)
@@ -227,10 +252,10 @@ def _trimmed_mean_top(lo: np.ndarray, hi: np.ndarray, hears: np.ndarray, n_byz: 
     rows = np.arange(len(p))
     best = np.full(top[:, 0].shape, -np.inf)
     for a in range(f + 1):
-        for c in range(f + 1):
+        for c in range(f + extra + 1):
             kept = p - a - c
             for beta in range(int(n_byz.max()) + 1):
-                ok = (kept >= 1) & (beta <= n_byz) & (n_byz - beta <= 2 * f - a - c)
+                ok = (kept >= 1) & (beta <= n_byz) & (n_byz - beta <= 2 * f + extra - a - c)
                 if not ok.any():
                     continue
                 regular_sum = csum[rows, np.clip(p - c, 0, None)] - csum[:, a]
@@ -238,3 +263,13 @@ def _trimmed_mean_top(lo: np.ndarray, hi: np.ndarray, hears: np.ndarray, n_byz: 
                 mean = (regular_sum + beta * cap) / np.maximum(kept + beta, 1)[:, None]
                 best = np.where(ok[:, None], np.maximum(best, mean), best)
     return best
+
+
+def _safe_point_top(lo: np.ndarray, hi: np.ndarray, hears: np.ndarray, n_byz: np.ndarray, f: int) -> np.ndarray:
+    """d = 1: the largest safe point, the midpoint of the (F+1)-th smallest and largest received values, which grows
+    with every value: the regular ones at their upper ends, the Byzantine ones above everything."""
+    top = -np.sort(-np.where(hears[:, :, None], hi[None], -np.inf), axis=1)
+    p, rows = hears.sum(1), np.arange(len(hears))
+    high = top[rows, np.clip(f - n_byz, 0, None)]  # the (F+1)-th largest: the (F+1-b)-th largest regular one
+    low = top[rows, np.clip(p - f - 1, 0, None)]  # the (F+1)-th smallest: a regular one
+    return (high + low) / 2

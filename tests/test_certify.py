@@ -56,6 +56,8 @@ def test_the_bound_by_hand_on_a_tiny_instance():
         ("tight", 44, "rvo", "random"),
         ("tight", 44, "sdmmfd", "uniform"),
         ("paper", 44, "cwtm", "uniform"),
+        ("paper", 44, "sdmmfd", "uniform"),
+        ("small", 3, "rvo", "uniform"),
     ],
 )
 def test_no_attack_of_the_library_ever_exceeds_the_bound(scenario, seed, algorithm, weights):
@@ -84,11 +86,13 @@ def test_the_bound_is_never_below_the_exact_worst_case(seed):
     assert exact.optimum <= certify(sc, "rvo", x0=x0, steps=3).per_step[-1]
 
 
-def test_where_the_system_is_monotone_an_attack_reaches_the_bound():
-    """d = 1, uniform weights, K_n (the small scenario): ``mimic`` reaches CWTM's limit bound: the bracket is 1."""
+@pytest.mark.parametrize(("algorithm", "attack"), [("cwtm", "mimic"), ("rvo", "line_search")])
+def test_where_the_system_is_monotone_an_attack_reaches_the_bound(algorithm, attack):
+    """d = 1, uniform weights, K_n (the small scenario): an attack of the library reaches CWTM's count and RVO's
+    safe-point rule at the limit: the bracket is 1."""
     sc = make_scenario("small", seed=1)
-    bound = certify(sc, "cwtm", weights="uniform").bound
-    reached = evaluate(sc, "cwtm", make_attack("mimic"), 2, 300, seed=0, weights="uniform").mean("max_dist")
+    bound = certify(sc, algorithm, weights="uniform").bound
+    reached = evaluate(sc, algorithm, make_attack(attack), 2, 300, seed=0, weights="uniform").mean("max_dist")
     assert bound >= reached >= 0.999 * bound
 
 

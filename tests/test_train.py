@@ -337,7 +337,7 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
 
     def gated_train(*args, **kwargs):  # seed 0's warm start wins every comparison, seed 1's loses every one
         summary = real_train(*args, **kwargs)
-        if "clone.attack=whitebox" in kwargs["overrides"]:
+        if kwargs["overrides"].get("clone.attack") == "whitebox":
             summary["best_max_dist"] = float("inf") if kwargs["seed"] == 0 else float("-inf")
         return summary
 
@@ -353,7 +353,7 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
     args = ["stress", "--algorithms", "cwtm", "--scenario", "isotropic", "--out", str(out), "--seeds", "0,1"]
     assert main([*args, "--warm-start", "--json", str(tmp_path / "s.json")]) == 0
     entry = json.loads((tmp_path / "s.json").read_text())["scenarios"]["isotropic"]["algorithms"]["cwtm"]
-    assert entry["warm_start"][0] == "clone.attack=whitebox" and entry["whitebox"]["max_dist"] > 0
+    assert entry["warm_start"]["clone.attack"] == "whitebox" and entry["whitebox"]["max_dist"] > 0
     assert len(entry["learned"]["cloned_max_dist"]["per_seed"]) == 2
     assert entry["learned"]["warm_kept"] == [True, False]
     assert len(wb_module._FITS) == 1  # the row and both clones: one search
