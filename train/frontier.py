@@ -38,11 +38,17 @@ FIELDS = (
 
 
 def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Path:
-    """Per filter, against kappa (one line per step fraction): best / R*, best / C and best / floor."""
+    """Per filter, against kappa (one line per step fraction): best / R*, best / C, best / floor and the bracket
+    certified / strongest (``redgraf_env.certify``)."""
     import matplotlib.pyplot as plt
 
-    panels = (("tightness", "best / R*"), ("cap_tightness", "best / C"), ("over_floor", "best / attack-free floor"))
-    fig, axes = plt.subplots(len(panels), len(algorithms), figsize=(3.4 * len(algorithms), 8), squeeze=False)
+    panels = (
+        ("tightness", "best / R*"),
+        ("cap_tightness", "best / C"),
+        ("over_floor", "best / attack-free floor"),
+        ("bracket", "certified / strongest"),
+    )
+    fig, axes = plt.subplots(len(panels), len(algorithms), figsize=(3.4 * len(algorithms), 10.5), squeeze=False)
     fractions = sorted({p["alpha_fraction"] for p in points})
     kappas = sorted({p["kappa"] for p in points})
     for col, alg in enumerate(algorithms):
@@ -57,19 +63,21 @@ def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Pa
             ax.set_xlim(kappas[0] / 1.15, kappas[-1] * 1.15)
             ax.set_xticks(kappas, [f"{k:g}" for k in kappas])
             ax.minorticks_off()
-            if key != "over_floor" and any(
+            if key not in ("over_floor", "bracket") and any(
                 p["filters"][alg][key] is not None and p["filters"][alg][key] > 0 for p in points
             ):
                 ax.set_yscale("log")
             if key == "over_floor":
                 ax.axhline(1.5, color="k", ls=":", lw=1, label="1.5x floor")
+            if key == "bracket":
+                ax.axhline(1.0, color="k", ls=":", lw=1, label="exact")
             ax.set_title(f"{alg}" if row == 0 else "", fontsize=10)
             ax.set_ylabel(label if col == 0 else "", fontsize=8)
             ax.set_xlabel("kappa" if row == len(panels) - 1 else "")
             ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(fontsize=7)
     axes[-1][0].legend(fontsize=7)
-    fig.suptitle("tightness frontier (missing points: the bound does not apply)")
+    fig.suptitle("tightness frontier (no point: no bound, or it diverges)", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
