@@ -375,8 +375,8 @@ def _markdown(scenarios: dict, budget: str, seed: int) -> str:
             f"## {name}",
             "",
             "| filter | assumptions | strongest | achieved | R* | R* bound | tightness | C | achieved / C | floor | "
-            "effect | learned / random (max‖x_i−x*‖) | any-time bound | violation |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "effect | certified | bracket | learned / random (max‖x_i−x*‖) | any-time bound | violation |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for alg, r in report.items():
             learned = "n/a" if "learned" not in r else _vs(r, "random")
@@ -385,7 +385,8 @@ def _markdown(scenarios: dict, budget: str, seed: int) -> str:
                 f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | "
                 f"{_fmt(r['achieved'], 4)} | {_fmt(r['R_star'], 4)} | {_fmt(r['R_star_bound'], 4)} | "
                 f"{_fmt(r['tightness'])} | {_fmt(r['cap'], 4)} | {_fmt(r['cap_tightness'])} | {_fmt(r['floor'], 4)} | "
-                f"{_fmt(r['attack_effect'])} | {learned} | {anytime} | {'**YES**' if r['violation'] else 'no'} |"
+                f"{_fmt(r['attack_effect'])} | {_fmt(r.get('certified'), 4)} | {_fmt(r.get('bracket'))} | {learned} | "
+                f"{anytime} | {'**YES**' if r['violation'] else 'no'} |"
             )
         lines += ["", f"![tightness]({name}/tightness.png)", ""]
         for alg, r in report.items():
@@ -395,6 +396,8 @@ def _markdown(scenarios: dict, budget: str, seed: int) -> str:
                 "",
                 f"gamma {_fmt(th['gamma'])}, x_c {th['x_c_source']}, rate {_fmt(th['rate'])}, reduction "
                 f"{th['reduction'] or 'none'}, cap rate q_C {_fmt(th['cap_rate'])}. Theory: {th['reason']}",
+                "",
+                _bracket_sentence(r),
                 "",
                 "| attack | max‖x_i−x_c‖ | / R* | / C | max‖x_i−x*‖ | ‖x̄−x*‖ | diameter |",
                 "|---|---|---|---|---|---|---|",
@@ -406,6 +409,27 @@ def _markdown(scenarios: dict, budget: str, seed: int) -> str:
                 )
             lines += ["", f"![{alg}]({name}/curves_{alg}.png)", ""]
     return "\n".join(lines)
+
+
+def _bracket_sentence(r: dict) -> str:
+    """The verdict in words: between which two numbers the worst attack lies, and how far R* is above them."""
+    rows = _rows(r)
+    name = max(rows, key=lambda n: rows[n]["max_dist"] or 0.0)
+    low = rows[name]["max_dist"]
+    if r.get("certified") is None:
+        return (
+            f"The strongest attack found (`{name}`) reaches max‖x_i−x*‖ = {low:.4g}; no certified bound applies to "
+            "this filter here (`redgraf_env.certify`), so the worst case is not bracketed."
+        )
+    high = r["certified"]
+    words = (
+        f"On this instance the worst any attacker can do lies between {low:.4g} (`{name}`) and {high:.4g} (certified, "
+        f"{r['certified_kind']}) in max‖x_i−x*‖: B/A = {high / low:.3g}."
+    )
+    R = r["theory"].get("R_star_bound")
+    if R is not None and r.get("certified_xc"):
+        words += f" R* (a priori) is {R / r['certified_xc']:.3g} times the certified bound around x_c ({r['certified_xc']:.4g})."
+    return words
 
 
 def _table(name: str, budget: str, report: dict) -> Table:
