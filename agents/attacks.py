@@ -21,10 +21,10 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from scipy.stats import norm
 
 from redgraf_env.filters import dist_filt, full_mm_filt, slot_distances
+from redgraf_env.kernel_cache import njit
 from redgraf_env.scenario import Scenario
 from redgraf_env.simulator import Messages, Network, Simulator, State, random_messages
 

@@ -18,13 +18,10 @@ parts and imports none of them until one is used.
 from __future__ import annotations
 
 import importlib
-import importlib.util
-from pathlib import Path
 
 import gymnasium
 import pettingzoo
 
-from redgraf_env.kernel_cache import drop_stale_kernels
 from redgraf_env.tasks import TASKS
 
 _PUBLIC = {
@@ -53,15 +50,6 @@ def __getattr__(name: str):
         return getattr(importlib.import_module(_PUBLIC[name]), name)
     raise AttributeError(f"module 'redgraf_env' has no attribute {name!r}")
 
-
-def _kernel_folders() -> list[Path]:
-    """This package's folder and, where it lives elsewhere (an editable install), ``redgraf_env.agents``'s."""
-    here = Path(__file__).parent
-    agents = Path(next(iter(importlib.util.find_spec("redgraf_env.agents").submodule_search_locations)))
-    return [here] if agents.resolve().is_relative_to(here.resolve()) else [here, agents]
-
-
-drop_stale_kernels(_kernel_folders())  # before any kernel module is imported (redgraf_env.kernel_cache)
 
 ENTRY_POINTS = "redgraf_env.agents.envs"
 """Where the registered ids are built (their names resolved, a ``residual`` codec's base attack made)."""

@@ -29,9 +29,9 @@ contraction': the theory reports no R* for them.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from redgraf_env.filters import Weights, full_average, random_weights
+from redgraf_env.kernel_cache import njit
 
 
 def cw_median(V: np.ndarray, X: np.ndarray) -> np.ndarray:

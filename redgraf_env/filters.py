@@ -26,7 +26,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from redgraf_env.kernel_cache import njit
 
 _BLOCK = 256
 """Rows per block of the order-statistic kernel: a block's values are transposed so that the running minima and

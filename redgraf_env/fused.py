@@ -22,7 +22,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from redgraf_env.filters import (
     GAMMA,
@@ -34,6 +33,7 @@ from redgraf_env.filters import (
     weight_key,
     weyl,
 )
+from redgraf_env.kernel_cache import njit
 from redgraf_env.safe_point import safe_point_2d, valid_points
 
 BLOCK = 64

@@ -1,4 +1,5 @@
-"""Stale compiled kernels are dropped before any is loaded.
+"""Stale compiled kernels are dropped before any is loaded: on the first kernel's definition (``njit``, which every
+kernel module imports from here), not on ``import redgraf_env``.
 
 numba's ``cache=True`` keys a compiled function by the stamp of its own source file only, so a kernel that calls into
 another file (``fused.py`` into ``filters.order_stats``) keeps running the old callee after that file is edited, say by
@@ -11,7 +12,11 @@ change can write old kernels back.)
 from __future__ import annotations
 
 import hashlib
+import importlib.util
+from functools import cache
 from pathlib import Path
+
+import numba
 
 STAMP = "kernels.sha256"
 """The digest's file, in the first folder's ``__pycache__``."""
@@ -45,3 +50,21 @@ def drop_stale_kernels(folders: list[Path]) -> bool:
     except OSError:
         return False
     return True
+
+
+def package_folders() -> list[Path]:
+    """This package's folder and, where it lives elsewhere (an editable install), ``redgraf_env.agents``'s."""
+    here = Path(__file__).parent
+    agents = Path(next(iter(importlib.util.find_spec("redgraf_env.agents").submodule_search_locations)))
+    return [here] if agents.resolve().is_relative_to(here.resolve()) else [here, agents]
+
+
+@cache
+def _housekeeping() -> bool:
+    return drop_stale_kernels(package_folders())
+
+
+def njit(*args, **kwargs):
+    """``numba.njit``, after the package's stale cached kernels are dropped (once per process)."""
+    _housekeeping()
+    return numba.njit(*args, **kwargs)

@@ -48,9 +48,10 @@ from __future__ import annotations
 from itertools import combinations
 
 import numpy as np
-from numba import njit
 from scipy import sparse
 from scipy.optimize import linprog
+
+from redgraf_env.kernel_cache import njit
 
 METHODS = ("auto", "1d", "2d", "lp")
 _ON_LINE = 1e-11  # in the unit frame: a point this close to a line (plus rounding) is on it

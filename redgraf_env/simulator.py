@@ -23,12 +23,12 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numba import njit
 
 from redgraf_env.algorithms import ALGORITHMS, Algorithm, get_algorithm
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.functions import LocalFunctions, Quadratics, average_value, stack
 from redgraf_env.fused import Sources, fusable, fused_step, slot_sources
+from redgraf_env.kernel_cache import njit
 from redgraf_env.scenario import STATE_LIMIT, Scenario
 
 MESSAGE_LIMIT = STATE_LIMIT

@@ -6,12 +6,12 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game.instances import Instances
 from redgraf_env.game.options import DEAD_ZONE
 from redgraf_env.game.state import Game
+from redgraf_env.kernel_cache import njit
 from redgraf_env.simulator import (
     Messages,
     State,

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from redgraf_env.game.instances import Instances
 from redgraf_env.game.options import EnvOptions
+from redgraf_env.kernel_cache import njit
 from redgraf_env.simulator import (
     State,
     regular_max_dist,

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from redgraf_env.game.options import OBS_LIMIT
 from redgraf_env.game.state import Game, GameState
+from redgraf_env.kernel_cache import njit
 
 
 @njit(cache=True)
