@@ -23,7 +23,7 @@ FRONT_DOOR = "redgraf_env"
 
 def layer(module: str) -> int:
     """The layer of a module of the package (the front door has none)."""
-    if module == "redgraf_env.train.cli":
+    if module == "redgraf_env.train.cli" or module.startswith("redgraf_env.train.commands"):
         return LAYERS.index("cli")
     for prefix, name in (
         ("redgraf_env.train", "experiments"),

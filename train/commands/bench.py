@@ -1,0 +1,34 @@
+"""``redgraf bench``: simulator steps per second."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from redgraf_env.train.commands import options as o
+
+NAME = "bench"
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    parser = sub.add_parser("bench", help="simulator steps per second")
+    parser.add_argument("--algorithms", type=o.filter_names, default=["cwtm", "sdfd", "sdmmfd", "rvo"])
+    parser.add_argument("--batch", type=o.ints, default=[1, 64, 1024])
+    parser.add_argument("--weights", choices=["random", "uniform"], default="random")
+    parser.add_argument("--repeats", type=o.count(1), default=7, help="timed repeats")
+    parser.add_argument("--json", type=Path, default=None, dest="json_path")
+    parser.add_argument("--env", action="store_true", help="benchmark the RL environments and PPO instead")
+    parser.add_argument("--ppo-steps", type=o.count(1), default=16_384, help="timed PPO steps per run (with --env)")
+    parser.add_argument(
+        "--no-tune", action="store_true", help="leave glibc's allocator untuned (see redgraf_env.allocator)"
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> None:
+    from redgraf_env.train.bench import bench, bench_env
+
+    if args.env:
+        bench_env(args.algorithms[0], args.batch, ppo_steps=args.ppo_steps, json_path=args.json_path)
+    else:
+        bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, json_path=args.json_path)
