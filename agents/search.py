@@ -131,7 +131,7 @@ _BY_SIM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 class BestFormula(Attack):
-    """Per network, the formula attack (``redgraf_env.game.RESIDUAL_BASES``: deterministic and stateless) with the
+    """Per network, the formula attack (``redgraf_env.agents.registry.RESIDUAL_BASES``: deterministic and stateless) with the
     largest steady max_i ||x_i - x*|| on that network's own instance, in a lookahead of ``episodes`` copies over
     ``horizon`` steps from the streams of ``seed`` (common to the candidates; never the caller's). What ``base_attack:
     auto`` chooses once for a fixed instance, chosen per instance: the base of a residual policy that meets fresh
