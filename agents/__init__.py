@@ -7,12 +7,11 @@ behind the same interface (see ``redgraf_env.agents.policy``).
 
 from __future__ import annotations
 
-from redgraf_env.agents.attacks import (
+from redgraf_env.agents.base import Attack
+from redgraf_env.agents.formulas import (
     ALIE,
     IPM,
-    Attack,
     BoxCorner,
-    Coherent,
     Dissensus,
     Gaussian,
     Honest,
@@ -22,13 +21,13 @@ from redgraf_env.agents.attacks import (
     MinSum,
     Random,
     SignFlip,
-    Stealth,
     Stubborn,
     TwoFaced,
-    View,
 )
 from redgraf_env.agents.registry import BUILT_IN, PLUGGED, make_attack, register_attack
 from redgraf_env.agents.search import CEM, BestFormula, BestKnown, Directional, LineSearch
+from redgraf_env.agents.stealth import Coherent, Stealth
+from redgraf_env.agents.view import View
 
 ATTACKS: dict[str, type[Attack]] = {
     cls.name: cls

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.base import Attack
 from redgraf_env.agents.envs import make_base
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import (

@@ -6,7 +6,7 @@ Both search over a small attack family, ``Directional``: per receiver i and chan
 
 with u_i the unit direction from x* to the honest mean mu_i, v_i a unit vector orthogonal to it (u rotated by 90
 degrees in the first two coordinates), spread_i the largest coordinate range of the honest values and sigma_i their
-coordinate standard deviation (see ``agents.attacks.View``). theta = (a, c, z) may differ per network.
+coordinate standard deviation (see ``agents.view.View``). theta = (a, c, z) may differ per network.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import weakref
 import numpy as np
 
 from redgraf_env.agents import registry
-from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.base import Attack
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.rollout import rollout, steady
 from redgraf_env.simulator import Messages, Simulator

@@ -26,7 +26,7 @@ import time
 import numpy as np
 import torch
 
-from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.base import Attack
 from redgraf_env.game import EnvOptions, bound_game, decode
 from redgraf_env.simulator import Messages, Simulator, State, honest_spread
 from redgraf_env.torch_dynamics import TorchDynamics

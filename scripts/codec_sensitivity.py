@@ -16,7 +16,7 @@ from rich.console import Console
 from rich.table import Table
 
 from redgraf_env.agents import make_attack
-from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.base import Attack
 from redgraf_env.agents.envs import make_base
 from redgraf_env.evaluation import evaluate
 from redgraf_env.game import EnvOptions, GameState, bound_game, decode, structured_actions

@@ -9,7 +9,8 @@ import pytest
 from scipy.stats import norm
 
 from redgraf_env.agents import ATTACKS, View, make_attack
-from redgraf_env.agents.attacks import ALIE, bisection
+from redgraf_env.agents.formulas import ALIE
+from redgraf_env.agents.stealth import bisection
 from redgraf_env.filters import cw_mm_filt, dist_filt
 from redgraf_env.rollout import rollout, steady
 from redgraf_env.scenario import make_scenario

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from redgraf_env.agents.attacks import Attack
+from redgraf_env.agents.base import Attack
 from redgraf_env.agents.envs import make_base
 from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError

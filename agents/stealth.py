@@ -1,0 +1,212 @@
+"""``stealth``: every message just inside what the filter keeps, away from x*; ``coherent``: the same edge in one
+direction for the whole network (what the exact worst case teaches)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from redgraf_env.agents.base import Attack
+from redgraf_env.agents.view import View, to_slots
+from redgraf_env.filters import dist_filt, full_mm_filt, slot_distances
+from redgraf_env.kernel_cache import njit
+from redgraf_env.simulator import Messages, Simulator
+
+
+@njit(cache=True)
+def _kth_rows(rows: np.ndarray, mask: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The k[r]-th largest of rows[r] over its ``mask``ed entries (running list of the k largest; -inf where fewer
+    than k): rows, mask (R, M), k (R,) in [1, M] -> (R,)."""
+    R, M = rows.shape
+    out = np.empty(R)
+    large = np.empty(M)
+    for r in range(R):
+        kk = k[r]
+        large[:kk] = -np.inf
+        for j in range(M):
+            if mask[r, j]:
+                v = rows[r, j]
+                for a in range(kk):  # insert into the sorted list
+                    large[a], v = max(large[a], v), min(large[a], v)
+        out[r] = large[kk - 1]
+    return out
+
+
+def bisection(kept, hi: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """The largest rho in [0, hi) that ``kept`` accepts, to hi 2^-iterations (elementwise; ``kept`` maps an array of
+    rho to booleans and is taken monotone), and whether it accepts that rho."""
+    lo = np.zeros_like(hi)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        good = kept(mid)
+        lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+    return lo, kept(lo)
+
+
+@njit(cache=True)
+def _ball_bisection(
+    anchor: np.ndarray, u: np.ndarray, y: np.ndarray, cut: np.ndarray, free: np.ndarray, hi: np.ndarray, iterations: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``bisection`` of rho for kept(rho) = ||anchor + rho u - y|| <= cut or free, per row (R, d), with the same bits
+    (the distance summed in coordinate order, as ``slot_distances``)."""
+    R, d = anchor.shape
+    rho, ok = np.empty(R), np.empty(R, dtype=np.bool_)
+    for r in range(R):
+        lo, top = 0.0, hi[r]
+        for step in range(iterations + 1):
+            mid = 0.5 * (lo + top) if step < iterations else lo
+            total = 0.0
+            for c in range(d):
+                total += (anchor[r, c] + mid * u[r, c] - y[r, c]) ** 2
+            good = free[r] or np.sqrt(total) <= cut[r]
+            if step < iterations:
+                lo, top = (mid, top) if good else (lo, mid)
+            else:
+                rho[r], ok[r] = lo, good
+    return rho, ok
+
+
+class Stealth(Attack):
+    """Filter-aware: per receiver, the value its filter still keeps that moves its filtered point furthest from x*.
+
+    - Coordinate-wise trimming (CWTM, the y channel of SDMMFD/SDFD, DGD): per coordinate, the edge of the kept range
+      on the side away from x*. With f_i equal Byzantine values, the largest kept value is max(h_(F+1-f_i), x_i),
+      h_(k) the k-th largest honest value (ties at the cut are kept), mirrored below.
+    - Distance filters (SDFD, SDMMFD's x channel): b = a + rho u_i, the farthest point along u_i from an anchor a
+      (the honest mean mu_i or the receiver's y_i, whichever reaches farther from x*) that the receiver's whole
+      filter (dist_filt, then full_mm_filt for SDMMFD) still keeps, found by bisection on rho with the filter
+      itself; the kept radius max(d_(F+1-f_i), ||x_i - y_i||) bounds the search.
+    - RVO: the honest value farthest from x* along u_i (on the honest hull's boundary).
+    """
+
+    name = "stealth"
+
+    def __call__(self, sim, state, rng):
+        vx = View.of(sim, state.x)
+        vy = View.of(sim, state.y) if sim.has_y else None
+        alg = sim.algorithm.name
+        if alg in ("sdfd", "sdmmfd"):
+            x = self._distance_edge(sim, vx, vy)
+        elif alg == "rvo":
+            x = self._hull_edge(vx)
+        else:
+            x = self._trim_edge(vx, sim.net.F)
+        y = to_slots(sim, self._trim_edge(vy, sim.net.F)) if sim.has_y else None
+        return Messages(to_slots(sim, x), y)
+
+    @staticmethod
+    def _kth_largest(values: np.ndarray, honest: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """k-th largest (1-based, k per receiver (B, N), clipped to [1, M]) honest value along the last axis;
+        values (B, N, ..., M), honest (B, N, M); -inf where fewer than k."""
+        lead, M = values.shape[:-1], values.shape[-1]
+        inner = (1,) * (values.ndim - 3)
+        mask = np.broadcast_to(honest.reshape(*honest.shape[:2], *inner, M), values.shape).reshape(-1, M)
+        kk = np.broadcast_to(np.clip(k, 1, M).reshape(k.shape + inner), lead).reshape(-1)
+        return _kth_rows(np.ascontiguousarray(values).reshape(-1, M), mask, kk).reshape(lead)
+
+    def _trim_edge(self, view: View, f: int, sign: np.ndarray | None = None) -> np.ndarray:
+        """Per coordinate, the edge of the receiver's kept range on the side away from x* (``sign`` (B, d): that
+        side for every receiver of a network instead)."""
+        k = f + 1 - view.n_byz
+        up = np.maximum(self._kth_largest(view.X, view.honest, k), view.own)
+        down = np.minimum(-self._kth_largest(-view.X, view.honest, k), view.own)
+        side = view.mu - view.x_star[:, None] >= 0 if sign is None else np.broadcast_to(sign[:, None] > 0, up.shape)
+        return np.where(side, up, down)
+
+    @staticmethod
+    def _hull_edge(view: View, direction: np.ndarray | None = None) -> np.ndarray:
+        """The honest value farthest along u_i (``direction`` (B, d): one direction for every receiver)."""
+        u = view.away if direction is None else np.broadcast_to(direction[:, None], view.away.shape)
+        score = np.einsum("bnd,bndm->bnm", u, view.X)
+        best = np.where(view.honest, score, -np.inf).argmax(-1)
+        return np.take_along_axis(view.X, best[..., None, None], axis=-1)[..., 0]
+
+    def _distance_edge(self, sim: Simulator, vx: View, vy: View, iterations: int = 30) -> np.ndarray:
+        net, f = sim.net, sim.net.F
+        y = vy.own
+        dist = np.linalg.norm(vx.X - y[..., None], axis=-2)  # (B, N, M)
+        radius = np.maximum(self._kth_largest(dist, vx.honest, f + 1 - vx.n_byz), dist[..., 0])
+        u, byz = vx.away, net.byzantine_slot
+        sdfd = sim.algorithm.name == "sdfd"
+        if sdfd:
+            # dist_filt keeps the f_i equal messages b iff ||b - y_i|| <= max(h_(K - f_i), ||x_i - y_i||), h_(k) the
+            # k-th largest honest distance and K = min(F, M - 1) + 1 its cut's rank (count the values at or beyond
+            # ||b - y_i||): the filter's decision without running it, on the distances it computes
+            exact = slot_distances(vx.X, y)
+            rank = min(f, exact.shape[-1] - 1) + 1 - vx.n_byz
+            cut = np.maximum(self._kth_largest(exact, vx.honest, rank), exact[..., 0])
+
+        def farthest_kept(anchor: np.ndarray) -> np.ndarray:
+            hi = radius + np.linalg.norm(anchor - y, axis=-1)  # beyond the kept ball: never kept
+            if sdfd:  # the same bisection compiled, on the ball test
+                flat = lambda a: np.ascontiguousarray(a).reshape(-1, a.shape[-1])  # noqa: E731
+                rho, ok = _ball_bisection(
+                    flat(anchor), flat(u), flat(y), cut.ravel(), (vx.n_byz == 0).ravel(), hi.ravel(), iterations
+                )
+                rho, ok = rho.reshape(hi.shape), ok.reshape(hi.shape)
+            else:
+
+                def kept(rho: np.ndarray) -> np.ndarray:
+                    b = anchor + rho[..., None] * u
+                    X = np.where(byz[..., None, :], b[..., None], vx.X)
+                    V = full_mm_filt(dist_filt(net.slot_valid, X, y, f), X, f)
+                    return (V | ~byz).all(-1)
+
+                rho, ok = bisection(kept, hi, iterations)
+            return np.where(ok[..., None], anchor + rho[..., None] * u, vx.mu)
+
+        from_mu, from_y = farthest_kept(vx.mu), farthest_kept(y)
+        reach = lambda b: ((b - vx.x_star[:, None]) * u).sum(-1, keepdims=True)  # noqa: E731
+        return np.where(reach(from_y) > reach(from_mu), from_y, from_mu)
+
+
+class Coherent(Stealth):
+    """Stealth's cut-sitting messages pushed in one direction for the whole network: every receiver of a network gets
+    the edge of its kept range on the same side ``sign`` (per coordinate, +1 or -1), where ``stealth`` picks per
+    receiver the side away from x* and so pulls the network apart instead of moving it (what the exact worst case of
+    ``redgraf_env.worstcase`` teaches). CWTM, DGD and the y channel: the trimming edge; RVO: the honest value farthest
+    along the direction; SDFD / SDMMFD's x channel: stealth's own distance edge. ``sign=None``: per network, the sign
+    pattern (2^d of them) whose lookahead of ``horizon`` steps ends furthest from x* (max_i ||x_i - x*||, common
+    random numbers), chosen at ``reset``."""
+
+    name = "coherent"
+
+    def __init__(self, sign: tuple[float, ...] | None = None, horizon: int = 50) -> None:
+        self.sign = None if sign is None else np.sign(np.asarray(sign, dtype=float))
+        self.horizon = horizon
+        self._signs: np.ndarray | None = None
+        self._for: Simulator | None = None
+
+    def reset(self, sim, state, rng):
+        if self.sign is not None:
+            self._signs, self._for = np.broadcast_to(self.sign, (sim.net.batch, sim.net.d)).astype(float), sim
+            return
+        seed = int(rng.integers(2**63))
+        best, score = None, np.full(sim.net.batch, -np.inf)
+        for pattern in itertools.product((1.0, -1.0), repeat=sim.net.d):
+            attack = Coherent(pattern)
+            attack.reset(sim, state, rng)
+            play, weights = state, np.random.default_rng(seed)
+            for _ in range(self.horizon):
+                play, _ = sim.step(play, attack(sim, play, rng), weights)
+            value = sim.metrics(play, sim.contraction_centre(play))["max_dist"]
+            better = value > score
+            score = np.where(better, value, score)
+            chosen = np.broadcast_to(np.asarray(pattern), (sim.net.batch, sim.net.d))
+            best = chosen.copy() if best is None else np.where(better[:, None], chosen, best)
+        self._signs, self._for = best, sim
+
+    def __call__(self, sim, state, rng):
+        if self._for is not sim:
+            self.reset(sim, state, rng)
+        vx = View.of(sim, state.x)
+        alg = sim.algorithm.name
+        if alg in ("sdfd", "sdmmfd"):
+            x = self._distance_edge(sim, vx, View.of(sim, state.y))
+        elif alg == "rvo":
+            x = self._hull_edge(vx, self._signs / np.sqrt(sim.net.d))
+        else:
+            x = self._trim_edge(vx, sim.net.F, self._signs)
+        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, self._signs)) if sim.has_y else None
+        return Messages(to_slots(sim, x), y)
