@@ -8,8 +8,10 @@ below are imported on first use.
 
 The public API (``__all__``): the environments (``parallel_env``, ``make_vec_env``; ``task=`` builds a benchmark
 task), the simulator and the evaluation protocol (``Simulator``, ``evaluate``, ``make_scenario``, ``analyse``), the
-attacks (``make_attack``, ``load``: a trained attacker) and your own parts (``register_filter``,
-``register_attack``, ``register_scenario``, ``load_plugins``; ``Algorithm``, ``ScenarioSpec``, ``Attack``).
+attacks (``make_attack``, ``load``: a trained attacker), your own parts (``register_filter``, ``register_attack``,
+``register_scenario``, ``load_plugins``; ``Algorithm``, ``ScenarioSpec``, ``Attack``) and the experiments as library
+calls with typed settings (``train_attacker(TrainConfig(...), out)``, ``stress(StressSpec(...), out)``;
+``InstanceRef``, ``Protocol``), which return their results and print nothing unless given a console.
 
 This file is the package's front door, outside its layers (``tests/test_layers.py``): it names every layer's public
 parts and imports none of them until one is used.
@@ -41,6 +43,12 @@ _PUBLIC = {
     "make_attack": "redgraf_env.agents",
     "register_attack": "redgraf_env.agents",
     "load": "redgraf_env.agents",
+    "InstanceRef": "redgraf_env.train.specs",
+    "Protocol": "redgraf_env.train.specs",
+    "TrainConfig": "redgraf_env.train.specs",
+    "StressSpec": "redgraf_env.train.specs",
+    "train_attacker": "redgraf_env.train.train",
+    "stress": "redgraf_env.train.stress",
 }
 
 

@@ -25,7 +25,8 @@ from redgraf_env.evaluation import evaluate
 from redgraf_env.scenario import make_scenario
 from redgraf_env.statistics import seed_statistics
 from redgraf_env.train.output import make_console, write_json
-from redgraf_env.train.train import parse_overrides, train
+from redgraf_env.train.specs import TrainConfig
+from redgraf_env.train.train import train_attacker
 
 
 def main() -> None:
@@ -64,22 +65,19 @@ def main() -> None:
     unseen = [int(v) for v in args.eval.split(",")]
     if any(lo <= s < hi for s in unseen):
         raise SystemExit(f"evaluation seeds {unseen} overlap the training range [{lo}, {hi})")
-    train(
-        args.algorithm,
-        "ppo",
-        "paper",
-        args.timesteps,
-        out=args.out,
-        overwrite=True,
-        console=console,
+    cfg = TrainConfig(
+        algorithm=args.algorithm,
+        learner="ppo",
+        scenario="paper",
+        timesteps=args.timesteps,
         overrides={
             "env.fresh_instances": True,
             "env.instance_seeds": [lo, hi],
             "env.base_attack": args.base,
             **({"eval.instances": args.validation} if args.validation else {}),
-            **parse_overrides(args.set),
         },
-    )
+    ).with_overrides(args.set)
+    train_attacker(cfg, args.out, overwrite=True, console=console)
     learned = load(args.out)
     n_agents = make_scenario("paper", seed=lo).byzantine.sum()
     rows = []

@@ -209,7 +209,7 @@ def test_tune_two_workers_share_a_study(tmp_path):
     another study's folder is refused."""
     import yaml
 
-    from redgraf_env.train.train import load_config
+    from redgraf_env.train.config import load_config
 
     def hyperparams(trial: str) -> dict:
         return yaml.safe_load((out / trial / "config.yaml").read_text())["hyperparams"]
@@ -276,7 +276,7 @@ def test_tune_search_space_is_valid_config(algo):
     default configuration is a point of the search space (every study's first trial)."""
     import optuna
 
-    from redgraf_env.train.train import load_config
+    from redgraf_env.train.config import load_config
     from redgraf_env.train.tune import _overrides, default_params, sample
 
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
@@ -293,7 +293,7 @@ def test_shipped_tuned_configs_load_for_their_task():
     task's frozen env options alone, and loads as that algorithm's configuration."""
     import yaml
 
-    from redgraf_env.train.train import load_config
+    from redgraf_env.train.config import load_config
     from redgraf_env.train.tune import TUNED_DIR, tuned_config
 
     shipped = sorted(TUNED_DIR.glob("*.yaml"))

@@ -73,7 +73,7 @@ def test_strict_atomic_json(tmp_path):
 )
 def test_bad_configurations_are_explained(tmp_path, text, set_, match):
     from redgraf_env.errors import ConfigurationError
-    from redgraf_env.train.train import load_config
+    from redgraf_env.train.config import load_config
 
     config = None
     if text is not None:

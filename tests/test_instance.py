@@ -18,9 +18,10 @@ from redgraf_env.instance import (
     save_instance,
 )
 from redgraf_env.simulator import Simulator
-from redgraf_env.train.attack import attack_command
+from redgraf_env.train.attack import attack as run_attack
 from redgraf_env.train.cli import main
 from redgraf_env.train.reproduce import reproduce
+from redgraf_env.train.specs import InstanceRef, Protocol
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "data" / "reference_seed44_alpha0.04.npz"
 needs_reference = pytest.mark.skipif(not REFERENCE.exists(), reason="shared/data is not beside this checkout")
@@ -177,7 +178,8 @@ def test_every_entry_point_takes_an_instance(small, tmp_path):
     reg = x0[:, 1:]
     diam0 = np.linalg.norm(reg[:, :, None] - reg[:, None, :], axis=-1).max(axis=(1, 2))
     assert payload["results"][f"{small.alpha:g}"]["cwtm"]["diameter"]["mean"] == pytest.approx(diam0.mean())
-    attack = attack_command("cwtm", "random,stealth", episodes=2, steps=10, instance=path, robustness_check="off")
+    where = InstanceRef(instance=path, robustness_check="off")
+    attack = run_attack("cwtm", where, Protocol(episodes=2, steps=10), ["random", "stealth"]).payload
     assert attack["scenario"] == "tiny" and set(attack["attacks"]) == {"random", "stealth"}
     venv = make_vec_env(2, "sdfd", instance=str(path))
     assert venv.game.fixed.sim.net.n == small.n and venv.game.n_agents == 1

@@ -1,4 +1,5 @@
-"""Imports only go down: core <- environments <- attacks <- experiments <- CLI, and no module imports itself back.
+"""Imports only go down: core <- environments <- attacks <- experiments <- reporting <- CLI, and no module imports
+itself back.
 
 The graph is read from the source (every ``import`` statement, in functions and ``TYPE_CHECKING`` blocks too), so a
 lazy import cannot hide an upward edge. The package's front door (``redgraf_env/__init__.py``) is outside the layers:
@@ -17,7 +18,7 @@ FOLDERS = {
     "redgraf_env.agents": ROOT / "agents",
     "redgraf_env.train": ROOT / "train",
 }
-LAYERS = ("core", "environments", "attacks", "experiments", "cli")
+LAYERS = ("core", "environments", "attacks", "experiments", "reporting", "cli")
 FRONT_DOOR = "redgraf_env"
 
 
@@ -26,6 +27,7 @@ def layer(module: str) -> int:
     if module == "redgraf_env.train.cli" or module.startswith("redgraf_env.train.commands"):
         return LAYERS.index("cli")
     for prefix, name in (
+        ("redgraf_env.train.report", "reporting"),
         ("redgraf_env.train", "experiments"),
         ("redgraf_env.agents", "attacks"),
         ("redgraf_env.views", "environments"),

@@ -207,7 +207,7 @@ def test_scenario_options_on_the_command_line(tmp_path, capsys):
     assert set(rows) == {"rvo", "sdmmfd"} and all(
         0 <= r["accuracy_lowest"] <= r["accuracy"]["none"] for r in rows.values()
     )
-    from redgraf_env.train.train import load_config, scenario_overrides
+    from redgraf_env.train.config import load_config, scenario_overrides
 
     config = load_config("ppo", None, scenario_overrides({"d": 2, "heterogeneity": 1}))
     assert config["env"]["scenario_options"] == {"d": 2, "heterogeneity": 1}  # what stress and compare train on

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -23,7 +24,8 @@ from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
 from redgraf_env.train import stress as stress_module
 from redgraf_env.train.cli import main
-from redgraf_env.train.train import load_checkpoint, load_config
+from redgraf_env.train.config import load_config
+from redgraf_env.train.persistence import load_checkpoint
 
 pytestmark = pytest.mark.slow  # every test here trains
 
@@ -333,15 +335,16 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
     better run is kept."""
     from redgraf_env.agents import whitebox as wb_module
 
-    real_train = stress_module.train
+    real_train = stress_module.train_attacker
 
-    def gated_train(*args, **kwargs):  # seed 0's warm start wins every comparison, seed 1's loses every one
-        summary = real_train(*args, **kwargs)
-        if kwargs["overrides"].get("clone.attack") == "whitebox":
-            summary["best_max_dist"] = float("inf") if kwargs["seed"] == 0 else float("-inf")
+    def gated_train(cfg, *args, **kwargs):  # seed 0's warm start wins every comparison, seed 1's loses every one
+        summary = real_train(cfg, *args, **kwargs)
+        if cfg.overrides.get("clone.attack") == "whitebox":
+            best = float("inf") if cfg.seed == 0 else float("-inf")
+            summary = dataclasses.replace(summary, best_max_dist=best)
         return summary
 
-    monkeypatch.setattr(stress_module, "train", gated_train)
+    monkeypatch.setattr(stress_module, "train_attacker", gated_train)
 
     monkeypatch.setitem(stress_module.BUDGETS, "quick", stress_module.Budget(episodes=2, steps=12, timesteps=256))
     monkeypatch.setitem(stress_module.ATTACKS, "cem", stress_module.ATTACKS["random"])
@@ -371,7 +374,7 @@ def test_zero_actor_init_starts_on_the_residual_base(tmp_path, algo):
     SB3's own initialisation of the off-policy actors is not; ``set_constant`` gives any action in (-1, 1); another
     init is refused, naming the option."""
     from redgraf_env.train.clone import set_constant
-    from redgraf_env.train.train import build_env, build_model
+    from redgraf_env.train.persistence import build_env, build_model
 
     def actions(init: str, constant: float | None = None) -> np.ndarray:
         overrides = ["n_envs=2", "env.base_attack=stealth", f"hyperparams.actor_init={init}"]

@@ -6,23 +6,22 @@ from __future__ import annotations
 
 import datetime
 import time
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 from rich.progress import Progress
-from rich.table import Table
 
 from redgraf_env.agents import ATTACKS
 from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions, make_game
 from redgraf_env.io import atomic_write, read_json, to_json
-from redgraf_env.plotting import save_figure
 from redgraf_env.tasks import TASKS, get_task
 from redgraf_env.train import scoring as bm
-from redgraf_env.train.output import claim_folder, commit, make_console, one_writer, provenance, write_json
+from redgraf_env.train.output import claim_folder, commit, make_console, one_writer, provenance, quiet_console
 
 PACKAGE_REFERENCE = Path(str(resources.files("redgraf_env").joinpath("data", bm.REFERENCE_FILE)))
 
@@ -74,88 +73,40 @@ def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
     atomic_write(out, to_json(payload))
 
 
-def tasks_table(console: Console | None = None, json_path: Path | None = None, markdown: bool = False) -> list[dict]:
-    """The registered tasks with their sizes and reference figures, as a table or markdown (and JSON)."""
-    console = console or make_console()
+def task_rows() -> list[dict]:
+    """The registered tasks with their sizes and reference figures (``redgraf tasks``)."""
     try:
         data = bm.load_reference()
     except (OSError, ConfigurationError):
         data = {"tasks": {}}
     rows = []
-    table = Table(title="redgraf_env tasks: score = steady max_i ||x_i - x*||, normalised (0 = random, 1 = reference)")
-    for col in (
-        "id",
-        "filter",
-        "instances",
-        "agents",
-        "obs (agent / joint)",
-        "act / agent",
-        "horizon",
-        "random",
-        "reference",
-        "by",
-    ):
-        table.add_column(col, justify="right" if col not in ("id", "filter", "by") else "left", no_wrap=True)
     for tid, task in TASKS.items():
         game = make_game(EnvOptions(**task.options()), 1)
         ref = data["tasks"].get(tid)
-        row = {
-            "id": tid,
-            "gym_id": task.gym_id,
-            "algorithm": task.algorithm,
-            "test_instances": list(task.test_instances),
-            "agents": game.n_agents,
-            "obs_size": game.obs_size(False),
-            "joint_obs_size": game.obs_size(True),
-            "action_size": game.action_size,
-            "horizon": task.horizon,
-            "random": None if ref is None else ref["random"],
-            "reference": None if ref is None else ref["reference"],
-            "reference_attack": None if ref is None else ref["reference_attack"],
-        }
-        rows.append(row)
-        fmt = lambda v: "-" if v is None else f"{v:.4g}"  # noqa: E731
         env = dict(task.env)
         if env.get("fresh_instances"):
             lo, hi = env["instance_seeds"]
             instances = f"fresh in [{lo:,}, {hi:,}); test {', '.join(f'{s:,}' for s in task.test_instances)}"
         else:
             instances = str(task.instance_seed)
-        row["instances"] = instances
-        table.add_row(
-            tid,
-            task.algorithm,
-            instances,
-            str(game.n_agents),
-            f"{game.obs_size(False)} / {game.obs_size(True)}",
-            str(game.action_size),
-            str(task.horizon),
-            fmt(row["random"]),
-            fmt(row["reference"]),
-            row["reference_attack"] or "-",
+        rows.append(
+            {
+                "id": tid,
+                "gym_id": task.gym_id,
+                "algorithm": task.algorithm,
+                "test_instances": list(task.test_instances),
+                "agents": game.n_agents,
+                "obs_size": game.obs_size(False),
+                "joint_obs_size": game.obs_size(True),
+                "action_size": game.action_size,
+                "horizon": task.horizon,
+                "random": None if ref is None else ref["random"],
+                "reference": None if ref is None else ref["reference"],
+                "reference_attack": None if ref is None else ref["reference_attack"],
+                "instances": instances,
+            }
         )
-    if markdown:
-        print(markdown_tasks(rows))  # plain text: no console markup or wrapping
-    else:
-        console.print(table)
-    write_json(json_path, {"tasks": rows}, console)
     return rows
-
-
-def markdown_tasks(rows: list[dict]) -> str:
-    """The tasks table in markdown (the README's)."""
-    lines = [
-        "| task | filter | instances | agents | obs (agent / joint) | action / agent | horizon | random | reference (attack) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        ref = "-" if r["reference"] is None else f"{r['reference']:.4g} ({r['reference_attack']})"
-        rnd = "-" if r["random"] is None else f"{r['random']:.4g}"
-        lines.append(
-            f"| `{r['id']}` | {r['algorithm']} | {r['instances']} | {r['agents']} | {r['obs_size']} / "
-            f"{r['joint_obs_size']} | {r['action_size']} | {r['horizon']} | {rnd} | {ref} |"
-        )
-    return "\n".join(lines)
 
 
 QUICK = {"tasks": ["CWTM-paper-v1", "SDMMFD-paper-v1"], "algos": ["ppo", "td3"], "seeds": [0, 1, 2], "timesteps": 4096}
@@ -168,7 +119,10 @@ def run_job(job: dict) -> dict:
     """Train one run (resumed when interrupted) and score its best model on the task; the score (with the run's
     start and end times) is kept in the run folder, so that a re-run of the benchmark reuses it. ``job``: task,
     algo, seed, timesteps, folder (absolute) and tuned, plain values (a Ray Tune trial's configuration)."""
-    from redgraf_env.train.train import eval_every, good_checkpoint, train
+    from redgraf_env.train.config import eval_every
+    from redgraf_env.train.persistence import good_checkpoint
+    from redgraf_env.train.specs import TrainConfig
+    from redgraf_env.train.train import train_attacker
     from redgraf_env.train.tune import tuned_config
 
     folder, task, algo = Path(job["folder"]), job["task"], job["algo"]
@@ -181,18 +135,21 @@ def run_job(job: dict) -> dict:
     except ConfigurationError:
         resume = False
     config = tuned_config(task, algo)
-    train(
-        config_file=config if job["tuned"] and config.exists() and not resume else None,
-        algo=algo,
+    cfg = TrainConfig(
+        learner=algo,
+        task=task,
         timesteps=job["timesteps"],
         seed=job["seed"],
-        out=folder,
-        task=task,
+        config_file=config if job["tuned"] and config.exists() and not resume else None,
+        overrides={} if resume else eval_every(job["timesteps"]),
+    )
+    train_attacker(
+        cfg,
+        folder,
         resume=resume,
         overwrite=not resume,
         progress_bar=False,
         console=make_console(),
-        overrides={} if resume else eval_every(job["timesteps"]),
     )
     runs = bm.evaluate_runs(folder, task)
     raw = float(np.mean(runs))
@@ -246,23 +203,32 @@ def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None
 
 
 @one_writer("redgraf benchmark")
+@dataclass(frozen=True)
+class BenchmarkResult:
+    """``redgraf benchmark``'s results: ``payload`` (``results.json``) and, per learner, the normalised scores as a
+    (seeds, tasks) matrix (``matrices``, for the figures)."""
+
+    payload: dict
+    matrices: dict[str, np.ndarray]
+
+
 def benchmark(
     tasks: list[str],
-    algos: list[str],
+    learners: list[str],
     seeds: list[int],
     timesteps: int,
     out: Path,
-    json_path: Path | None = None,
+    *,
     overwrite: bool = False,
     console: Console | None = None,
     tuned: bool = False,
     engine: str = "local",
     address: str | None = None,
     concurrent: int | None = None,
-) -> dict:
-    """Train every (task, algorithm, seed), score it, and report the IQM and optimality gap of the normalised scores
-    with 95% stratified-bootstrap CIs per algorithm, the probability of improvement, performance profiles, a markdown
-    table (``report.md``) and the JSON payload (``results.json``, and ``json_path``). ``tuned``: train with the
+) -> BenchmarkResult:
+    """Train every (task, learner, seed), score it, and aggregate the normalised scores: per learner the IQM and
+    optimality gap with 95% stratified-bootstrap CIs and the probability of improvement, written to
+    ``out/results.json`` (``redgraf_env.train.report.benchmark`` renders ``report.md`` and the figures). ``tuned``: train with the
     tuned configuration of (task, algo) where ``train/configs/tuned`` has one (``redgraf tune``). ``concurrent`` runs
     train at a time (default: 1 locally, 2 on Ray): locally in that many worker processes (``train_in_processes``),
     with ``engine="ray"`` as Ray Tune trials (``redgraf_env.train.ray_engine.sweep``) on a local Ray or the cluster at
@@ -273,7 +239,8 @@ def benchmark(
     from redgraf_env.statistics import aggregate_scores, improvement
 
     torch.set_num_threads(1)
-    console = console or make_console()
+    console = console or quiet_console()
+    algos = learners  # recorded as "algos" (rl-zoo's word), as the runs' config.yaml records "algo"
     reference = bm.load_reference()
     refs = {t: bm.reference(t, reference) for t in tasks}  # explained errors before any training
     if engine == "ray":  # before the folder is claimed
@@ -330,120 +297,4 @@ def benchmark(
         "reference_commit": reference["commit"],
     }
     atomic_write(out / "results.json", to_json(payload))
-    atomic_write(out / "report.md", report_markdown(payload))
-    benchmark_figures(payload, matrices, out)
-    console.print(_table(payload))
-    write_json(json_path, payload, console)
-    console.print(f"report, figures and results in {out}")
-    return payload
-
-
-def _ci(value: float, ci: list[float]) -> str:
-    return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
-
-
-def report_markdown(payload: dict) -> str:
-    """The benchmark's results as a markdown table: per algorithm the IQM and optimality gap with their CIs, and the
-    mean normalised score per task."""
-    tasks, algos = payload["tasks"], payload["algos"]
-    lines = [
-        f"# Benchmark: {len(tasks)} tasks, seeds {payload['seeds']}, {payload['timesteps']:,} steps per run",
-        "",
-        "Normalised score (raw - random) / (reference - random) of steady max_i ||x_i - x*|| (0 = the paper's random "
-        "attack, 1 = the strongest reference attack); IQM and optimality gap over all runs and tasks with 95% "
-        "stratified-bootstrap CIs (rliable).",
-        "",
-        "| algo | IQM [95% CI] | optimality gap [95% CI] | " + " | ".join(tasks) + " |",
-        "|---|---|---|" + "---|" * len(tasks),
-    ]
-    for name, a in algos.items():
-        cells = " | ".join(f"{v:.3f}" for v in a["per_task_mean"])
-        lines.append(
-            f"| {name} | {_ci(a['iqm'], a['ci'])} | {_ci(a['optimality_gap'], a['optimality_gap_ci'])} | {cells} |"
-        )
-    lines += ["", "| task | random | reference | reference attack |", "|---|---|---|---|"]
-    for t, r in payload["reference"].items():
-        lines.append(f"| {t} | {r['random']:.4g} | {r['reference']:.4g} | {r['reference_attack']} |")
-    pi = payload["probability_of_improvement"]
-    if pi:
-        lines += ["", "| P(X > Y) | [95% CI] |", "|---|---|"]
-        lines += [f"| {k.replace(',', ' > ')} | {_ci(v['p'], v['ci'])} |" for k, v in pi.items()]
-    return "\n".join(lines) + "\n"
-
-
-def _table(payload: dict) -> Table:
-    table = Table(title="benchmark: normalised scores (0 = random attack, 1 = strongest reference attack)")
-    for col in ("algo", "IQM [95% CI]", "optimality gap [95% CI]", *payload["tasks"]):
-        table.add_column(col, justify="right", no_wrap=True)
-    for name, a in payload["algos"].items():
-        table.add_row(
-            name,
-            _ci(a["iqm"], a["ci"]),
-            _ci(a["optimality_gap"], a["optimality_gap_ci"]),
-            *(f"{v:.3f}" for v in a["per_task_mean"]),
-        )
-    return table
-
-
-def benchmark_figures(payload: dict, matrices: dict[str, np.ndarray], out: Path) -> list[Path]:
-    """``intervals.png`` (IQM and optimality gap with CIs), ``profiles.png`` (performance profiles with bands) and,
-    with two algorithms or more, ``improvement.png`` (probability of improvement), through rliable's plot_utils."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from rliable import plot_utils
-
-    from redgraf_env.statistics import performance_profile
-
-    algos = list(matrices)
-    paths = []
-    points = {a: np.array([payload["algos"][a]["iqm"], payload["algos"][a]["optimality_gap"]]) for a in algos}
-    cis = {a: np.array([payload["algos"][a]["ci"], payload["algos"][a]["optimality_gap_ci"]]).T for a in algos}
-    fig, _ = plot_utils.plot_interval_estimates(
-        points, cis, ["IQM", "Optimality gap"], algorithms=algos, row_height=0.6, xlabel_y_coordinate=-0.6 / len(algos)
-    )
-    paths.append(save_figure(fig, out / "intervals.png", bbox_inches="tight"))
-    top = max(1.5, max(float(m.max()) for m in matrices.values()))
-    taus = np.linspace(min(0.0, min(float(m.min()) for m in matrices.values())), top, 61)
-    profiles, bands = performance_profile(matrices, taus)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=bands, ax=ax)
-    ax.legend(ax.get_lines()[: len(algos)], algos, loc="upper right")
-    ax.axvline(1.0, color="k", lw=0.8, ls="--")
-    ax.set_title("performance profiles (1 = strongest reference attack)")
-    paths.append(save_figure(fig, out / "profiles.png", bbox_inches="tight"))
-    pairs = {
-        f"{x},{y}": payload["probability_of_improvement"][f"{x},{y}"]
-        for i, x in enumerate(algos)
-        for y in algos[i + 1 :]
-    }
-    if pairs:
-        fig = plot_utils.plot_probability_of_improvement(
-            {k: v["p"] for k, v in pairs.items()}, {k: np.array(v["ci"]) for k, v in pairs.items()}
-        )
-        paths.append(
-            save_figure(fig if hasattr(fig, "savefig") else fig.figure, out / "improvement.png", bbox_inches="tight")
-        )
-    return paths
-
-
-def benchmark_command(args) -> dict:
-    """``redgraf benchmark`` without ``--calibrate``: the preset (``--quick`` or the standard one) under the given
-    options."""
-    from redgraf_env.tasks import latest
-
-    preset = QUICK if args.quick else STANDARD
-    return benchmark(
-        args.tasks or preset["tasks"] or latest(),
-        args.algos or preset["algos"],
-        args.seeds or preset["seeds"],
-        args.timesteps or preset["timesteps"],
-        args.out,
-        args.json_path,
-        args.overwrite,
-        tuned=args.tuned,
-        engine=args.engine,
-        address=args.address,
-        concurrent=args.concurrent,
-    )
+    return BenchmarkResult(payload, matrices)

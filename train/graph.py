@@ -1,63 +1,49 @@
-"""``redgraf graph``: a scenario's communication graph, its certified robustness and what each algorithm needs."""
+"""``redgraf graph``: an instance's communication graph, its certified robustness and what each algorithm needs."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from rich.console import Console
-from rich.table import Table
 
 from redgraf_env.algorithms import ALGORITHMS
-from redgraf_env.instance import resolve_scenario
-from redgraf_env.robustness import robustness
-from redgraf_env.train.output import make_console, write_json
+from redgraf_env.robustness import Robustness, robustness
+from redgraf_env.scenario import Scenario
+from redgraf_env.train.output import quiet_console
+from redgraf_env.train.specs import InstanceRef
 
 NEEDS = [a for a in ALGORITHMS.values() if a.robustness_needed is not None]
 
 
-def graph_report(
-    scenario: str = "paper",
-    seed: int = 44,
-    time_limit: float = 120.0,
-    json_path: Path | None = None,
-    plot: Path | None = None,
-    console: Console | None = None,
-    instance: Path | None = None,
-    **overrides,
-) -> dict:
-    console = console or make_console()
-    sc = resolve_scenario(scenario, seed, instance, **overrides)
+@dataclass(frozen=True)
+class GraphResult:
+    """``redgraf graph``'s results: ``payload`` (its JSON), the ``scenario`` and its certified ``robustness``;
+    ``label`` names the instance ("paper graph, seed 44", or the instance file's name)."""
+
+    payload: dict
+    scenario: Scenario
+    robustness: Robustness
+    label: str
+
+
+def graph(where: InstanceRef, time_limit: float = 120.0, console: Console | None = None) -> GraphResult:
+    """Certify the robustness of ``where``'s graph (``redgraf_env.robustness``, within ``time_limit`` seconds) and
+    whether it meets what each filter's theorem needs. Silent without a ``console``."""
+    console = console or quiet_console()
+    sc = where.resolve()
+    label = f"{where.scenario} graph, seed {where.seed}" if where.instance is None else f"{where.instance} graph"
     g = sc.graph
     deg = g.in_degree
-    with console.status(f"certifying the robustness of the {scenario} graph (seed {seed}, limit {time_limit:g} s)"):
+    with console.status(f"certifying the robustness of the {label} (limit {time_limit:g} s)"):
         rob = robustness(g, time_limit=time_limit, target=max(a.robustness_needed(sc.d, sc.F) for a in NEEDS))
-    console.print(
-        f"[bold]{scenario}[/] graph, seed {seed}: N = {g.n}, {int(g.adjacency.sum())} directed edges "
-        f"({'undirected' if g.undirected else 'directed'}), in-degree min {deg.min()} / mean {deg.mean():.1f} / "
-        f"max {deg.max()}, Byzantine {np.flatnonzero(sc.byzantine).tolist()} (F = {sc.F})"
-    )
-    exact = f"exactly {rob.lower}" if rob.exact else f"between {rob.lower} and {rob.upper}"
-    console.print(f"robustness: {exact} ({rob.method}, {rob.seconds:.1f} s); " + "; ".join(rob.notes))
-    table = Table(title="robustness the theory needs")
-    for col in ("algorithm", "needed", "holds", "condition"):
-        table.add_column(col)
     requirements = {}
     for alg in NEEDS:
         need = alg.robustness_needed(sc.d, sc.F)
-        holds = rob.holds(need)
-        requirements[alg.name] = {"needed": need, "holds": holds}
-        mark = {True: "[green]yes[/]", False: "[red]no[/]", None: "[yellow]uncertified[/]"}[holds]
-        table.add_row(alg.name, str(need), mark, alg.robustness_condition)
-    console.print(table)
-    if plot is not None:
-        from redgraf_env.plotting import network_figure, save_figure
-
-        save_figure(network_figure(sc, title=f"{scenario} graph, seed {seed}: {exact}-robust"), plot, dpi=120)
-        console.print(f"wrote {plot}")
+        requirements[alg.name] = {"needed": need, "holds": rob.holds(need)}
     payload = {
-        "scenario": scenario,
-        "seed": seed,
+        "scenario": where.scenario if where.instance is None else sc.name,
+        "seed": where.seed,
         "n": g.n,
         "edges": int(g.adjacency.sum()),
         "in_degree": {"min": int(deg.min()), "mean": float(deg.mean()), "max": int(deg.max())},
@@ -65,5 +51,4 @@ def graph_report(
         "robustness": rob.to_dict(),
         "requirements": requirements,
     }
-    write_json(json_path, payload, console)
-    return payload
+    return GraphResult(payload, sc, rob, label)

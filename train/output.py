@@ -31,6 +31,12 @@ def make_console() -> Console:
     return Console() if sys.stdout.isatty() else Console(width=140)
 
 
+def quiet_console() -> Console:
+    """A console that prints nothing: the library's experiments are silent unless their caller passes a console
+    (every command passes ``make_console()``)."""
+    return Console(quiet=True)
+
+
 def one_writer(what: str) -> Callable:
     """Decorate a command whose ``out`` argument is its run folder: the folder is held for this process for the
     whole call (``redgraf_env.io.writer``), from before the command looks at what it holds, so two commands started
@@ -49,6 +55,18 @@ def one_writer(what: str) -> Callable:
         return run
 
     return decorate
+
+
+def fresh_folder(out: Path, overwrite: bool, what: str) -> None:
+    """Make ``out`` an empty folder: one that holds files is refused unless ``overwrite`` (which deletes it first),
+    so a report never mixes two runs."""
+    import shutil
+
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigurationError(f"{out} already holds a {what}: give another --out, or --overwrite to replace it")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
 
 
 def claim_folder(out: Path, manifest_file: str, manifest: dict, what: str, overwrite: bool | None = False) -> None:

@@ -19,11 +19,9 @@ state (VecNormalize statistics, RNG states) is .npz (``allow_pickle=False``) and
 from __future__ import annotations
 
 import json
-import random
-import re
 import shutil
-from collections.abc import Callable, Mapping, Sequence
-from importlib import resources
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,222 +29,26 @@ import numpy as np
 import yaml
 from rich.console import Console
 
-from redgraf_env.agents.envs import make_vec_env
-from redgraf_env.agents.policy import (
-    REPLAY,
-    PolicyAttack,
-    load_model,
-    load_normalizer,
-    load_replay,
-    make_model,
-    read_config,
-    replay_arrays,
-    save_normalizer,
-    sb3_class,
-)
+from redgraf_env.agents.policy import PolicyAttack, read_config
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate
-from redgraf_env.game import EnvOptions, GameState, make_game, scenario_of, validation_scenarios
-from redgraf_env.io import (
-    atomic_write,
-    bad_file,
-    inside,
-    load_npz,
-    npz_bytes,
-    publish_folder,
-    settle_folder,
-    staging,
-    to_json,
-    write_checksums,
-    writer,
-)
-from redgraf_env.simulator import State
+from redgraf_env.game import EnvOptions, make_game, scenario_of, validation_scenarios
+from redgraf_env.io import atomic_write, inside, settle_folder, to_json, writer
 from redgraf_env.tasks import get_task
-from redgraf_env.train.clone import DEFAULTS as CLONE_DEFAULTS
 from redgraf_env.train.clone import TEACHERS as CLONE_TEACHERS
 from redgraf_env.train.clone import check_settings as check_clone
-from redgraf_env.train.clone import clone, set_constant, unwrapped
-from redgraf_env.train.output import make_console, provenance
-
-CONFIG_DIR = Path(str(resources.files("redgraf_env.train").joinpath("configs")))
-OFF_POLICY = ("sac", "td3")
-
-
-# --- configuration --------------------------------------------------------------------------------------------------
-
-
-def _merge(base: dict, extra: dict) -> dict:
-    out = dict(base)
-    for key, value in extra.items():
-        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
-    return out
-
-
-def _read_yaml(path: Path, what: str) -> dict:
-    """A YAML mapping from ``path``; a missing file, bad YAML or a non-mapping is a ConfigurationError naming it."""
-    try:
-        value = yaml.safe_load(Path(path).read_text())
-    except OSError as err:
-        raise ConfigurationError(f"{what} {path}: {err.strerror or err}") from None
-    except yaml.YAMLError as err:
-        raise ConfigurationError(f"{what} {path} is not valid YAML: {str(err).splitlines()[0]}") from None
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise ConfigurationError(f"{what} {path} must hold a mapping of options, not a {type(value).__name__}")
-    return value
-
-
-RUN_KEYS = ("algorithm", "scenario", "seed", "instance_seed", "timesteps", "task")
-"""Top-level configuration keys set from the command line beside the YAML's own."""
-EVAL_KEYS = ("freq", "episodes", "steps", "instances")
-"""``eval``: every ``freq`` steps the callback scores the policy on ``episodes`` x ``steps`` (steady max_i ||x_i -
-x*||) and keeps the best; on the run's instance, or with ``fresh_instances`` and ``instances: K`` on K instances of the
-training range (``redgraf_env.game.validation_scenarios``)."""
-
-ACTOR_INITS = ("sb3", "zero")
-"""``hyperparams.actor_init``: ``sb3``, SB3's own initialisation (PPO's action layer near zero, SAC's and TD3's
-actors anywhere in the action box); ``zero``, the actor's output layer set to zero, so the untrained policy's
-deterministic action is 0, in ``action_mode: residual`` the base attack itself (residual policy learning starts from
-the base; SAC still explores round it)."""
-
-
-def _check_keys(config: dict, defaults: dict) -> None:
-    """Unknown keys, at the top level, under ``eval`` and ``normalize`` and among the SB3 algorithm's arguments, are a
-    ConfigurationError naming them (``env`` is checked by EnvOptions)."""
-    import inspect
-
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    sections = {
-        "": (config, set(defaults) | set(RUN_KEYS) | {"clone"}),
-        "eval.": (config.get("eval") or {}, set(EVAL_KEYS)),
-        "clone.": (config.get("clone") or {}, set(CLONE_DEFAULTS)),
-        "normalize.": (config.get("normalize") or {}, set(inspect.signature(VecNormalize).parameters) - {"venv"}),
-        "hyperparams.": (
-            config.get("hyperparams") or {},
-            set(inspect.signature(sb3_class(config["algo"])).parameters) - {"policy", "env"}
-            | {"action_noise_std", "actor_init"},
-        ),
-    }
-    if not isinstance(config.get("env", {}), dict):
-        raise ConfigurationError(
-            f"configuration key 'env' must be a mapping of environment options, got {config['env']!r}"
-        )
-    for prefix, (values, known) in sections.items():
-        if not isinstance(values, dict):
-            raise ConfigurationError(f"configuration key {prefix[:-1]!r} must be a mapping, got {values!r}")
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ConfigurationError(
-                f"unknown configuration keys {[prefix + k for k in unknown]}; valid ones are {sorted(known)}"
-            )
-    init = (config.get("hyperparams") or {}).get("actor_init", "sb3")
-    if init not in ACTOR_INITS:
-        raise ConfigurationError(f"hyperparams.actor_init must be one of {ACTOR_INITS}, got {init!r}")
-
-
-COUNTS = {
-    "": {"timesteps": 1, "n_envs": 1, "checkpoint_freq": 1},
-    "eval.": {"freq": 1, "episodes": 1, "steps": 1},
-    "hyperparams.": {"n_steps": 1, "batch_size": 1, "n_epochs": 1, "buffer_size": 1, "learning_starts": 0},
-}
-"""Integer settings and their least values."""
-POSITIVE = ("learning_rate", "gamma", "tau", "gae_lambda", "clip_range", "vf_coef", "max_grad_norm")
-"""Hyperparameters that are finite numbers > 0 (SB3 accepts some out-of-range values and trains on NaN)."""
-
-
-def _check_values(config: dict) -> None:
-    """Each count an integer of at least its least value (``COUNTS``), each of ``POSITIVE`` a finite number > 0,
-    every other numeric hyperparameter finite, ``policy_kwargs.net_arch`` positive layer widths: a ConfigurationError
-    naming the key and what is allowed, before anything is built."""
-    hyper = config.get("hyperparams") or {}
-    for prefix, counts in COUNTS.items():
-        values = {"": config, "eval.": config.get("eval") or {}, "hyperparams.": hyper}[prefix]
-        for key, low in counts.items():
-            if key in values:
-                v = values[key]
-                if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                    raise ConfigurationError(f"{prefix}{key} must be an integer >= {low}, got {v!r}")
-    for key, v in hyper.items():
-        number = isinstance(v, int | float) and not isinstance(v, bool)
-        if key in POSITIVE and not (number and np.isfinite(v) and v > 0):
-            raise ConfigurationError(f"hyperparams.{key} must be a finite number > 0, got {v!r}")
-        if number and not np.isfinite(v):
-            raise ConfigurationError(f"hyperparams.{key} must be finite, got {v!r}")
-    arch = (hyper.get("policy_kwargs") or {}).get("net_arch", [64])
-    if isinstance(arch, dict):
-        layers = [w for part in arch.values() for w in (part if isinstance(part, list) else [part])]
-    else:
-        layers = arch if isinstance(arch, list) else None
-    if layers is None or not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in layers):
-        raise ConfigurationError(
-            f"hyperparams.policy_kwargs.net_arch must list layer widths (integers >= 1), or map pi/vf (qf) to such "
-            f"lists, got {arch!r}"
-        )
-
-
-Overrides = Mapping[str, Any] | Sequence[str]
-"""Changes to a run's configuration: {"section.key": value} (typed values; the library's callers), or the command
-line's ``key.sub=value`` strings (``--set``, read as YAML values by ``parse_overrides``)."""
-
-
-def eval_every(timesteps: int) -> dict[str, int]:
-    """The override that evaluates a run of ``timesteps`` steps at least four times (at most every 10,000 steps)."""
-    return {"eval.freq": min(10_000, max(timesteps // 4, 1))}
-
-
-def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``key.sub=value`` strings (``--set``) as {"key.sub": value}, each value read as YAML (a later key wins)."""
-    out: dict[str, Any] = {}
-    for item in items:
-        if not isinstance(item, str) or "=" not in item:
-            raise ConfigurationError(f"overrides look like key.sub=value, got {item!r}")
-        key, value = item.split("=", 1)
-        out[key] = _scalar(value)
-    return out
-
-
-def load_config(algo: str, config_file: Path | None = None, overrides: Overrides = ()) -> dict:
-    """The algorithm's YAML defaults, merged with ``config_file`` and the ``overrides`` (``Overrides``, applied in
-    order); unknown keys are refused (``_check_keys``)."""
-    path = CONFIG_DIR / f"{algo}.yaml"
-    if not path.exists():
-        raise ConfigurationError(
-            f"no configuration for {algo!r}; available: {sorted(p.stem for p in CONFIG_DIR.glob('*.yaml'))}"
-        )
-    defaults = _read_yaml(path, "configuration")
-    config = _merge(defaults, _read_yaml(config_file, "--config")) if config_file is not None else dict(defaults)
-    changes = overrides if isinstance(overrides, Mapping) else parse_overrides(overrides)
-    for key, value in changes.items():
-        node: dict = config
-        *parents, leaf = key.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise ConfigurationError(f"override {key}={value!r}: {p!r} is not a section")
-        node[leaf] = value
-    _check_keys(config, defaults)
-    return config
-
-
-def scenario_overrides(options: dict) -> dict[str, Any]:
-    """The overrides that give a run's environment these scenario options (``EnvOptions.scenario_options``)."""
-    return {f"env.scenario_options.{key}": value for key, value in options.items()}
-
-
-def _scalar(text: str) -> Any:
-    """A YAML value; numbers such as ``1e-3`` (a string in YAML 1.1) become floats."""
-    value = yaml.safe_load(text)
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    return value
-
-
-# --- environment, model and their persistence ----------------------------------------------------------------------
+from redgraf_env.train.clone import clone
+from redgraf_env.train.config import OFF_POLICY, check_values, load_config
+from redgraf_env.train.output import provenance, quiet_console
+from redgraf_env.train.persistence import (
+    BUNDLES,
+    build_env,
+    build_model,
+    load_checkpoint,
+    save_bundle,
+    save_checkpoint,
+)
+from redgraf_env.train.specs import TrainConfig
 
 
 def choose_base(config: dict, console: Console) -> str:
@@ -271,242 +73,6 @@ def choose_base(config: dict, console: Console) -> str:
         + ", ...)"
     )
     return best
-
-
-def build_env(config: dict):
-    from dataclasses import asdict
-
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    options = asdict(EnvOptions.from_config(config))
-    venv = make_vec_env(config["n_envs"], mode=config["mode"], seed=config["seed"], **options)
-    norm = config.get("normalize") or {}
-    return VecNormalize(VecMonitor(venv), **norm) if norm else VecMonitor(venv)
-
-
-def build_model(config: dict, env, tb: Path):
-    """A new model of the run (``make_model``) with its actor initialised as ``hyperparams.actor_init`` says."""
-    model = make_model(config, env, str(tb))
-    if (config.get("hyperparams") or {}).get("actor_init", "sb3") == "zero":
-        set_constant(model, np.zeros(env.action_space.shape))
-    return model
-
-
-def _rng_files(model, env) -> tuple[str, bytes]:
-    """The RNG states as (JSON, npz bytes): numpy's legacy MT19937 and torch's as arrays, Python's and the game's
-    PCG64 as JSON (integers as strings: PCG64's are 128-bit)."""
-    import torch
-
-    kind, keys, pos, has_gauss, gauss = np.random.get_state()
-    version, internal, gauss_next = random.getstate()
-    game = unwrapped(env).rng.bit_generator.state
-    meta = {
-        "numpy": {"kind": kind, "pos": int(pos), "has_gauss": int(has_gauss), "cached_gaussian": float(gauss)},
-        "python": {"version": version, "gauss_next": gauss_next},
-        "game": {**game, "state": {k: str(v) for k, v in game["state"].items()}},
-        "num_timesteps": int(model.num_timesteps),
-    }
-    arrays = {"numpy_keys": keys, "python_internal": np.array(internal, dtype=np.uint64)}
-    arrays["torch"] = torch.get_rng_state().numpy()
-    return to_json(meta), npz_bytes(**arrays)
-
-
-def _resume_arrays(model, env, drawn: bool) -> dict[str, np.ndarray]:
-    """What a run in the middle of training holds besides weights and RNGs (after an update): the game's states,
-    SB3's last observation and episode starts, and, when ``drawn`` (taken at a rollout's start, after SB3 drew that
-    rollout's gSDE noise), the exploration matrices that the resumed run's first rollout must put back."""
-    game = unwrapped(env)._state
-    arrays = {
-        "x": game.sim.x,
-        "k": np.asarray(game.sim.k),
-        "t": game.t,
-        "last": game.last,
-        "last_obs": np.asarray(model._last_obs),
-        "last_episode_starts": np.asarray(model._last_episode_starts),
-    }
-    if game.sim.y is not None:
-        arrays["y"] = game.sim.y
-    if getattr(model, "_last_original_obs", None) is not None:
-        arrays["last_original_obs"] = np.asarray(model._last_original_obs)
-    arrays["drawn"] = np.asarray(drawn)
-    dist = getattr(model.policy, "action_dist", None)
-    if drawn and getattr(dist, "exploration_mat", None) is not None:
-        arrays["exploration_mat"] = dist.exploration_mat.detach().numpy()
-        arrays["exploration_matrices"] = dist.exploration_matrices.detach().numpy()
-    return arrays
-
-
-def _restore_run(folder: Path, model, env) -> dict[str, np.ndarray]:
-    """Put the game's states and SB3's last observation back (``_resume_arrays``); returns the arrays the first
-    rollout must restore after SB3 has drawn its noise (``RunCallback``)."""
-    arrays = load_npz(folder / "resume.npz")
-    base = unwrapped(env)
-    if base.game.fixed is None:  # fresh instances: the batch's instances are not saved, so SB3 starts new episodes
-        return {"drawn": np.asarray(False)}
-    sim = State(arrays["x"], arrays.get("y"), int(arrays["k"]))
-    base._state = GameState(base.game.fixed, sim, arrays["t"], arrays["last"])
-    model._last_obs = arrays["last_obs"]
-    model._last_episode_starts = arrays["last_episode_starts"]
-    if "last_original_obs" in arrays:
-        model._last_original_obs = arrays["last_original_obs"]
-    return arrays
-
-
-def _restore_rng(folder: Path, env) -> int:
-    """Set the RNG states saved by ``_rng_files``; returns the step count."""
-    import torch
-
-    meta = json.loads((folder / "rng.json").read_text())
-    arrays = load_npz(folder / "rng.npz")
-    n = meta["numpy"]
-    np.random.set_state((n["kind"], arrays["numpy_keys"], n["pos"], n["has_gauss"], n["cached_gaussian"]))
-    p = meta["python"]
-    random.setstate((p["version"], tuple(int(v) for v in arrays["python_internal"]), p["gauss_next"]))
-    torch.set_rng_state(torch.from_numpy(arrays["torch"]))
-    game = meta["game"]
-    base = unwrapped(env)
-    base.rng = np.random.Generator(getattr(np.random, game["bit_generator"])())
-    base.rng.bit_generator.state = {**game, "state": {k: int(v) for k, v in game["state"].items()}}
-    return int(meta["num_timesteps"])
-
-
-BUNDLES = ("final", "best", "cloned")
-"""The model folders of a run besides its checkpoints, each replaced whole (``redgraf_env.io.publish_folder``)."""
-
-
-def save_bundle(
-    folder: Path,
-    model,
-    env,
-    replay_buffer: bool = False,
-    rng_states: bool = False,
-    drawn: bool = False,
-    files: dict[str, str] | None = None,
-    best: Path | None = None,
-) -> None:
-    """Write model (+ VecNormalize statistics, + replay buffer, + RNG states and the run's resume state, + ``files``
-    {name: text}, + a copy of the folder ``best`` when it exists) and their checksums into a fresh folder, then
-    publish it in place of ``folder`` (a crash leaves the old folder or the new one: ``redgraf_env.io.settle_folder``)."""
-    tmp = staging(folder)
-    if best is not None and best.is_dir():
-        shutil.copytree(best, tmp / "best")
-    model.save(tmp / "model.zip")
-    if hasattr(env, "obs_rms"):
-        save_normalizer(env, tmp)
-    if replay_buffer:
-        atomic_write(tmp / REPLAY, npz_bytes(**replay_arrays(model)))
-    if rng_states:
-        meta, arrays = _rng_files(model, env)
-        atomic_write(tmp / "rng.json", meta)
-        atomic_write(tmp / "rng.npz", arrays)
-        atomic_write(tmp / "resume.npz", npz_bytes(**_resume_arrays(model, env, drawn)))
-    for name, text in (files or {}).items():
-        atomic_write(tmp / name, text)
-    write_checksums(tmp)
-    publish_folder(tmp, folder)
-
-
-CHECKPOINT = re.compile(r"step-\d{10}")
-"""The name of a checkpoint folder under ``checkpoints/`` (``latest`` must name one: no path leaves the run)."""
-
-
-def save_checkpoint(root: Path, model, env, off_policy: bool, drawn: bool = False) -> Path:
-    """A checkpoint of the run at its step count, holding a copy of ``best/`` as it is now (a resumed run puts it
-    back, so what a killed run's dead timeline kept never outlives it)."""
-    ckpts = root / "checkpoints"
-    ckpts.mkdir(parents=True, exist_ok=True)
-    name = f"step-{model.num_timesteps:010d}"
-    save_bundle(ckpts / name, model, env, replay_buffer=off_policy, rng_states=True, drawn=drawn, best=root / "best")
-    atomic_write(ckpts / "latest", name)
-    for old in sorted(p for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name))[:-2]:
-        shutil.rmtree(old, ignore_errors=True)  # the newest two stay: the fallback of a damaged latest one
-    return ckpts / name
-
-
-def _pointer(ckpts: Path) -> str | None:
-    """The checkpoint ``latest`` names, if it names one in the ``CHECKPOINT`` form."""
-    try:
-        name = inside(ckpts, "latest").read_text().strip()
-    except (OSError, UnicodeDecodeError):
-        return None
-    return name if CHECKPOINT.fullmatch(name) else None
-
-
-def _damage(folder: Path) -> str | None:
-    """What is wrong with a checkpoint folder (a symbolic link, a file that differs from its checksums, a damaged
-    copy of ``best/``), or None."""
-    best = folder / "best"
-    if folder.is_symlink() or best.is_symlink():
-        return "a symbolic link: only the run's own files are read"
-    if not folder.is_dir():
-        return "not a folder"
-    bad = bad_file(folder)
-    if bad is None and best.exists():
-        inner = bad_file(best)
-        bad = None if inner is None else f"best/{inner}"
-    return bad
-
-
-def good_checkpoint(root: Path, console: Console | None = None) -> Path:
-    """The newest intact checkpoint: the one ``latest`` names when its files match their checksums, else the newest
-    other that does (each bad one named on ``console``). Symbolic links are refused (no path leaves the run).
-    ConfigurationError when there is none."""
-    ckpts = inside(root, "checkpoints")
-    latest = _pointer(ckpts)
-    others = sorted((p.name for p in ckpts.glob("step-*") if CHECKPOINT.fullmatch(p.name)), reverse=True)
-    candidates = ([latest] if latest else []) + [n for n in others if n != latest]
-    if not candidates:
-        raise ConfigurationError(f"--resume: no checkpoint in {ckpts} yet; start without --resume")
-    for name in candidates:
-        bad = _damage(ckpts / name)
-        if bad is None:
-            return ckpts / name
-        if console is not None:
-            console.print(f"[yellow]checkpoint {ckpts / name} is damaged ({bad}); trying the previous one[/]")
-    raise ConfigurationError(f"--resume: every checkpoint in {ckpts} is damaged; start again with --overwrite")
-
-
-def _rewind(root: Path, folder: Path, step: int) -> None:
-    """Make the run folder what it was at the checkpoint ``folder`` (step ``step``): ``best/`` as the checkpoint kept
-    it (or none), and ``evaluations.jsonl`` without the rows written after it (a killed run's dead timeline)."""
-    if (folder / "best").is_dir():
-        tmp = staging(root / "best")
-        shutil.rmtree(tmp)
-        shutil.copytree(folder / "best", tmp)
-        publish_folder(tmp, root / "best")
-    else:
-        shutil.rmtree(root / "best", ignore_errors=True)
-    log = root / "evaluations.jsonl"
-    if log.exists():
-        kept = []
-        for line in log.read_text().splitlines():
-            try:
-                row = json.loads(line)
-            except ValueError:
-                continue  # a row the kill cut short
-            if isinstance(row, dict) and isinstance(row.get("timesteps"), int) and row["timesteps"] <= step:
-                kept.append(line + "\n")
-        atomic_write(log, "".join(kept))
-
-
-def load_checkpoint(root: Path, config: dict, tb: Path, console: Console | None = None):
-    """Model and env restored from the newest intact checkpoint (``good_checkpoint``), with buffers, RNG states, the
-    game's states and SB3's last observation, and the run folder rewound to it (``_rewind``): (model, env, step,
-    what the first rollout restores)."""
-    folder = good_checkpoint(root, console)
-    env = build_env(config)
-    if hasattr(env, "obs_rms"):
-        env = load_normalizer(folder, env.venv)
-    model = load_model(config, folder / "model.zip", env=env, tensorboard_log=str(tb))
-    if (folder / REPLAY).exists():
-        load_replay(model, folder / REPLAY)
-    start = _restore_rng(folder, env)
-    _rewind(root, folder, start)
-    pending = _restore_run(folder, model, env)
-    if not bool(pending.pop("drawn")):
-        return model, env, start, None  # taken at the end of a run: the next rollout draws its noise as usual
-    pending["torch_rng"] = load_npz(folder / "rng.npz")["torch"]
-    return model, env, start, pending
 
 
 # --- the callback: checkpoints, evaluation, status -----------------------------------------------------------------
@@ -689,23 +255,15 @@ def _resumed_config(out: Path, timesteps: int | None, given: dict[str, Any], ins
     return config
 
 
-def _new_config(
-    algo: str,
-    config_file: Path | None,
-    overrides: Overrides,
-    run: dict[str, Any],
-    instance: Path | None,
-    robustness_check: str,
-    task: str | None,
-    console: Console,
-) -> dict:
-    """A new run's resolved configuration, checked (``_check_keys``, ``_check_values``, the clone settings and the
+def _new_config(cfg: TrainConfig, run: dict[str, Any], console: Console) -> dict:
+    """A new run's resolved configuration, checked (``_check_keys``, ``check_values``, the clone settings and the
     scenario itself) before anything is written."""
-    config = load_config(algo, config_file, overrides)
+    instance, overrides, task = cfg.instance, cfg.overrides, cfg.task
+    config = load_config(cfg.learner or "ppo", cfg.config_file, overrides)
     config.update({k: v for k, v in run.items() if v is not None})
     if instance is not None:
         config["env"]["instance"] = str(Path(instance).resolve())
-    config["env"]["robustness_check"] = robustness_check
+    config["env"]["robustness_check"] = cfg.robustness_check
     if task is not None:
         frozen = get_task(task)
         if instance is not None or (overrides and any(o.startswith("env.") for o in overrides)):
@@ -713,7 +271,7 @@ def _new_config(
         options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
         config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
         config["env"] = options
-    _check_values(config)
+    check_values(config)
     check_clone(config)
     if config["env"].get("base_attack") == "auto":  # only a residual codec reads its base
         residual = config["env"].get("action_mode", EnvOptions.action_mode) == "residual"
@@ -722,62 +280,61 @@ def _new_config(
     return config
 
 
-def train(
-    algorithm: str | None = None,
-    algo: str | None = None,
-    scenario: str | None = None,
-    timesteps: int | None = None,
-    n_envs: int | None = None,
-    mode: str | None = None,
-    seed: int | None = None,
+@dataclass(frozen=True)
+class RunSummary:
+    """What a ``train`` call did (also written to ``out/summary.json``): the model's ``timesteps`` in all, the step
+    it ``resumed_from`` (0 for a new run), the best steady max_i ||x_i - x*|| of its evaluations (``best_max_dist``,
+    -inf before the first), the resolved ``config`` and the ``provenance``."""
+
+    timesteps: int
+    resumed_from: int
+    best_max_dist: float
+    config: dict[str, Any]
+    provenance: dict[str, Any]
+
+
+def train_attacker(
+    cfg: TrainConfig,
     out: Path = Path("runs/train"),
-    config_file: Path | None = None,
-    overrides: Overrides = (),
+    *,
     resume: bool = False,
-    instance_seed: int | None = None,
+    overwrite: bool = False,
     progress_bar: bool = True,
     console: Console | None = None,
-    instance: Path | None = None,
-    robustness_check: str = "strict",
-    overwrite: bool = False,
-    task: str | None = None,
     on_evaluation: Callable[[int, dict], None] | None = None,
     wandb: bool = False,
-) -> dict[str, Any]:
-    """Train (or resume) an attacker; returns the run's summary (also written to ``out/summary.json``).
+) -> RunSummary:
+    """Train (or resume) the attacker ``cfg`` describes (``redgraf_env.train.specs.TrainConfig``) into the run
+    folder ``out``; returns its ``RunSummary``. Silent unless given a ``console`` (the CLI passes its own).
 
-    A new run defaults to ``algorithm="cwtm"``, ``algo="ppo"``, ``scenario="paper"``, ``seed=0``,
-    ``instance_seed=44`` and ``timesteps=100_000`` (the run's total target). ``resume`` continues the run recorded in
-    ``out`` (keeping its target unless ``timesteps`` is given); any other setting given beside it must equal the
-    recorded one, and ``config_file``, ``overrides``, ``overwrite`` are refused. A new run refuses a folder that holds
-    one (its best model would be mixed with the new run's) unless ``overwrite``, which deletes it first; a new run
-    that fails before training leaves nothing behind. One process at a time writes ``out`` (``redgraf_env.io.writer``).
+    ``resume`` continues the run recorded in ``out`` (keeping its target unless ``cfg.timesteps`` is given); any
+    other setting of ``cfg`` given beside it must equal the recorded one, and ``cfg.config_file``,
+    ``cfg.overrides``, ``overwrite`` are refused. A new run refuses a folder that holds one (its best model would be
+    mixed with the new run's) unless ``overwrite``, which deletes it first; a new run that fails before training
+    leaves nothing behind. One process at a time writes ``out`` (``redgraf_env.io.writer``).
 
-    ``instance``: an instance file (``redgraf_env.instance``) in place of ``scenario`` and ``instance_seed``; it is
-    recorded as the environment option ``env.instance`` (an absolute path). ``robustness_check`` is recorded as
-    ``env.robustness_check`` (``--allow-weak-graph``: "warn").
-
-    ``task``: a benchmark task id (``redgraf_env.tasks``) in place of ``algorithm``, ``scenario``, ``instance_seed``
-    and the configuration's ``env`` section, which it freezes (recorded as ``task`` and ``env``).
-    ``on_evaluation(timesteps, summary)`` is called after each of the callback's evaluations (what it raises stops
-    the run: ``redgraf tune`` prunes trials so). ``wandb``: also log to Weights & Biases in offline mode (its files
-    in ``out/wandb``, TensorBoard's scalars synced; ``wandb sync`` uploads them later), when wandb is installed."""
+    ``cfg.instance`` is recorded as the environment option ``env.instance`` (an absolute path) and
+    ``cfg.robustness_check`` as ``env.robustness_check``; ``cfg.task`` is recorded as ``task`` with the ``env``
+    section it freezes. ``on_evaluation(timesteps, summary)`` is called after each of the callback's evaluations
+    (what it raises stops the run: ``redgraf tune`` prunes trials so). ``wandb``: also log to Weights & Biases in
+    offline mode (its files in ``out/wandb``, TensorBoard's scalars synced; ``wandb sync`` uploads them later), when
+    wandb is installed."""
     import torch
 
     torch.set_num_threads(1)
-    console = console or make_console()
+    console = console or quiet_console()
     out = Path(out)
     given = dict(
-        algorithm=algorithm,
-        algo=algo,
-        scenario=scenario,
-        seed=seed,
-        instance_seed=instance_seed,
-        n_envs=n_envs,
-        mode=mode,
-        task=task,
+        algorithm=cfg.algorithm,
+        algo=cfg.learner,
+        scenario=cfg.scenario,
+        seed=cfg.seed,
+        instance_seed=cfg.instance_seed,
+        n_envs=cfg.n_envs,
+        mode=cfg.mode,
+        task=cfg.task,
     )
-    if resume and (config_file is not None or overrides or overwrite):
+    if resume and (cfg.config_file is not None or cfg.overrides or overwrite):
         raise ConfigurationError(
             "--resume continues the recorded configuration: drop --config, --set and --overwrite (or start a new "
             "run in another --out)"
@@ -788,9 +345,9 @@ def train(
         if resume:
             if not (out / "config.yaml").exists():
                 raise ConfigurationError(f"--resume: {out} holds no run (no config.yaml); start without --resume")
-            if robustness_check != "strict":
-                given["robustness_check"] = robustness_check
-            config = _resumed_config(out, timesteps, given, instance)
+            if cfg.robustness_check != "strict":
+                given["robustness_check"] = cfg.robustness_check
+            config = _resumed_config(out, cfg.timesteps, given, cfg.instance)
             return _learn(out, config, _setup(out, config, True, console), progress_bar, console, on_evaluation, wandb)
         if out.exists() and any(out.iterdir()):
             if not overwrite:
@@ -798,12 +355,12 @@ def train(
                     f"{out} already holds a run: continue it with --resume, or replace it with --overwrite"
                 )
             shutil.rmtree(out)
-        run = {**{k: v for k, v in given.items() if k not in ("algo", "task")}, "timesteps": timesteps}
+        run = {**{k: v for k, v in given.items() if k not in ("algo", "task")}, "timesteps": cfg.timesteps}
         run = {
             **dict(algorithm="cwtm", scenario="paper", seed=0, instance_seed=44, timesteps=100_000),
             **{k: v for k, v in run.items() if v is not None},
         }
-        config = _new_config(algo or "ppo", config_file, overrides, run, instance, robustness_check, task, console)
+        config = _new_config(cfg, run, console)
         try:
             out.mkdir(parents=True, exist_ok=True)
             atomic_write(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
@@ -842,7 +399,7 @@ def _learn(
     console: Console,
     on_evaluation: Callable[[int, dict], None] | None,
     wandb: bool,
-) -> dict[str, Any]:
+) -> RunSummary:
     """Train the prepared run (``_setup``) to its target; write ``final/`` and ``summary.json``."""
     model, env, start, pending = ready
     off_policy = config["algo"] in OFF_POLICY
@@ -865,14 +422,8 @@ def _learn(
                 tracker.finish()
         save_checkpoint(out, model, env, off_policy)  # the end state: --resume with a larger target continues here
         save_bundle(out / "final", model, env)
-    summary = {
-        "timesteps": model.num_timesteps,
-        "resumed_from": start,
-        "best_max_dist": callback.best,
-        "config": config,
-        "provenance": provenance(),
-    }
-    atomic_write(out / "summary.json", to_json(summary))
+    summary = RunSummary(model.num_timesteps, start, callback.best, config, provenance())
+    atomic_write(out / "summary.json", to_json(asdict(summary)))
     done = model.num_timesteps - start
     best = (
         "no evaluation yet"

@@ -27,8 +27,10 @@ from rich.console import Console
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.io import atomic_write, check_writable, writer
 from redgraf_env.tasks import get_task
+from redgraf_env.train.config import ACTOR_INITS, eval_every, load_config
 from redgraf_env.train.output import claim_folder, make_console
-from redgraf_env.train.train import ACTOR_INITS, eval_every, load_config, train
+from redgraf_env.train.specs import TrainConfig
+from redgraf_env.train.train import train_attacker
 
 TUNED_DIR = Path(str(resources.files("redgraf_env.train").joinpath("configs", "tuned")))
 PRUNERS = ("median", "none")
@@ -232,13 +234,16 @@ def _optimize(study, task_id: str, algo: str, trials: int, timesteps: int, out: 
                 raise optuna.TrialPruned
 
         folder = out / f"trial-{trial.number}"
-        train(
-            algo=algo,
+        cfg = TrainConfig(
+            learner=algo,
+            task=task_id,
             timesteps=timesteps,
             seed=seed,
-            out=folder,
-            task=task_id,
             overrides={**eval_every(timesteps), **_overrides(params)},
+        )
+        train_attacker(
+            cfg,
+            folder,
             progress_bar=False,
             console=console,
             on_evaluation=report,

@@ -30,18 +30,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
-    from redgraf_env.train.attack import attack_command
+    from redgraf_env.train.attack import attack, attack_names
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.attack import write_report
+    from redgraf_env.train.specs import InstanceRef, Protocol
 
-    attack_command(
-        args.algorithm,
-        args.attack,
-        args.scenario,
-        args.episodes,
-        args.steps,
-        args.seed,
-        json_path=args.json_path,
-        plot=args.plot,
-        robustness_check=args.robustness_check,
-        instance=args.instance,
-        scenario_options=dict(args.scenario_options),
-    )
+    console = make_console()
+    names = attack_names(args.attack)
+    result = attack(args.algorithm, InstanceRef.from_args(args), Protocol.from_args(args), names, console)
+    write_report(result, console, args.plot)
+    write_json(args.json_path, result.payload, console)

@@ -46,10 +46,27 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> None:
     from redgraf_env.tasks import latest
-    from redgraf_env.train.benchmark import PACKAGE_REFERENCE, benchmark_command, calibrate
+    from redgraf_env.train.benchmark import PACKAGE_REFERENCE, QUICK, STANDARD, benchmark, calibrate
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.benchmark import write_report
 
     if args.calibrate:
         tasks = latest() if args.tasks is None else args.tasks
         calibrate(tasks, args.reference_out or PACKAGE_REFERENCE, whitebox=not args.no_whitebox)
-    else:
-        benchmark_command(args)
+        return
+    preset, console = QUICK if args.quick else STANDARD, make_console()
+    result = benchmark(
+        args.tasks or preset["tasks"] or latest(),
+        args.algos or preset["algos"],
+        args.seeds or preset["seeds"],
+        args.timesteps or preset["timesteps"],
+        args.out,
+        overwrite=args.overwrite,
+        console=console,
+        tuned=args.tuned,
+        engine=args.engine,
+        address=args.address,
+        concurrent=args.concurrent,
+    )
+    write_report(result, args.out, console)
+    write_json(args.json_path, result.payload, console)

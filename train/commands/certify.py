@@ -31,16 +31,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
-    from redgraf_env.train.certify import certify_command
+    from redgraf_env.train.certify import certify_filters
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.certify import write_report
+    from redgraf_env.train.specs import InstanceRef
 
-    certify_command(
-        args.algorithms,
-        args.scenario,
-        args.seed,
-        args.weights,
-        json_path=args.json_path,
-        plot=args.plot,
-        instance=args.instance,
-        robustness_check=args.robustness_check,
-        **dict(args.scenario_options),
-    )
+    console = make_console()
+    result = certify_filters(InstanceRef.from_args(args), args.algorithms, args.weights)
+    write_report(result, console, args.plot)
+    write_json(args.json_path, result.payload, console)

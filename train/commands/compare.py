@@ -32,20 +32,21 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
+    from redgraf_env.train.attack import attack_names
     from redgraf_env.train.compare import compare
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.compare import write_report
+    from redgraf_env.train.specs import InstanceRef, Protocol
 
-    compare(
+    console = make_console()
+    payload = compare(
+        InstanceRef.from_args(args),
+        Protocol.from_args(args),
         args.algorithms,
-        args.attack,
-        args.scenario,
-        args.episodes,
-        args.steps,
-        args.seed,
-        json_path=args.json_path,
-        plot=args.plot,
+        attack_names(args.attack),
         learned=args.learned,
         out=args.out,
-        robustness_check=args.robustness_check,
-        instance=args.instance,
-        scenario_options=dict(args.scenario_options),
+        console=console,
     )
+    write_report(payload, console, args.plot)
+    write_json(args.json_path, payload, console)

@@ -38,17 +38,24 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> None:
     from redgraf_env.train.frontier import frontier
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.attack import ranked_table
+    from redgraf_env.train.report.frontier import write_report
 
-    frontier(
+    console = make_console()
+    result = frontier(
         args.kappa,
         args.alpha_fraction,
         args.algorithms,
         args.budget,
         args.seed,
         args.out,
-        args.json_path,
         learned=args.learned,
         robustness_check=args.robustness_check,
         overwrite=args.overwrite,
+        console=console,
         weights=args.weights,
+        show=lambda a, r: console.print(ranked_table(a, r)),
     )
+    write_report(result, args.out, console)
+    write_json(args.json_path, result.payload, console)

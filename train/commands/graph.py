@@ -22,14 +22,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
-    from redgraf_env.train.graph import graph_report
+    from redgraf_env.train.graph import graph
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.graph import write_report
+    from redgraf_env.train.specs import InstanceRef
 
-    graph_report(
-        args.scenario,
-        args.seed,
-        args.time_limit,
-        json_path=args.json_path,
-        plot=args.plot,
-        instance=args.instance,
-        **dict(args.scenario_options),
-    )
+    console = make_console()
+    result = graph(InstanceRef.from_args(args), args.time_limit, console)
+    write_report(result, console, args.plot)
+    write_json(args.json_path, result.payload, console)

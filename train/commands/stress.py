@@ -53,22 +53,30 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
+    from redgraf_env.train.config import parse_overrides
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.attack import ranked_table
+    from redgraf_env.train.report.stress import write_report
+    from redgraf_env.train.specs import StressSpec
     from redgraf_env.train.stress import stress
 
-    stress(
-        args.algorithms,
-        args.scenario,
-        args.budget,
-        args.seed,
-        args.out,
-        args.json_path,
-        args.robustness_check,
-        instance=args.instance,
-        whitebox=args.whitebox,
-        overwrite=args.overwrite,
-        seeds=args.seeds,
-        scenario_options=dict(args.scenario_options),
-        warm_start=args.warm_start,
-        training=args.set,
+    console = make_console()
+    spec = StressSpec(
+        algorithms=tuple(args.algorithms),
+        scenarios=tuple(args.scenario),
+        budget=args.budget,
+        seed=args.seed,
+        seeds=tuple(args.seeds),
         weights=args.weights,
+        whitebox=args.whitebox,
+        warm_start=args.warm_start,
+        training=parse_overrides(args.set),
+        instance=args.instance,
+        scenario_options=dict(args.scenario_options),
+        robustness_check=args.robustness_check,
     )
+    result = stress(
+        spec, args.out, overwrite=args.overwrite, console=console, show=lambda a, r: console.print(ranked_table(a, r))
+    )
+    write_report(result, args.out, console)
+    write_json(args.json_path, result.payload, console)

@@ -16,6 +16,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
-    from redgraf_env.train.benchmark import tasks_table
+    from redgraf_env.train.benchmark import task_rows
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.benchmark import markdown_tasks, tasks_table
 
-    tasks_table(json_path=args.json_path, markdown=args.markdown)
+    console, rows = make_console(), task_rows()
+    if args.markdown:
+        print(markdown_tasks(rows))  # plain text: no console markup or wrapping
+    else:
+        console.print(tasks_table(rows))
+    write_json(args.json_path, {"tasks": rows}, console)

@@ -14,7 +14,9 @@ NAME = "train"
 def add_parser(sub) -> argparse.ArgumentParser:
     parser = sub.add_parser("train", help="train an SB3 attacker against one filter (resumable)")
     parser.add_argument("--algorithm", type=o.filter_name, help=f"{o.ALGORITHM_HELP} (default cwtm)")
-    parser.add_argument("--algo", choices=["ppo", "sac", "td3"], help="the SB3 algorithm (default ppo)")
+    parser.add_argument(
+        "--algo", "--learner", dest="learner", choices=["ppo", "sac", "td3"], help="the SB3 learner (default ppo)"
+    )
     parser.add_argument("--scenario", help="a named scenario (default paper)")
     parser.add_argument("--instance-seed", type=o.count(0), help="seed of the scenario instance (default 44)")
     parser.add_argument(
@@ -57,25 +59,30 @@ def run(args: argparse.Namespace) -> None:
             raise ConfigurationError("--engine rllib trains on a benchmark task: give --task (redgraf tasks)")
         rllib_train(args.task, args.iterations, args.seed, args.out)
     else:
-        from redgraf_env.train.train import train
+        from redgraf_env.train.output import make_console
+        from redgraf_env.train.specs import TrainConfig
+        from redgraf_env.train.train import train_attacker
 
-        train(
-            args.algorithm,
-            args.algo,
-            args.scenario,
-            args.timesteps,
-            args.n_envs,
-            args.mode,
-            args.seed,
-            args.out,
-            args.config,
-            args.set,
-            args.resume,
-            args.instance_seed,
-            progress_bar=not args.no_progress,
+        cfg = TrainConfig(
+            algorithm=args.algorithm,
+            learner=args.learner,
+            scenario=args.scenario,
+            instance_seed=args.instance_seed,
             instance=args.instance,
-            robustness_check=args.robustness_check,
-            overwrite=args.overwrite,
             task=args.task,
+            timesteps=args.timesteps,
+            n_envs=args.n_envs,
+            mode=args.mode,
+            seed=args.seed,
+            config_file=args.config,
+            robustness_check=args.robustness_check,
+        ).with_overrides(args.set)
+        train_attacker(
+            cfg,
+            args.out,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            progress_bar=not args.no_progress,
+            console=make_console(),
             wandb=args.wandb,
         )

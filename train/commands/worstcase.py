@@ -33,21 +33,24 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> None:
     from redgraf_env.agents import FOUND, LESSONS
     from redgraf_env.train.attack import attack_names
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.worstcase import write_report
+    from redgraf_env.train.specs import InstanceRef
     from redgraf_env.train.worstcase import worstcase
 
+    console = make_console()
     names = attack_names(args.attack) + ([*FOUND, *LESSONS] if args.attack == "all" else [])
-    worstcase(
+    payload = worstcase(
         args.algorithm,
-        args.scenario,
-        args.seed,
+        InstanceRef.from_args(args),
         args.horizon,
         args.objective,
         args.weights,
         args.out,
-        args.json_path,
-        args.time_limit,
-        names,
-        args.overwrite,
-        dict(args.scenario_options),
-        args.robustness_check,
+        time_limit=args.time_limit,
+        attacks=names,
+        overwrite=args.overwrite,
+        console=console,
     )
+    write_report(payload, args.out, console)
+    write_json(args.json_path, payload, console)

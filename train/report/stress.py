@@ -1,0 +1,210 @@
+"""The stress test's report (``redgraf stress``): per scenario a table, ``tightness.png`` and every filter's
+``curves_<filter>.png``; ``report.md`` over them all."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from redgraf_env.io import atomic_write
+from redgraf_env.plotting import save_figure
+from redgraf_env.train.report import fmt
+from redgraf_env.train.report.attack import attack_figure
+from redgraf_env.train.stress import LEARNED_METRICS, StressResult
+
+
+def write_report(result: StressResult, out: Path, console: Console) -> None:
+    """Print each scenario's table and write its figures and ``out/report.md`` (the run folder of ``stress``)."""
+    payload = result.payload
+    for name, scenario in payload["scenarios"].items():
+        report = scenario["algorithms"]
+        for alg, evaluations in result.evaluations[name].items():
+            attack_figure(alg, evaluations, out / name / f"curves_{alg}.png", top=6)
+        console.print(table(name, payload["budget"], report))
+        tightness_figure(report, out / name / "tightness.png")
+    scenarios = {n: s["algorithms"] for n, s in payload["scenarios"].items()}
+    atomic_write(out / "report.md", markdown(scenarios, payload["budget"], payload["seed"]))
+    console.print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures under {out}/<scenario>/")
+
+
+def _iqms(learned: dict) -> dict:
+    """The learned attacker's row: the IQM over seeds of each metric (None where it does not apply)."""
+    return {k: None if learned[k] is None else learned[k]["iqm"] for k in LEARNED_METRICS}
+
+
+def _rows(r: dict) -> dict[str, dict]:
+    """Every attack's figures of one filter, the learned attacker as its IQM over seeds."""
+    return {
+        **r["attacks"],
+        **r["found"],
+        **({"whitebox": r["whitebox"]} if "whitebox" in r else {}),
+        **({"learned (IQM)": _iqms(r["learned"])} if "learned" in r else {}),
+    }
+
+
+def tightness_figure(report: dict, path: Path) -> Path:
+    """Per filter, every attack's mean steady max_i ||x_i - x_c|| over R* (over the attack-free floor where R* does
+    not apply), sorted, on an axis fitted to the attacks so that they separate; C / R* and the floor marked."""
+    import matplotlib.pyplot as plt
+
+    algs = list(report)
+    fig, axes = plt.subplots(1, len(algs), figsize=(3.6 * len(algs), 4.6), squeeze=False)
+    for ax, alg in zip(axes[0], algs, strict=True):
+        r = report[alg]
+        rows = _rows(r)
+        by_R = r["R_star"] is not None
+        floor = rows["none"]["max_dist_xc"]
+        value = {n: e["max_dist_xc"] / (e["R_star"] if by_R and e["R_star"] else floor) for n, e in rows.items()}
+        order = sorted(value, key=value.get)
+        colours = [
+            "C3" if n == r["strongest"] else "C1" if n.startswith(("learned", "whitebox")) else "0.5" for n in order
+        ]
+        ax.barh(range(len(order)), [value[n] for n in order], color=colours)
+        ax.set_yticks(range(len(order)), order, fontsize=7)
+        low, high = min(value.values()), max(value.values())
+        pad = 0.08 * (high - low) + 1e-12
+        ax.set_xlim(max(0.0, low - pad), high + pad)
+        marks = {"floor (none)": value["none"]}
+        if by_R and r["cap"] is not None:
+            marks["C / R*"] = r["cap"] / r["R_star"]
+        off = []
+        for (label, x), ls in zip(marks.items(), (":", "--"), strict=False):
+            if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]:
+                ax.axvline(x, color="k", ls=ls, lw=1, label=label)
+            else:
+                off.append(f"{label} = {x:.3g} off-scale")
+        xlabel = "max‖x_i−x_c‖ / R*" if by_R else "max‖x_i−x_c‖ / floor (R* n/a)"
+        ax.set_xlabel("\n".join([xlabel, *off]), fontsize=8)
+        ax.set_title(f"{alg}: strongest {r['strongest']}", fontsize=9)
+        ax.legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _vs(r: dict, attack: str) -> str:
+    """The learned attacker against ``attack`` in steady max_i ||x_i - x*||: IQM over seeds and the CI's ends."""
+    stats, ref = r["learned"]["max_dist"], r["attacks"][attack]["max_dist"]
+    lo, hi = stats["ci"]
+    spread = f" [{lo / ref:.2f}, {hi / ref:.2f}]" if len(stats["per_seed"]) > 1 else ""
+    return f"{stats['iqm'] / ref:.2f}{spread}"
+
+
+HEADLINE = (
+    "Every distance is the mean steady max_i ‖x_i − x_c‖ (x_c = c* for CWTM/RVO, the run's y[∞] for SDFD/SDMMFD). "
+    "R* and C are per-episode means for the strongest attack's runs (x_c from its runs); R* bound: the a-priori "
+    "figure (Lemma's r_c bound). tightness = achieved / R*; effect = (achieved − floor) / (C − floor), floor = the "
+    "`none` attack. strongest: largest tightness where R* applies, else largest max_i ‖x_i − x*‖."
+)
+
+
+def markdown(scenarios: dict, budget: str, seed: int) -> str:
+    lines = [f"# Stress test: budget {budget}, seed {seed}", "", HEADLINE, ""]
+    for name, report in scenarios.items():
+        lines += [
+            f"## {name}",
+            "",
+            "| filter | assumptions | strongest | achieved | R* | R* bound | tightness | C | achieved / C | floor | "
+            "effect | certified | bracket | learned / random (max‖x_i−x*‖) | any-time bound | violation |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for alg, r in report.items():
+            learned = "n/a" if "learned" not in r else _vs(r, "random")
+            anytime = "n/a" if r["anytime_violation"] is None else "broken" if r["anytime_violation"] else "holds"
+            lines.append(
+                f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | "
+                f"{fmt(r['achieved'], 4)} | {fmt(r['R_star'], 4)} | {fmt(r['R_star_bound'], 4)} | "
+                f"{fmt(r['tightness'])} | {fmt(r['cap'], 4)} | {fmt(r['cap_tightness'])} | {fmt(r['floor'], 4)} | "
+                f"{fmt(r['attack_effect'])} | {fmt(r.get('certified'), 4)} | {fmt(r.get('bracket'))} | {learned} | "
+                f"{anytime} | {'**YES**' if r['violation'] else 'no'} |"
+            )
+        lines += ["", f"![tightness]({name}/tightness.png)", ""]
+        for alg, r in report.items():
+            th = r["theory"]
+            lines += [
+                f"### {name}: {alg}",
+                "",
+                f"gamma {fmt(th['gamma'])}, x_c {th['x_c_source']}, rate {fmt(th['rate'])}, reduction "
+                f"{th['reduction'] or 'none'}, cap rate q_C {fmt(th['cap_rate'])}. Theory: {th['reason']}",
+                "",
+                bracket_sentence(r),
+                "",
+                "| attack | max‖x_i−x_c‖ | / R* | / C | max‖x_i−x*‖ | ‖x̄−x*‖ | diameter |",
+                "|---|---|---|---|---|---|---|",
+            ]
+            for attack, e in sorted(_rows(r).items(), key=lambda kv: -kv[1]["max_dist_xc"]):
+                lines.append(
+                    f"| {attack} | {e['max_dist_xc']:.4g} | {fmt(e['ratio_R'])} | {fmt(e['ratio_C'])} | "
+                    f"{e['max_dist']:.4g} | {e['dist']:.4g} | {e['diameter']:.4g} |"
+                )
+            lines += ["", f"![{alg}]({name}/curves_{alg}.png)", ""]
+    return "\n".join(lines)
+
+
+def bracket_sentence(r: dict) -> str:
+    """The verdict in words: between which two numbers the worst attack lies, and how far R* is above them."""
+    rows = _rows(r)
+    name = max(rows, key=lambda n: rows[n]["max_dist"] or 0.0)
+    low = rows[name]["max_dist"]
+    if r.get("certified") is None:
+        return (
+            f"The strongest attack found (`{name}`) reaches max‖x_i−x*‖ = {low:.4g}; no certified bound applies to "
+            "this filter here (`redgraf_env.certify`), so the worst case is not bracketed."
+        )
+    high = r["certified"]
+    words = (
+        f"On this instance the worst any attacker can do lies between {low:.4g} (`{name}`) and {high:.4g} (certified, "
+        f"{r['certified_kind']}) in max‖x_i−x*‖: B/A = {high / low:.3g}."
+    )
+    R = r["theory"].get("R_star_bound")
+    if R is not None and r.get("certified_xc"):
+        words += f" R* (a priori) is {R / r['certified_xc']:.3g} times the certified bound around x_c ({r['certified_xc']:.4g})."
+    return words
+
+
+def table(name: str, budget: str, report: dict) -> Table:
+    table = Table(title=f"stress test ({name}, {budget}): mean steady max‖x_i−x_c‖ of the strongest attack per filter")
+    for col in (
+        "filter",
+        "strongest",
+        "achieved",
+        "R*",
+        "tight",
+        "C",
+        "/C",
+        "floor",
+        "effect",
+        "certified",
+        "bracket",
+        "learned/random",
+        "learned/best hand",
+        "any-time",
+        "violation",
+    ):
+        table.add_column(col, justify="right")
+    for alg, r in report.items():
+        ratios = ("-", "-")
+        if "learned" in r:
+            ratios = (
+                _vs(r, "random"),
+                _vs(r, r["best_hand_made"]["name"]),
+            )
+        anytime = "n/a" if r["anytime_violation"] is None else "[red]broken[/]" if r["anytime_violation"] else "holds"
+        table.add_row(
+            alg,
+            r["strongest"],
+            fmt(r["achieved"], 4),
+            fmt(r["R_star"], 4),
+            fmt(r["tightness"]),
+            fmt(r["cap"], 4),
+            fmt(r["cap_tightness"]),
+            fmt(r["floor"], 4),
+            fmt(r["attack_effect"]),
+            fmt(r.get("certified"), 4),
+            fmt(r.get("bracket")),
+            *ratios,
+            anytime,
+            "[bold red]YES[/]" if r["violation"] else "no",
+        )
+    return table
