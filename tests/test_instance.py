@@ -56,7 +56,9 @@ def test_reference_instance_matches_the_authors_optimum():
 def test_our_means_lie_within_the_authors_spread_on_their_instance():
     """32 rounds from their own initial states: for every filter and metric our mean at k = 300 lies inside the
     10th-90th percentile range of their 24 rounds."""
-    payload = reproduce([0.04], rounds=32, algorithms=["sdmmfd", "sdfd", "cwtm"], out=None, instance=REFERENCE)
+    payload = reproduce(
+        InstanceRef(instance=REFERENCE), [0.04], rounds=32, algorithms=["sdmmfd", "sdfd", "cwtm"]
+    ).payload
     compared = payload["reference"]["0.04"]
     assert set(compared) == {"sdmmfd", "sdfd", "cwtm"}
     for alg, c in compared.items():
@@ -174,7 +176,7 @@ def test_every_entry_point_takes_an_instance(small, tmp_path):
     x0 = np.random.default_rng(2).uniform(-3, 3, (2, small.n, small.d))
     path = save_instance(from_arrays(**arrays(small), F=1, x0=x0, name="tiny"), tmp_path / "tiny.npz")
     # reproduce starts from the carried states: at k = 0 the diameter is theirs
-    payload = reproduce([small.alpha], rounds=2, steps=0, algorithms=["cwtm"], out=None, instance=path)
+    payload = reproduce(InstanceRef(instance=path), [small.alpha], rounds=2, steps=0, algorithms=["cwtm"]).payload
     reg = x0[:, 1:]
     diam0 = np.linalg.norm(reg[:, :, None] - reg[:, None, :], axis=-1).max(axis=(1, 2))
     assert payload["results"][f"{small.alpha:g}"]["cwtm"]["diameter"]["mean"] == pytest.approx(diam0.mean())

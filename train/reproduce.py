@@ -2,21 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 from rich.progress import Progress
-from rich.table import Table
 
 from redgraf_env.checks import check_setup
-from redgraf_env.instance import load_reference, resolve_scenario
-from redgraf_env.plotting import convergence_figure
+from redgraf_env.instance import load_reference
 from redgraf_env.rollout import rollout
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
 from redgraf_env.theory import analyse
-from redgraf_env.train.output import make_console, write_json
+from redgraf_env.train.output import quiet_console
+from redgraf_env.train.specs import InstanceRef
 
 
 def _summary(values: np.ndarray) -> dict[str, float]:
@@ -56,37 +56,47 @@ def _trace(path: Path, sim: Simulator, run, algorithm: str, weights: str) -> Non
     np.savez_compressed(path, **arrays)
 
 
+@dataclass(frozen=True)
+class ReproduceResult:
+    """``redgraf reproduce``'s results: ``payload`` (its JSON), every run's metric ``curves`` per alpha and algorithm,
+    the authors' per-step results where the instance file carries them (``theirs``, per algorithm), the attack-free
+    reference ``min_local`` and the instance's ``label``."""
+
+    payload: dict
+    curves: dict[str, dict[str, dict[str, np.ndarray]]]
+    theirs: dict[str, dict[str, np.ndarray]]
+    min_local: dict
+    label: str
+
+
 def reproduce(
+    where: InstanceRef,
     alphas: list[float],
-    seed: int = 44,
     rounds: int = 4,
     steps: int = 300,
     algorithms: list[str] | None = None,
     weights: str = "random",
-    scenario: str = "paper",
-    out: Path | None = Path("runs/reproduce"),
-    json_path: Path | None = None,
     trace: Path | None = None,
-    robustness_check: str = "strict",
-    instance: Path | None = None,
     fresh_init: bool = False,
     console: Console | None = None,
-    scenario_options: dict | None = None,
-) -> dict:
-    """Run every (alpha, algorithm) on ``rounds`` copies of one instance; return the JSON-shaped results.
+) -> ReproduceResult:
+    """Run every (alpha, algorithm) on ``rounds`` copies of the instance ``where`` under the paper's random attack
+    (streams from ``where.seed``); ``redgraf_env.train.report.reproduce`` renders the tables and figures.
 
-    ``instance``: an instance file instead of the named scenario; when it carries initial states the rounds start
-    from them (cycled when ``rounds`` is larger) unless ``fresh_init``, and when it carries the authors' per-step
-    results (``load_reference``) ours are compared with theirs at the file's alpha. Each algorithm's robustness
-    assumption is checked first (``robustness_check`` "strict" or "warn")."""
-    console = console or make_console()
+    When an instance file carries initial states the rounds start from them (cycled when ``rounds`` is larger)
+    unless ``fresh_init``, and when it carries the authors' per-step results (``load_reference``) ours are compared
+    with theirs at the file's alpha. Each algorithm's robustness assumption is checked first
+    (``where.robustness_check``). ``trace``: a folder for the first alpha's full trajectories. Silent without a
+    ``console``."""
+    seed, scenario, instance = where.seed, where.scenario, where.instance
+    console = console or quiet_console()
     algorithms = algorithms or ["sdmmfd", "sdfd", "cwtm", "rvo"]
-    base = resolve_scenario(scenario, seed=seed, instance=instance, **(scenario_options or {}))
+    base = where.resolve()
     reference = load_reference(instance) if instance is not None else None
     label = f"instance {base.name}" if instance is not None else f"{scenario} scenario, seed {seed}"
     from_file = base.x0 is not None and not fresh_init
     for alg in algorithms:
-        check_setup(base, alg, robustness_check)
+        check_setup(base, alg, where.robustness_check)
     results: dict[str, dict] = {}
     curves: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     theories: dict[str, dict] = {}
@@ -140,24 +150,8 @@ def reproduce(
         "theory": theories,
         "reference": compared,
     }
-    _print_table(console, payload)
-    if compared:
-        _print_comparison(console, payload)
-    if out is not None:
-        for key, per_alg in curves.items():
-            theirs = {alg: reference[alg] for alg in compared.get(key, {})}
-            path = convergence_figure(
-                per_alg,
-                f"{label}, alpha = {key} ({rounds} rounds, random attack"
-                + (", dashed: the authors' code)" if theirs else ")"),
-                out / f"reproduce_alpha{key}.png",
-                reference=base.min_local,
-                overlay=theirs,
-                overlay_name="authors' code",
-            )
-            console.print(f"wrote {path}")
-    write_json(json_path, payload, console)
-    return payload
+    theirs = {alg: reference[alg] for key in compared for alg in compared[key]}
+    return ReproduceResult(payload, curves, theirs, base.min_local, label)
 
 
 def compare_final(ours: dict[str, np.ndarray], theirs: dict[str, np.ndarray], steps: int) -> dict:
@@ -178,62 +172,3 @@ def compare_final(ours: dict[str, np.ndarray], theirs: dict[str, np.ndarray], st
             "mann_whitney_p": float(mannwhitneyu(a, b).pvalue),
         }
     return out
-
-
-def _print_comparison(console: Console, payload: dict) -> None:
-    for key, per_alg in payload["reference"].items():
-        first = next(iter(per_alg.values()))
-        rounds = first["dist"]["rounds"]
-        table = Table(
-            title=f"alpha {key}, k = {first['k']}: ours ({rounds[0]} rounds) against the authors' code ({rounds[1]} "
-            "rounds) on the same instance: mean [10th, 90th percentile], Mann-Whitney p"
-        )
-        table.add_column("algorithm")
-        for metric in ("dist", "gap", "diameter"):
-            table.add_column(f"{metric}: ours", justify="right")
-            table.add_column("theirs", justify="right")
-            table.add_column("p", justify="right")
-        fmt = lambda s: f"{s['mean']:.4f} [{s['p10']:.4f}, {s['p90']:.4f}]"  # noqa: E731
-        for alg, c in per_alg.items():
-            cells = []
-            for metric in ("dist", "gap", "diameter"):
-                m = c[metric]
-                inside = "" if m["within_their_10_90"] else " [red](outside)[/]"
-                cells += [fmt(m["ours"]) + inside, fmt(m["theirs"]), f"{m['mann_whitney_p']:.2g}"]
-            table.add_row(alg, *cells)
-        console.print(table)
-
-
-def _print_table(console: Console, payload: dict) -> None:
-    s = payload["settings"]
-    where = f"instance {s['instance']}" if s["instance"] else f"{s['scenario']} seed {s['seed']}"
-    table = Table(
-        title=f"Final step (k = {s['steps']}), mean ± std over {s['rounds']} rounds, {where}, initial states "
-        f"{s['initial_states']}, Byzantine {s['byzantine']}"
-    )
-    for col in ("alpha", "algorithm", "||xbar - x*||", "f(xbar) - f*", "diameter", "R* (run's x_c)", "R* bound"):
-        table.add_column(col, justify="left" if col == "algorithm" else "right")
-    notes = {}
-    for key, per_alg in payload["results"].items():
-        for alg, r in per_alg.items():
-            th = payload["theory"][key][alg]
-            if th["R_star"] is None:
-                notes[f"{alg}, alpha {key}"] = th["reason"]
-            rstar = f"{th['R_star']:.4g}" if th["R_star"] is not None else "n/a*"
-            bound = f"{th['R_star_bound']:.4g}" if th["R_star_bound"] is not None else "n/a*"
-            table.add_row(
-                key,
-                alg,
-                *(f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")),
-                rstar,
-                bound,
-            )
-    ml = payload["min_local"]
-    table.add_row("", "min_local", f"{ml['dist']:.4f}", f"{ml['gap']:.4f}", "", "", "", style="dim")
-    console.print(table)
-    console.print(
-        "R* (run's x_c): x_c = c*, or y\\[inf] estimated by the regular nodes' final mean y over the rounds (SDFD/SDMMFD);"
-        " R* bound: the a-priori figure from Lemma 'lem: radius-c''s r_c <= (sqrt(d) + 1) r*"
-    )
-    for where, why in notes.items():
-        console.print(f"* {where}: {why}")

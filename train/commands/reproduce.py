@@ -33,21 +33,22 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> None:
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.reproduce import write_report
     from redgraf_env.train.reproduce import reproduce
+    from redgraf_env.train.specs import InstanceRef
 
-    reproduce(
+    console = make_console()
+    result = reproduce(
+        InstanceRef.from_args(args),
         args.alpha,
-        seed=args.seed,
         rounds=args.rounds,
         steps=args.steps,
         algorithms=args.algorithms,
         weights=args.weights,
-        scenario=args.scenario,
-        out=args.out,
-        json_path=args.json_path,
         trace=args.trace,
-        robustness_check=args.robustness_check,
-        instance=args.instance,
         fresh_init=args.fresh_init,
-        scenario_options=dict(args.scenario_options),
+        console=console,
     )
+    write_report(result, console, args.out)
+    write_json(args.json_path, result.payload, console)
