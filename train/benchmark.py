@@ -202,7 +202,6 @@ def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None
         ) from error
 
 
-@one_writer("redgraf benchmark")
 @dataclass(frozen=True)
 class BenchmarkResult:
     """``redgraf benchmark``'s results: ``payload`` (``results.json``) and, per learner, the normalised scores as a
@@ -212,6 +211,7 @@ class BenchmarkResult:
     matrices: dict[str, np.ndarray]
 
 
+@one_writer("redgraf benchmark")
 def benchmark(
     tasks: list[str],
     learners: list[str],
