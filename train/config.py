@@ -155,13 +155,13 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def load_config(algo: str, config_file: Path | None = None, overrides: Overrides = ()) -> dict:
-    """The algorithm's YAML defaults, merged with ``config_file`` and the ``overrides`` (``Overrides``, applied in
+def load_config(learner: str, config_file: Path | None = None, overrides: Overrides = ()) -> dict:
+    """The learner's YAML defaults, merged with ``config_file`` and the ``overrides`` (``Overrides``, applied in
     order); unknown keys are refused (``_check_keys``)."""
-    path = CONFIG_DIR / f"{algo}.yaml"
+    path = CONFIG_DIR / f"{learner}.yaml"
     if not path.exists():
         raise ConfigurationError(
-            f"no configuration for {algo!r}; available: {sorted(p.stem for p in CONFIG_DIR.glob('*.yaml'))}"
+            f"no configuration for {learner!r}; available: {sorted(p.stem for p in CONFIG_DIR.glob('*.yaml'))}"
         )
     defaults = _read_yaml(path, "configuration")
     config = _merge(defaults, _read_yaml(config_file, "--config")) if config_file is not None else dict(defaults)

@@ -37,17 +37,17 @@ PRUNERS = ("median", "none")
 MANIFEST = "tune.json"
 
 
-def tuned_config(task: str, algo: str) -> Path:
-    """Where the tuned configuration of (task, algo) lives in the package."""
-    return TUNED_DIR / f"{get_task(task).id}-{algo}.yaml"
+def tuned_config(task: str, learner: str) -> Path:
+    """Where the tuned configuration of (task, learner) lives in the package."""
+    return TUNED_DIR / f"{get_task(task).id}-{learner}.yaml"
 
 
-def sample(trial, algo: str) -> dict[str, Any]:
-    """The search space: hyperparameters of ``algo`` (SB3 argument names; ``policy_kwargs`` whole)."""
+def sample(trial, learner: str) -> dict[str, Any]:
+    """The search space: hyperparameters of ``learner`` (SB3 argument names; ``policy_kwargs`` whole)."""
     lr = trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True)
     gamma = trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.999])
     init = trial.suggest_categorical("actor_init", list(ACTOR_INITS))  # start on the residual base or not
-    if algo == "ppo":
+    if learner == "ppo":
         return {
             "learning_rate": lr,
             "gamma": gamma,
@@ -66,9 +66,9 @@ def sample(trial, algo: str) -> dict[str, Any]:
         "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
     }
     # exploration is how the off-policy learners leave a strong residual base (README, baselines): search its size
-    if algo == "td3":
+    if learner == "td3":
         params["action_noise_std"] = trial.suggest_categorical("action_noise_std", [0.02, 0.05, 0.1, 0.2])
-    if algo == "sac":
+    if learner == "sac":
         params["ent_coef"] = trial.suggest_categorical("ent_coef", ["auto", "auto_0.01", "auto_0.001"])
     return params
 
@@ -79,10 +79,10 @@ _SB3_DEFAULTS = {"actor_init": "sb3", "ent_coef": "auto"}
 
 class _Defaults:
     """A stand-in for an Optuna trial that answers each of ``sample``'s suggestions with the algorithm's default
-    configuration (``train/configs/<algo>.yaml``), so that the untuned configuration is a trial of every study."""
+    configuration (``train/configs/<learner>.yaml``), so that the untuned configuration is a trial of every study."""
 
-    def __init__(self, algo: str) -> None:
-        self.hyper = load_config(algo)["hyperparams"]
+    def __init__(self, learner: str) -> None:
+        self.hyper = load_config(learner)["hyperparams"]
         self.params: dict[str, Any] = {}
 
     def _answer(self, name: str, inside: Callable[[Any], bool]) -> Any:
@@ -99,10 +99,10 @@ class _Defaults:
         return self._answer(name, lambda v: v in choices)
 
 
-def default_params(algo: str) -> dict[str, Any]:
-    """The default configuration of ``algo`` as a point of the search space (Optuna parameter names)."""
-    defaults = _Defaults(algo)
-    sample(defaults, algo)
+def default_params(learner: str) -> dict[str, Any]:
+    """The default configuration of ``learner`` as a point of the search space (Optuna parameter names)."""
+    defaults = _Defaults(learner)
+    sample(defaults, learner)
     return defaults.params
 
 
@@ -144,7 +144,7 @@ def _trials_so_far(storage: str | None, study_name: str) -> int:
 
 def tune(
     task: str,
-    algo: str = "ppo",
+    learner: str = "ppo",
     trials: int = 20,
     timesteps: int = 50_000,
     out: Path = Path("runs/tune"),
@@ -165,7 +165,7 @@ def tune(
     torch.set_num_threads(1)
     console = console or make_console()
     task_id = get_task(task).id
-    study_name = study_name or f"{task_id}-{algo}"
+    study_name = study_name or f"{task_id}-{learner}"
     out = Path(out)
     check_writable(write, "--write")
     # workers of one stored study share OUT (each trial folder has one writer); without a storage OUT is this run's
@@ -174,11 +174,11 @@ def tune(
             raise ConfigurationError(
                 f"{out} is not empty and a study without --storage cannot be shared: a fresh --out"
             )
-        manifest = {"task": task_id, "algo": algo, "timesteps": timesteps, "study": study_name, "storage": storage}
+        manifest = {"task": task_id, "algo": learner, "timesteps": timesteps, "study": study_name, "storage": storage}
         claim_folder(out, MANIFEST, manifest, "run or study", overwrite=None)
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         study = open_study(storage, study_name, seed, _pruner(pruner))
-        return _optimize(study, task_id, algo, trials, timesteps, out, seed, write, console)
+        return _optimize(study, task_id, learner, trials, timesteps, out, seed, write, console)
 
 
 TRANSIENT = ("IntegrityError", "OperationalError", "DuplicatedStudyError")
@@ -214,16 +214,16 @@ def open_study(storage: str | None, study_name: str, seed: int, pruner, attempts
     raise AssertionError("unreachable")
 
 
-def _optimize(study, task_id: str, algo: str, trials: int, timesteps: int, out: Path, seed: int, write, console):
+def _optimize(study, task_id: str, learner: str, trials: int, timesteps: int, out: Path, seed: int, write, console):
     """Run this worker's ``trials`` trials and write the best configuration (``tune``)."""
     import optuna
 
     study_name = study.study_name
 
-    study.enqueue_trial(default_params(algo), skip_if_exists=True)  # trial 0: the untuned configuration
+    study.enqueue_trial(default_params(learner), skip_if_exists=True)  # trial 0: the untuned configuration
 
     def objective(trial) -> float:
-        params = sample(trial, algo)
+        params = sample(trial, learner)
 
         last: list[float] = []
 
@@ -235,7 +235,7 @@ def _optimize(study, task_id: str, algo: str, trials: int, timesteps: int, out: 
 
         folder = out / f"trial-{trial.number}"
         cfg = TrainConfig(
-            learner=algo,
+            learner=learner,
             task=task_id,
             timesteps=timesteps,
             seed=seed,
@@ -257,10 +257,10 @@ def _optimize(study, task_id: str, algo: str, trials: int, timesteps: int, out: 
     if not done:
         raise ConfigurationError(f"study {study_name}: no trial completed")
     best = study.best_trial
-    config = load_config(algo, overrides=_overrides(sample(optuna.trial.FixedTrial(best.params), algo)))
+    config = load_config(learner, overrides=_overrides(sample(optuna.trial.FixedTrial(best.params), learner)))
     config.pop("env")  # the task freezes it
     header = (
-        f"# Tuned by `redgraf tune --task {task_id} --algo {algo}`: study {study_name}, {len(done)} complete trials of "
+        f"# Tuned by `redgraf tune --task {task_id} --algo {learner}`: study {study_name}, {len(done)} complete trials of "
         f"{timesteps:,} steps; best trial {best.number}, last callback evaluation {best.value:.4g}.\n"
         "# No env section: the task freezes it (use with `redgraf train --task` or `redgraf benchmark --tuned`).\n"
     )
