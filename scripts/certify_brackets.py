@@ -1,5 +1,6 @@
 """The bracket of each filter: the certified bound (``redgraf_env.certify``) over the strongest attack of the library
-(steady max_i ||x_i - x*||), per scenario and weights. Writes docs/certify_brackets.json.
+(steady max_i ||x_i - x*||), per scenario and weights. Writes docs/results/certify_brackets.json (rendered by
+scripts/render_results.py).
 
 Run: ``.venv/bin/python scripts/certify_brackets.py [--steps 300 --episodes 4]``.
 """
@@ -7,7 +8,8 @@ Run: ``.venv/bin/python scripts/certify_brackets.py [--steps 300 --episodes 4]``
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import os
+import time
 
 import torch
 from rich.console import Console
@@ -28,13 +30,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--json", default="docs/certify_brackets.json")
-    parser.add_argument("--markdown", default="docs/certify_brackets.md")
-    parser.add_argument("--render-only", action="store_true", help="only render --json into --markdown")
+    parser.add_argument("--json", default="docs/results/certify_brackets.json")
     args = parser.parse_args()
-    if args.render_only:
-        render(args.json, args.markdown)
-        return
     torch.set_num_threads(1)
     console = Console()
     rows = []
@@ -80,41 +77,16 @@ def main() -> None:
                 )
                 console.print(f"{name} {seed} {alg} {weights}: bracket {row['bracket']}")
     console.print(table)
-    atomic_write(
-        args.json,
-        to_json(
-            {
-                "command": "scripts/certify_brackets.py",
-                "steps": args.steps,
-                "episodes": args.episodes,
-                "provenance": provenance(),
-                "rows": rows,
-            }
-        ),
-    )
-    console.print(f"wrote {args.json}")
-    render(args.json, args.markdown)
-
-
-def render(json_path: str, markdown: str) -> None:
-    """The JSON's rows as a markdown table (docs/certify.md includes it)."""
-    import json
-
-    data = json.loads(Path(json_path).read_text())
-    lines = [
-        f"<!-- rendered from {json_path} by scripts/certify_brackets.py --render-only; {data['episodes']} episodes x "
-        f"{data['steps']} steps per attack, commit {data['provenance'].get('commit')} -->",
-        "| scenario | seed | filter | weights | holds for | certified | strongest attack | bracket |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for r in data["rows"]:
-        cert = "diverges" if r["certified"] is None else f"{r['certified']:.4g}"
-        bracket = "-" if r["bracket"] is None else f"{r['bracket']:.3f}"
-        lines.append(
-            f"| {r['scenario']} | {r['seed']} | {r['filter']} | {r['weights']} | {r['kind']} | {cert} | "
-            f"{r['strongest']:.4g} (`{r['strongest_attack']}`) | {bracket} |"
-        )
-    atomic_write(markdown, "\n".join(lines) + "\n")
+    command = f"python scripts/certify_brackets.py --steps {args.steps} --episodes {args.episodes}"
+    prov = {
+        **provenance(),
+        "command": command,
+        "date": time.strftime("%Y-%m-%d", time.gmtime()),
+        "cores": os.cpu_count(),
+    }
+    result = {"steps": args.steps, "episodes": args.episodes, "rows": rows}
+    atomic_write(args.json, to_json({"provenance": prov, "result": result}))
+    console.print(f"wrote {args.json}; render it with scripts/render_results.py")
 
 
 if __name__ == "__main__":

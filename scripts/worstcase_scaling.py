@@ -1,6 +1,6 @@
 """How far the exact worst case scales: solve time, proven gap and model size against n, F and T.
 
-    .venv/bin/python scripts/worstcase_scaling.py --n 4,5,6,8 --horizon 2,3,4 --time-limit 120 --json F
+    .venv/bin/python scripts/worstcase_scaling.py --n 4,5,6,8 --horizon 2,3,4 --time-limit 120 --json docs/results/worstcase_scaling.json
 
 Prints a markdown table (the docs' scaling table) and writes the rows as JSON. CWTM, objective max_i |x_i[T] - x*|,
 the ``small`` scenario with instance and x[0] seed ``--seed``, uniform weights.
@@ -9,12 +9,15 @@ the ``small`` scenario with instance and x[0] seed ``--seed``, uniform weights.
 from __future__ import annotations
 
 import argparse
+import os
+import time
 from pathlib import Path
 
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator
+from redgraf_env.train.output import provenance
 from redgraf_env.worstcase import worst_case
 
 
@@ -65,7 +68,14 @@ def main() -> None:
                     flush=True,
                 )
     if args.json is not None:
-        atomic_write(args.json, to_json({"command": " ".join(__import__("sys").argv), "rows": rows}))
+        command = "python " + " ".join(["scripts/worstcase_scaling.py", *__import__("sys").argv[1:]])
+        prov = {
+            **provenance(),
+            "command": command,
+            "date": time.strftime("%Y-%m-%d", time.gmtime()),
+            "cores": os.cpu_count(),
+        }
+        atomic_write(args.json, to_json({"provenance": prov, "result": {"rows": rows}}))
 
 
 if __name__ == "__main__":

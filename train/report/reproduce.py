@@ -92,3 +92,45 @@ def _print_table(console: Console, payload: dict) -> None:
     )
     for where, why in notes.items():
         console.print(f"* {where}: {why}")
+
+
+def markdown(payload: dict) -> str:
+    """The final-step table in markdown, and the comparison with the authors' code where there is one."""
+    s = payload["settings"]
+    where = f"instance {s['instance']}" if s["instance"] else f"{s['scenario']} seed {s['seed']}"
+    lines = [
+        "# Reproduction of Section 6 (Figure 3)",
+        "",
+        f"Final step k = {s['steps']}, mean ± std over {s['rounds']} rounds, {where}, initial states "
+        f"{s['initial_states']}, Byzantine nodes {s['byzantine']} sending the paper's random attack, {s['weights']} "
+        "weights. R* (run's x_c): x_c = c*, or y[∞] estimated by the regular nodes' final mean y (SDFD/SDMMFD); R* "
+        "bound: the a-priori figure; n/a where the theory's assumptions fail (the reason below).",
+        "",
+        "| alpha | algorithm | ‖x̄ − x*‖ | f(x̄) − f* | diameter | R* (run's x_c) | R* bound |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    notes = {}
+    for key, per_alg in payload["results"].items():
+        for alg, r in per_alg.items():
+            th = payload["theory"][key][alg]
+            if th["R_star"] is None:
+                notes[f"{alg}, alpha {key}"] = th["reason"]
+            cells = (f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter"))
+            rstar = "n/a" if th["R_star"] is None else f"{th['R_star']:.4g}"
+            bound = "n/a" if th["R_star_bound"] is None else f"{th['R_star_bound']:.4g}"
+            lines.append(f"| {key} | {alg} | {' | '.join(cells)} | {rstar} | {bound} |")
+    ml = payload["min_local"]
+    lines += [f"| | min_local | {ml['dist']:.4f} | {ml['gap']:.4f} | | | |", ""]
+    lines += [f"- {where}: {why}" for where, why in notes.items()]
+    for key, per_alg in payload["reference"].items():
+        lines += ["", f"Against the authors' code at alpha {key} (mean [10th, 90th percentile], Mann-Whitney p):", ""]
+        lines += ["| algorithm | metric | ours | theirs | p |", "|---|---|---|---|---|"]
+        for alg, c in per_alg.items():
+            for metric in ("dist", "gap", "diameter"):
+                m = c[metric]
+                o, th = m["ours"], m["theirs"]
+                lines.append(
+                    f"| {alg} | {metric} | {o['mean']:.4f} [{o['p10']:.4f}, {o['p90']:.4f}] | {th['mean']:.4f} "
+                    f"[{th['p10']:.4f}, {th['p90']:.4f}] | {m['mann_whitney_p']:.2g} |"
+                )
+    return "\n".join(lines) + "\n"

@@ -99,7 +99,9 @@ HEADLINE = (
 )
 
 
-def markdown(scenarios: dict, budget: str, seed: int) -> str:
+def markdown(scenarios: dict, budget: str, seed: int, figures: bool = True) -> str:
+    """``report.md``: per scenario the table of filters, then per filter its sentence and every attack's row; with
+    ``figures``, the figures of the run folder."""
     lines = [f"# Stress test: budget {budget}, seed {seed}", "", HEADLINE, ""]
     for name, report in scenarios.items():
         lines += [
@@ -119,7 +121,7 @@ def markdown(scenarios: dict, budget: str, seed: int) -> str:
                 f"{fmt(r['attack_effect'])} | {fmt(r.get('certified'), 4)} | {fmt(r.get('bracket'))} | {learned} | "
                 f"{anytime} | {'**YES**' if r['violation'] else 'no'} |"
             )
-        lines += ["", f"![tightness]({name}/tightness.png)", ""]
+        lines += ["", f"![tightness]({name}/tightness.png)" if figures else "", ""]
         for alg, r in report.items():
             th = r["theory"]
             lines += [
@@ -138,7 +140,7 @@ def markdown(scenarios: dict, budget: str, seed: int) -> str:
                     f"| {attack} | {e['max_dist_xc']:.4g} | {fmt(e['ratio_R'])} | {fmt(e['ratio_C'])} | "
                     f"{e['max_dist']:.4g} | {e['dist']:.4g} | {e['diameter']:.4g} |"
                 )
-            lines += ["", f"![{alg}]({name}/curves_{alg}.png)", ""]
+            lines += ["", f"![{alg}]({name}/curves_{alg}.png)" if figures else "", ""]
     return "\n".join(lines)
 
 

@@ -1,0 +1,142 @@
+"""The documentation's results pages, rendered from committed result files so that they cannot go stale.
+
+Each ``docs/results/<name>.json`` holds ``{"provenance": {...}, "result": ...}``: the result as its command wrote it,
+and where it comes from (``command``, ``commit``, ``date``, the machine's ``cpu`` and ``cores``, the packages).
+``render_pages`` turns every file into ``docs/results/<name>.md`` with the renderer of its name (the same markdown the
+commands write, from ``redgraf_env.train.report``) and the README's expected-cost table; ``scripts/render_results.py``
+writes them, and ``tests/test_results_pages.py`` fails when a committed page differs from its rendering. Re-running a
+result is running its command (``provenance.command``) and the renderer.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+from redgraf_env.train.report import benchmark, reproduce, stress
+
+COSTS_START, COSTS_END = "<!-- costs: rendered by scripts/render_results.py -->", "<!-- costs: end -->"
+
+
+def _provenance(name: str, p: dict) -> str:
+    cpu = p.get("cpu", "?") + (f", {p['cores']} cores" if p.get("cores") else "")
+    return (
+        f"*Rendered from [`{name}.json`]({name}.json) by `python scripts/render_results.py`. Produced by "
+        f"`{p.get('command', '?')}` at commit `{str(p.get('commit', '?'))[:12]}` on {cpu}, {p.get('date', '?')}.*"
+    )
+
+
+def _stress(result: dict) -> str:
+    scenarios = {n: s["algorithms"] for n, s in result["scenarios"].items()}
+    return stress.markdown(scenarios, result["budget"], result["seed"], figures=False)
+
+
+def _costs(result: dict) -> str:
+    return "# Expected cost\n\n" + costs_table(result)
+
+
+def costs_table(result: dict) -> str:
+    """The expected-cost table (the README's): CPU and wall minutes per command."""
+    lines = ["| command | CPU time | wall time |", "|---|---|---|"]
+    for row in result["commands"].values():
+        lines.append(f"| `{row['command']}` | {_duration(row['cpu_s'])} | {_duration(row['wall_s'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.1f} s" if seconds < 60 else f"{seconds / 60:.1f} min"
+
+
+def _brackets(result: dict) -> str:
+    lines = [
+        "# Certified bound / strongest attack",
+        "",
+        f"Per instance, filter and weights: the certified bound on limsup max_i ‖x_i − x*‖ (`redgraf_env.certify`), "
+        f"the strongest attack of the library ({result['episodes']} episodes x {result['steps']} steps per attack) "
+        "and the bracket certified / strongest.",
+        "",
+        "| scenario | seed | filter | weights | holds for | certified | strongest attack | bracket |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        cert = "diverges" if r["certified"] is None else f"{r['certified']:.4g}"
+        bracket = "-" if r["bracket"] is None else f"{r['bracket']:.3f}"
+        lines.append(
+            f"| {r['scenario']} | {r['seed']} | {r['filter']} | {r['weights']} | {r['kind']} | {cert} | "
+            f"{r['strongest']:.4g} (`{r['strongest_attack']}`) | {bracket} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _scaling(result: dict) -> str:
+    lines = [
+        "# The exact worst case: how far it scales",
+        "",
+        "CWTM on `small` (seed 0), objective x_star, per (n, T): the MILP's size, the solve time within the time limit, "
+        "the optimum (or, at the limit, the best attack found and the solver's proven bound) and the plan's replay "
+        "through the simulator.",
+        "",
+        "| n | F | T | binaries | rows | seconds | status | optimum | proven upper bound | gap | replay - optimum |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['n']} | {r['F']} | {r['T']} | {r['binaries']} | {r['rows']} | {r['seconds']:.1f} | {r['status']} | "
+            f"{r['optimum']:.6g} | {r['upper']:.6g} | {r['gap']:.1e} | {r['replay_error']:.1e} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _tasks(result: dict) -> str:
+    return "# The benchmark's tasks\n\n" + benchmark.markdown_tasks(result["tasks"]) + "\n"
+
+
+RENDERERS: dict[str, Callable[[dict], str]] = {
+    "costs": _costs,
+    "stress_quick": _stress,
+    "benchmark_quick": benchmark.markdown,
+    "tasks": _tasks,
+    "reproduce": reproduce.markdown,
+    "certify_brackets": _brackets,
+    "worstcase_scaling": _scaling,
+}
+"""The renderer of each result file, by its name in ``docs/results/``."""
+
+TITLES = {
+    "costs": "what each command costs",
+    "stress_quick": "the stress test at the quick budget",
+    "benchmark_quick": "the benchmark's quick preset",
+    "tasks": "the benchmark's tasks",
+    "reproduce": "the reproduction of Section 6",
+    "certify_brackets": "certified bound against the strongest attack",
+    "worstcase_scaling": "how far the exact worst case scales",
+}
+
+
+def render_pages(results: Path, readme: Path | None = None) -> dict[Path, str]:
+    """Every page (path -> text) rendered from the result files in ``results``, the index, and with ``readme`` the
+    README with its expected-cost table rendered in place. A result file without a renderer is an error."""
+    pages: dict[Path, str] = {}
+    found = sorted(results.glob("*.json"))
+    unknown = [p.name for p in found if p.stem not in RENDERERS]
+    if unknown:
+        raise ValueError(f"no renderer for {unknown} (redgraf_env.train.report.pages.RENDERERS)")
+    index = ["# Results", "", "Every page here is rendered from a committed result file, with its provenance:", ""]
+    for path in found:
+        data = json.loads(path.read_text())
+        body = RENDERERS[path.stem](data["result"])
+        title, rest = body.split("\n", 1)
+        pages[path.with_suffix(".md")] = f"{title}\n\n{_provenance(path.stem, data['provenance'])}\n{rest}"
+        index.append(f"- [{TITLES[path.stem]}]({path.stem}.md)")
+    pages[results / "index.md"] = "\n".join(index) + "\n"
+    if readme is not None:
+        costs = json.loads((results / "costs.json").read_text())["result"]
+        text = readme.read_text()
+        block = f"{COSTS_START}\n{costs_table(costs)}{COSTS_END}"
+        pattern = re.escape(COSTS_START) + r".*?" + re.escape(COSTS_END)
+        if not re.search(pattern, text, flags=re.S):
+            raise ValueError(f"{readme} has no expected-cost block ({COSTS_START} ... {COSTS_END})")
+        pages[readme] = re.sub(pattern, lambda _: block, text, flags=re.S)
+    return pages
