@@ -13,12 +13,29 @@ from redgraf_env.plotting import save_figure
 from redgraf_env.train.benchmark import BenchmarkResult
 from redgraf_env.train.report import fmt
 
+FEW_SEEDS = 5
+"""Below this many seeds per (task, learner), a report warns that its confidence intervals say little."""
+
+
+def few_runs_warning(payload: dict) -> str | None:
+    """The warning for a benchmark whose CIs rest on fewer than ``FEW_SEEDS`` seeds per task, None otherwise."""
+    seeds = len(payload["seeds"])
+    if seeds >= FEW_SEEDS:
+        return None
+    return (
+        f"Warning: {seeds} seed(s) per task; a 95% CI over so few runs says little (a narrow or zero-width interval "
+        f"means the runs scored alike, not that the score is certain). Use {FEW_SEEDS} seeds or more to compare learners."
+    )
+
 
 def write_report(result: BenchmarkResult, out: Path, console: Console) -> None:
-    """Write ``out/report.md`` and the figures, and print the table."""
+    """Write ``out/report.md`` and the figures, and print the table (and ``few_runs_warning``)."""
     atomic_write(out / "report.md", markdown(result.payload))
     figures(result.payload, result.matrices, out)
     console.print(table(result.payload))
+    warning = few_runs_warning(result.payload)
+    if warning:
+        console.print(f"[yellow]{warning}[/]")
     console.print(f"report, figures and results in {out}")
 
 
@@ -85,6 +102,7 @@ def markdown(payload: dict) -> str:
         "attack, 1 = the strongest reference attack); IQM and optimality gap over all runs and tasks with 95% "
         "stratified-bootstrap CIs (rliable).",
         "",
+        *([f"**{w}**", ""] if (w := few_runs_warning(payload)) else []),
         "| algo | IQM [95% CI] | optimality gap [95% CI] | " + " | ".join(tasks) + " |",
         "|---|---|---|" + "---|" * len(tasks),
     ]

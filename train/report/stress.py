@@ -91,31 +91,53 @@ def _vs(r: dict, attack: str) -> str:
     return f"{stats['iqm'] / ref:.2f}{spread}"
 
 
-HEADLINE = (
-    "Every distance is the mean steady max_i ‖x_i − x_c‖ (x_c = c* for CWTM/RVO, the run's y[∞] for SDFD/SDMMFD). "
-    "R* and C are per-episode means for the strongest attack's runs (x_c from its runs); R* bound: the a-priori "
-    "figure (Lemma's r_c bound). tightness = achieved / R*; effect = (achieved − floor) / (C − floor), floor = the "
-    "`none` attack. strongest: largest tightness where R* applies, else largest max_i ‖x_i − x*‖."
+GLOSSARY = (
+    "x*: the minimiser of the regular agents' average function, where the network should end.",
+    "x_c: the contraction centre of the paper's theorem: c*, the centre of the regular minimisers' smallest ball, for "
+    "CWTM and RVO; y[∞], the limit of the filters' reference states (the run's final mean y), for SDFD and SDMMFD.",
+    "R*: the paper's radius: where the theorem's assumptions hold (`assumptions`), the regular states end within R* of "
+    "x_c whatever the Byzantine nodes send. R* bound: its a-priori figure (Lemma: r_c <= (sqrt(d) + 1) r*).",
+    "C: our cap on the same distance from the same contraction constants (docs/stress_science.md), tighter than R*.",
+    "achieved: the strongest attack's steady max_i ‖x_i − x_c‖ (steady: the mean over the last 10% of the steps, then "
+    "over the episodes); tightness = achieved / R*, achieved / C likewise.",
+    "strongest: the attack with the largest tightness where R* applies, else the largest steady max_i ‖x_i − x*‖; "
+    "`ranked by` shows that figure.",
+    "floor: the same distance with no attack (`none`); effect = (achieved − floor) / (C − floor), the share of the room "
+    "between the floor and C that the attack takes.",
+    "certified: a bound on limsup max_i ‖x_i − x*‖ that holds for every Byzantine behaviour, computed for this "
+    "instance (`redgraf_env.certify`); bracket = certified / the strongest attack's max_i ‖x_i − x*‖ (1 = exact).",
+    "learned / random: the learned attackers' max_i ‖x_i − x*‖ over the paper's random attack's (IQM over the training "
+    "seeds, the 95% CI's ends when there are several).",
+    "any-time bound, violation: whether a step broke a bound that holds at every step (CWTM, RVO), and whether any run "
+    "broke a bound whose assumptions hold (its trajectory is then saved).",
 )
+"""Every column of the report in words."""
+
+
+def ranked_by(r: dict) -> str:
+    """The figure the strongest attack was ranked by: its tightness where R* applies, else its max_i ‖x_i − x*‖."""
+    if r["tightness"] is not None:
+        return f"tightness {r['tightness']:.3g}"
+    return f"max‖x_i−x*‖ {_rows(r)[r['strongest']]['max_dist']:.4g}"
 
 
 def markdown(scenarios: dict, budget: str, seed: int, figures: bool = True) -> str:
     """``report.md``: per scenario the table of filters, then per filter its sentence and every attack's row; with
     ``figures``, the figures of the run folder."""
-    lines = [f"# Stress test: budget {budget}, seed {seed}", "", HEADLINE, ""]
+    lines = [f"# Stress test: budget {budget}, seed {seed}", "", *(f"- {g}" for g in GLOSSARY), ""]
     for name, report in scenarios.items():
         lines += [
             f"## {name}",
             "",
-            "| filter | assumptions | strongest | achieved | R* | R* bound | tightness | C | achieved / C | floor | "
-            "effect | certified | bracket | learned / random (max‖x_i−x*‖) | any-time bound | violation |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| filter | assumptions | strongest | ranked by | achieved | R* | R* bound | tightness | C | achieved / C | "
+            "floor | effect | certified | bracket | learned / random | any-time bound | violation |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for alg, r in report.items():
             learned = "n/a" if "learned" not in r else _vs(r, "random")
             anytime = "n/a" if r["anytime_violation"] is None else "broken" if r["anytime_violation"] else "holds"
             lines.append(
-                f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | "
+                f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | {ranked_by(r)} | "
                 f"{fmt(r['achieved'], 4)} | {fmt(r['R_star'], 4)} | {fmt(r['R_star_bound'], 4)} | "
                 f"{fmt(r['tightness'])} | {fmt(r['cap'], 4)} | {fmt(r['cap_tightness'])} | {fmt(r['floor'], 4)} | "
                 f"{fmt(r['attack_effect'])} | {fmt(r.get('certified'), 4)} | {fmt(r.get('bracket'))} | {learned} | "
@@ -150,15 +172,17 @@ def bracket_sentence(r: dict) -> str:
     name = max(rows, key=lambda n: rows[n]["max_dist"] or 0.0)
     low = rows[name]["max_dist"]
     if r.get("certified") is None:
-        return (
+        words = (
             f"The strongest attack found (`{name}`) reaches max‖x_i−x*‖ = {low:.4g}; no certified bound applies to "
             "this filter here (`redgraf_env.certify`), so the worst case is not bracketed."
         )
-    high = r["certified"]
-    words = (
-        f"On this instance the worst any attacker can do lies between {low:.4g} (`{name}`) and {high:.4g} (certified, "
-        f"{r['certified_kind']}) in max‖x_i−x*‖: B/A = {high / low:.3g}."
-    )
+    else:
+        words = (
+            f"On this instance the worst any attacker can do lies between {low:.4g} (`{name}`) and {r['certified']:.4g} "
+            f"(certified, {r['certified_kind']}) in max‖x_i−x*‖: B/A = {r['certified'] / low:.3g}."
+        )
+    if r["tightness"]:
+        words += f" R* is {1 / r['tightness']:.3g} times what the strongest attack reaches around x_c."
     R = r["theory"].get("R_star_bound")
     if R is not None and r.get("certified_xc"):
         words += f" R* (a priori) is {R / r['certified_xc']:.3g} times the certified bound around x_c ({r['certified_xc']:.4g})."
@@ -170,6 +194,7 @@ def table(name: str, budget: str, report: dict) -> Table:
     for col in (
         "filter",
         "strongest",
+        "ranked by",
         "achieved",
         "R*",
         "tight",
@@ -196,6 +221,7 @@ def table(name: str, budget: str, report: dict) -> Table:
         table.add_row(
             alg,
             r["strongest"],
+            ranked_by(r),
             fmt(r["achieved"], 4),
             fmt(r["R_star"], 4),
             fmt(r["tightness"]),
