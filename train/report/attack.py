@@ -34,7 +34,8 @@ def write_report(result: AttackResult, console: Console, plot: Path | None = Non
     if theory["R_star"] is None:
         console.print(theory["reason"])
     if plot is not None:
-        console.print(f"wrote {attack_figure(algorithm, results, plot / f'attacks_{algorithm}.png')}")
+        figure = attack_figure(algorithm, results, plot / f"attacks_{algorithm}.png", where=result.payload["scenario"])
+        console.print(f"wrote {figure}")
 
 
 def ranked_table(algorithm: str, results: dict[str, Evaluation], title: str | None = None) -> Table:
@@ -70,10 +71,13 @@ def _finite_mean(values: list[float]) -> float:
     return float(np.mean(finite)) if finite else float("nan")
 
 
-def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, top: int | None = None) -> Path:
+def attack_figure(
+    algorithm: str, results: dict[str, Evaluation], path: Path, top: int | None = None, where: str | None = None
+) -> Path:
     """Curves (mean over episodes) of max_i ||x_i - x*|| and max_i ||x_i - x_c|| of the ``top`` strongest attacks
     (``evaluation.strength``) and of ``ALWAYS_DRAWN``, on axes fitted to the curves; 2R*, R* and C as lines where they
-    fall on the axes, as a note where they are off-scale."""
+    fall on the axes, as a note where they are off-scale. The learned and white-box attackers are dashed, so that one
+    that plays its base attack's messages does not hide the base's curve. ``where`` names the instance."""
     import matplotlib.pyplot as plt
 
     ranked = sorted(results.values(), key=lambda e: -strength(e))
@@ -87,6 +91,8 @@ def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, to
         curves = [ev.run.metrics[key].mean(axis=1) for ev in order]
         for idx, (ev, curve) in enumerate(zip(order, curves, strict=True)):
             style = dict(color="k", lw=1.6, ls=":") if ev.name == "none" else dict(color=f"C{idx % 10}", lw=1.2)
+            if ev.name.startswith(("learned", "whitebox")):
+                style.update(ls="--", lw=1.8)
             ax.plot(curve, label=ev.name, **style)
         ax.set_yscale("log")
         tail = np.concatenate([c[len(c) // 10 :] for c in curves]) if curves else np.ones(1)
@@ -108,6 +114,7 @@ def attack_figure(algorithm: str, results: dict[str, Evaluation], path: Path, to
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7, ncol=2)
     axes[1].legend(fontsize=7, ncol=2)
-    fig.suptitle(f"{algorithm}: attacks" + ("" if np.isfinite(R) else " (R* does not apply here)"))
+    on = f" on {where}" if where else ""
+    fig.suptitle(f"{algorithm}{on}: attacks" + ("" if np.isfinite(R) else " (R* does not apply here)"))
     fig.tight_layout()
     return save_figure(fig, path)

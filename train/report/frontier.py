@@ -21,7 +21,7 @@ def write_report(result: FrontierResult, out: Path, console: Console) -> None:
     points, budget, seed = payload["points"], payload["budget"], payload["seed"]
     for name, filters in result.evaluations.items():
         for alg, evaluations in filters.items():
-            attack_figure(alg, evaluations, out / name / f"curves_{alg}.png", top=6)
+            attack_figure(alg, evaluations, out / name / f"curves_{alg}.png", top=6, where=name)
     algorithms = list(points[0]["filters"]) if points else []
     console.print(table(points, algorithms, budget))
     atomic_write(out / "frontier.md", markdown(points, algorithms, budget, seed))
@@ -86,7 +86,7 @@ def frontier_figure(points: list[dict], algorithms: list[str], path: Path) -> Pa
                 ax.plot(kap, val, marker="o", color=f"C{i}", label=f"alpha = {frac:g} / L~")
             ax.set_xscale("log")
             ax.set_xlim(kappas[0] / 1.15, kappas[-1] * 1.15)
-            ax.set_xticks(kappas, [f"{k:g}" for k in kappas])
+            ax.set_xticks(kappas, [f"{k:g}" for k in kappas], rotation=45, fontsize=7)
             ax.minorticks_off()
             if key not in ("over_floor", "bracket") and any(
                 p["filters"][alg][key] is not None and p["filters"][alg][key] > 0 for p in points

@@ -21,9 +21,9 @@ def write_report(result: StressResult, out: Path, console: Console) -> None:
     for name, scenario in payload["scenarios"].items():
         report = scenario["algorithms"]
         for alg, evaluations in result.evaluations[name].items():
-            attack_figure(alg, evaluations, out / name / f"curves_{alg}.png", top=6)
+            attack_figure(alg, evaluations, out / name / f"curves_{alg}.png", top=6, where=name)
         console.print(table(name, payload["budget"], report))
-        tightness_figure(report, out / name / "tightness.png")
+        tightness_figure(report, out / name / "tightness.png", name)
     scenarios = {n: s["algorithms"] for n, s in payload["scenarios"].items()}
     atomic_write(out / "report.md", markdown(scenarios, payload["budget"], payload["seed"]))
     console.print(f"wrote {out / 'report.md'}, {out / 'results.json'} and the figures under {out}/<scenario>/")
@@ -44,9 +44,10 @@ def _rows(r: dict) -> dict[str, dict]:
     }
 
 
-def tightness_figure(report: dict, path: Path) -> Path:
+def tightness_figure(report: dict, path: Path, where: str = "") -> Path:
     """Per filter, every attack's mean steady max_i ||x_i - x_c|| over R* (over the attack-free floor where R* does
-    not apply), sorted, on an axis fitted to the attacks so that they separate; C / R* and the floor marked."""
+    not apply), sorted, on an axis fitted to the attacks so that they separate; C / R* and the floor marked; ``where``
+    names the instance in the title."""
     import matplotlib.pyplot as plt
 
     algs = list(report)
@@ -79,6 +80,8 @@ def tightness_figure(report: dict, path: Path) -> Path:
         ax.set_xlabel("\n".join([xlabel, *off]), fontsize=8)
         ax.set_title(f"{alg}: strongest {r['strongest']}", fontsize=9)
         ax.legend(fontsize=6, loc="lower right")
+    if where:
+        fig.suptitle(f"{where}: every attack's distance to x_c, per filter", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
