@@ -172,7 +172,7 @@ def test_stress_smoke(tmp_path, monkeypatch):
         == 0
     )
     payload = json.loads((tmp_path / "s.json").read_text())
-    assert payload["training_overrides"] == ["env.action_mode=rank"]
+    assert payload["training_overrides"] == {"env.action_mode": "rank"}
     config = yaml.safe_load((out / "isotropic" / "models" / "cwtm" / "seed-1" / "config.yaml").read_text())
     assert config["env"]["action_mode"] == "rank"  # --set reaches the learned attackers, after the stress test's own
     entry = payload["scenarios"]["isotropic"]["algorithms"]["cwtm"]
