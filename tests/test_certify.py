@@ -125,3 +125,19 @@ def test_filters_without_a_guarantee_are_refused_and_the_command_writes_its_json
     assert payload["certificates"]["krum"]["certified"] is None
     assert payload["certificates"]["cwtm"]["kind"] == "uniform weights"
     assert payload["certificates"]["cwtm"]["certified"] > 0 and (tmp_path / "cert.png").stat().st_size > 0
+
+
+def test_a_diverging_certificate_stops_early_and_the_stress_check_reads_it_so():
+    """SDFD's boxes diverge on ``paper``: the per-step bound stops before the horizon (the states passed the limit),
+    and the stress test's per-step check treats the steps after it as unbounded instead of failing on the shapes
+    (``redgraf stress --budget quick`` did)."""
+    from redgraf_env.train.stress import _above_certificate, _certified
+
+    sc = make_scenario("paper", seed=44)
+    steps = 150
+    per_step = certify(sc, "sdfd", steps=steps).per_step
+    assert len(per_step) < steps + 1 and not np.isfinite(certify(sc, "sdfd").bound)
+    ev = evaluate(sc, "sdfd", make_attack("stealth"), 2, steps, 0, record=True)
+    certified = _certified(sc, "sdfd", {"stealth": ev}, steps, "random")
+    assert certified["certified"] is None
+    assert not _above_certificate(ev, certified).any()

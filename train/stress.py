@@ -256,6 +256,8 @@ def _above_certificate(ev: Evaluation, certified: dict) -> np.ndarray:
     if bound is None or ev.run is None:
         return np.zeros(len(ev.R_star), bool)
     dist = ev.run.metrics["max_dist"]
+    # a certificate that diverged stopped early: the steps after its last bound no bound holds
+    bound = np.concatenate([bound, np.full(max(dist.shape[0] - len(bound), 0), np.inf)])
     return (dist > bound[: dist.shape[0], None]).any(axis=0)
 
 
