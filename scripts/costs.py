@@ -1,6 +1,8 @@
 """What each main command costs: CPU seconds (user + system, the command and its children) and wall seconds, each
 command run once in a scratch folder. Writes ``docs/results/costs.json`` (with its provenance) for the README's
-expected-cost table, which ``scripts/render_results.py`` renders.
+expected-cost table, and the JSON results of the commands that the results pages show (``RESULTS``: reproduce, the
+quick stress test, the quick benchmark, the tasks) as ``docs/results/<name>.json`` with the same provenance;
+``scripts/render_results.py`` renders them.
 
 Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them).
 """
@@ -32,25 +34,31 @@ COMMANDS = {
     "train": [REDGRAF, "train", "--algorithm", "cwtm", "--no-progress"],
     "stress": [REDGRAF, "stress", "--budget", "quick"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
+    "tasks": [REDGRAF, "tasks"],
     "tests (not slow)": [sys.executable, "-m", "pytest", "-q", "-m", "not slow", str(ROOT / "tests")],
 }
 """Each measured command, as the README gives it (its defaults: ``redgraf train`` trains PPO for 100,000 steps)."""
+RESULTS = {"reproduce": "reproduce", "stress": "stress_quick", "benchmark": "benchmark_quick", "tasks": "tasks"}
+"""The commands whose ``--json`` result is kept, and the result file's name in ``docs/results``."""
 
 
-def measure(argv: list[str]) -> dict:
-    """Run ``argv`` in a fresh scratch folder; its CPU (children's user + system) and wall seconds."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
+def measure(argv: list[str], keep: bool) -> tuple[dict, dict | None]:
+    """Run ``argv`` in a fresh scratch folder (with ``keep``, given ``--json`` into it): its CPU (children's user +
+    system) and wall seconds, and the JSON it wrote (None without ``keep``)."""
     with tempfile.TemporaryDirectory() as scratch:
-        done = subprocess.run(
-            argv, cwd=scratch, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"}
-        )
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if done.returncode != 0:
-        raise SystemExit(f"{' '.join(argv)} failed:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}")
+        result = Path(scratch) / "result.json"
+        full = [*argv, "--json", str(result)] if keep else argv
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        env = {**os.environ, "OMP_NUM_THREADS": "1"}
+        done = subprocess.run(full, cwd=scratch, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if done.returncode != 0:
+            raise SystemExit(f"{' '.join(full)} failed:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}")
+        payload = read_json(result, "result") if keep else None
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"cpu_s": round(cpu, 1), "wall_s": round(wall, 1)}
+    return {"cpu_s": round(cpu, 1), "wall_s": round(wall, 1)}, payload
 
 
 def main() -> None:
@@ -62,28 +70,23 @@ def main() -> None:
     unknown = sorted(set(names) - set(COMMANDS))
     if unknown:
         raise SystemExit(f"unknown commands {unknown}; choose from {list(COMMANDS)}")
-    old = read_json(args.json, "costs")["result"]["commands"] if args.only and args.json.exists() else {}
-    rows = dict(old)
-    for name in names:
-        print(f"{name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(COMMANDS[name]))}", flush=True)
-        rows[name] = {
-            "command": " ".join(["redgraf", *COMMANDS[name][1:]])
-            if COMMANDS[name][0] == REDGRAF
-            else "python -m pytest -m 'not slow'",
-            **measure(COMMANDS[name]),
-        }
-        print(f"  {rows[name]['cpu_s']} CPU s, {rows[name]['wall_s']} wall s", flush=True)
-    payload = {
-        "provenance": {
-            **provenance(),
-            "command": "python scripts/costs.py" + (" --only " + " ".join(names) if args.only else ""),
-            "date": time.strftime("%Y-%m-%d", time.gmtime()),
-            "cores": os.cpu_count(),
-        },
-        "result": {"commands": {n: rows[n] for n in COMMANDS if n in rows}},
-    }
+    rows = read_json(args.json, "costs")["result"]["commands"] if args.only and args.json.exists() else {}
+    where = {**provenance(), "date": time.strftime("%Y-%m-%d", time.gmtime()), "cores": os.cpu_count()}
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(args.json, to_json(payload))
+    for name in names:
+        argv = COMMANDS[name]
+        command = " ".join(["redgraf", *argv[1:]]) if argv[0] == REDGRAF else "python -m pytest -m 'not slow'"
+        print(f"{name}: {command}", flush=True)
+        cost, result = measure(argv, name in RESULTS)
+        rows[name] = {"command": command, **cost}
+        print(f"  {cost['cpu_s']} CPU s, {cost['wall_s']} wall s", flush=True)
+        if name in RESULTS:
+            path = args.json.parent / f"{RESULTS[name]}.json"
+            atomic_write(path, to_json({"provenance": {**where, "command": command}, "result": result}))
+            print(f"  wrote {path}", flush=True)
+    command = "python scripts/costs.py" + (" --only " + " ".join(names) if args.only else "")
+    result = {"commands": {n: rows[n] for n in COMMANDS if n in rows}}
+    atomic_write(args.json, to_json({"provenance": {**where, "command": command}, "result": result}))
     print(f"wrote {args.json}")
 
 
