@@ -150,3 +150,34 @@ def test_compare_command_ranks_the_algorithms(tmp_path):
     assert payload["ranking"] == sorted(worst, key=worst.get) and payload["ranking"][-1] == "dgd"  # unfiltered: last
     assert all(rows[a]["worst"] == worst[a] for a in rows) and rows["krum"]["bound"] == "no bound"
     assert (plot / "compare.png").stat().st_size > 0
+
+
+def test_compare_records_an_attack_under_which_the_states_diverge(monkeypatch):
+    """DGD filters nothing, so an attack can make its states diverge (``line_search`` does on ``two_cliques`` at the
+    default 300 steps): ``redgraf compare`` records that attack as the algorithm's worst case (inf, null in the JSON)
+    instead of failing; everywhere else (``redgraf attack``, ``redgraf stress``) a divergence stays an error."""
+    import json
+
+    import redgraf_env.train.attack as attack_module
+    from redgraf_env.errors import RunFailedError
+    from redgraf_env.io import to_json
+    from redgraf_env.train.compare import compare
+    from redgraf_env.train.specs import InstanceRef, Protocol
+
+    real = attack_module.evaluate
+
+    def diverging(sc, algorithm, attack, *args, **kwargs):
+        if algorithm == "dgd" and attack.name == "dissensus":
+            raise RunFailedError("the regular states diverged at step 3")
+        return real(sc, algorithm, attack, *args, **kwargs)
+
+    monkeypatch.setattr(attack_module, "evaluate", diverging)
+    payload = compare(InstanceRef("two_cliques"), Protocol(2, 20), ["krum", "dgd"], ["none", "random", "dissensus"])
+    row = payload["algorithms"]["dgd"]
+    assert row["diverged"] == {"dissensus": "the regular states diverged at step 3"}
+    assert row["worst_attack"] == "dissensus" and row["worst"] == float("inf") and payload["ranking"] == ["krum", "dgd"]
+    assert json.loads(to_json(payload))["algorithms"]["dgd"]["attacks"]["dissensus"] is None
+    assert payload["algorithms"]["krum"]["diverged"] == {}
+    sc = InstanceRef("two_cliques").resolve()
+    with pytest.raises(RunFailedError):
+        attack_module.run_attacks(sc, "dgd", ["dissensus"], 2, 20)

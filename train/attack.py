@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.progress import Progress
 
 from redgraf_env.agents import ATTACKS, PLUGGED, Attack, make_attack
-from redgraf_env.errors import ConfigurationError
+from redgraf_env.errors import ConfigurationError, RunFailedError
 from redgraf_env.evaluation import Evaluation, evaluate
 from redgraf_env.scenario import Scenario
 from redgraf_env.theory import analyse
@@ -44,9 +44,12 @@ def run_attacks(
     console: Console | None = None,
     played: dict[str, Attack] | None = None,
     weights: str = "random",
+    diverged: dict[str, str] | None = None,
 ) -> dict[str, Evaluation]:
     """Evaluate the named attacks on one instance with a progress bar; ``played``, if given, keeps each attack as it
-    played (a search with the parameters it fitted)."""
+    played (a search with the parameters it fitted). An attack under which the regular states diverge raises
+    ``RunFailedError``, unless ``diverged`` is given: the attack is then left out of the results and recorded there
+    with the error (``redgraf compare``, where a filter without guarantees such as DGD may diverge)."""
     console = console or quiet_console()
     results, played = {}, {} if played is None else played
     with Progress(console=console, transient=True) as bar:
@@ -54,9 +57,16 @@ def run_attacks(
         for name in attacks:
             bar.update(task, description=f"{algorithm}: {name}")
             played[name] = make_attack(name)
-            results[name] = evaluate(
-                sc, algorithm, played[name], episodes, steps, seed, weights, progress=lambda n: bar.advance(task, n)
-            )
+            done = bar.tasks[0].completed
+            try:
+                results[name] = evaluate(
+                    sc, algorithm, played[name], episodes, steps, seed, weights, progress=lambda n: bar.advance(task, n)
+                )
+            except RunFailedError as err:
+                if diverged is None:
+                    raise
+                diverged[name] = str(err)
+                bar.update(task, completed=done + steps)
     return results
 
 

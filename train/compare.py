@@ -8,11 +8,14 @@ and also gives the attack-free figure (``none``), the paper's random attack and,
 algorithm, the a-priori R* ("no bound" where it does not, "n/a here" where its assumptions fail on the instance). With ``learned`` > 0 a PPO attacker (``redgraf train``, the residual default
 over the algorithm's strongest formula attack) is trained per algorithm and joins the attacks. An algorithm whose graph
 condition fails on the instance (its in-degree condition, or the robustness the theory assumes unless
-``--allow-weak-graph``) is reported as skipped, with the condition.
+``--allow-weak-graph``) is reported as skipped, with the condition. An attack under which an algorithm's regular
+states diverge (DGD, which filters nothing) is that algorithm's worst case: its figure is inf (null in the JSON) and
+the algorithm's ``diverged`` names it with the error.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from rich.console import Console
@@ -52,8 +55,11 @@ def compare(
             skipped[alg] = str(err)
             console.print(f"[yellow]{alg} skipped[/]: {err}")
             continue
-        results = run_attacks(sc, alg, names, episodes, steps, seed, console, weights=protocol.weights)
-        figures = {name: ev.mean("max_dist") for name, ev in results.items()}
+        diverged: dict[str, str] = {}
+        results = run_attacks(
+            sc, alg, names, episodes, steps, seed, console, weights=protocol.weights, diverged=diverged
+        )
+        figures = {name: results[name].mean("max_dist") if name in results else float("inf") for name in names}
         if learned:
             figures["learned"] = _learned(where, protocol, sc, alg, figures, learned, out, console)
         worst = max(figures, key=figures.get)
@@ -67,7 +73,8 @@ def compare(
             "random": figures.get("random"),
             "R_star_bound": theory.R_star_bound if assumed else None,
             "bound": "no bound" if facts.gamma is None else "n/a here",
-            "attacks": figures,
+            "attacks": figures,  # inf (null in the JSON) where the states diverged
+            "diverged": diverged,
         }
         if accuracy:  # a learning task: the model xbar's test accuracy, attack-free and at its lowest over attacks
             lowest = min(accuracy, key=accuracy.get)
@@ -98,7 +105,8 @@ def _learned(where, protocol, sc, alg, figures, timesteps, out, console) -> floa
     from redgraf_env.train.specs import TrainConfig
     from redgraf_env.train.train import train_attacker
 
-    base = max((n for n in RESIDUAL_BASES if n in figures), key=figures.get, default=None)
+    finite = [n for n in RESIDUAL_BASES if n in figures and math.isfinite(figures[n])]
+    base = max(finite, key=figures.get, default=None)
     if base is None:
         raise ConfigurationError("--learned needs at least one formula attack among --attack (e.g. all)")
     folder = out / alg

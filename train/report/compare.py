@@ -36,7 +36,7 @@ def table(payload: dict) -> Table:
         table.add_row(
             str(rank),
             alg,
-            fmt(r["worst"], missing="-"),
+            ("diverges" if r["diverged"] else fmt(r["worst"], missing="-")),
             r["worst_attack"],
             fmt(r["none"], missing="-"),
             fmt(r["random"], missing="-"),
@@ -50,7 +50,8 @@ def table(payload: dict) -> Table:
 
 def compare_figure(payload: dict, path: Path) -> Path:
     """A heat map of log10 steady max_i ||x_i - x*|| (algorithms ranked as the table x attacks), each cell labelled,
-    the colours capped at the 90th percentile of the cells."""
+    the colours capped at the 90th percentile of the finite cells; a cell where the states diverged is the darkest,
+    labelled "div"."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,14 +59,18 @@ def compare_figure(payload: dict, path: Path) -> Path:
 
     algs = payload["ranking"]
     attacks = list(payload["algorithms"][algs[0]]["attacks"])
-    grid = np.array([[payload["algorithms"][a]["attacks"][k] for k in attacks] for a in algs])
+    cells = [[payload["algorithms"][a]["attacks"][k] for k in attacks] for a in algs]
+    grid = np.array([[np.inf if v is None else v for v in row] for row in cells], dtype=float)
     fig, ax = plt.subplots(figsize=(1.0 + 0.62 * len(attacks), 1.2 + 0.42 * len(algs)))
-    logs = np.log10(grid)
-    top = float(np.percentile(logs, 90))  # a diverging algorithm (DGD) would otherwise wash out every other cell
+    finite = np.isfinite(grid)
+    logs = np.log10(np.where(finite, grid, 1.0))
+    top = float(np.percentile(logs[finite], 90))  # a diverging algorithm (DGD) would otherwise wash out every cell
+    logs[~finite] = top
     image = ax.imshow(logs, cmap="magma_r", aspect="auto", vmax=top)
     for (i, j), v in np.ndenumerate(grid):
-        dark = image.norm(min(np.log10(v), top)) > 0.55
-        ax.text(j, i, f"{v:.2g}", ha="center", va="center", fontsize=7, color="w" if dark else "k")
+        dark = not np.isfinite(v) or image.norm(min(np.log10(v), top)) > 0.55
+        label = f"{v:.2g}" if np.isfinite(v) else "div"
+        ax.text(j, i, label, ha="center", va="center", fontsize=7, color="w" if dark else "k")
     ax.set_xticks(range(len(attacks)), attacks, rotation=60, ha="right", fontsize=8)
     ax.set_yticks(range(len(algs)), algs, fontsize=8)
     fig.colorbar(image, ax=ax, label=r"$\log_{10}$ steady $\max_i \|x_i - x^*\|$ (capped at the 90th percentile)")
