@@ -72,6 +72,9 @@ def main() -> None:
         raise SystemExit(f"unknown commands {unknown}; choose from {list(COMMANDS)}")
     rows = read_json(args.json, "costs")["result"]["commands"] if args.only and args.json.exists() else {}
     where = {**provenance(), "date": time.strftime("%Y-%m-%d", time.gmtime()), "cores": os.cpu_count()}
+    this = "python scripts/costs.py" + (
+        " --only " + " ".join(f"'{n}'" if " " in n else n for n in names) if args.only else ""
+    )
     args.json.parent.mkdir(parents=True, exist_ok=True)
     for name in names:
         argv = COMMANDS[name]
@@ -84,9 +87,8 @@ def main() -> None:
             path = args.json.parent / f"{RESULTS[name]}.json"
             atomic_write(path, to_json({"provenance": {**where, "command": command}, "result": result}))
             print(f"  wrote {path}", flush=True)
-    command = "python scripts/costs.py" + (" --only " + " ".join(names) if args.only else "")
-    result = {"commands": {n: rows[n] for n in COMMANDS if n in rows}}
-    atomic_write(args.json, to_json({"provenance": {**where, "command": command}, "result": result}))
+        costs = {"commands": {n: rows[n] for n in COMMANDS if n in rows}}  # after each command: a failure keeps them
+        atomic_write(args.json, to_json({"provenance": {**where, "command": this}, "result": costs}))
     print(f"wrote {args.json}")
 
 
