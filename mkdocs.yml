@@ -48,6 +48,7 @@ nav:
       - Trust and failure: trust.md
       - Reproduction: reproduction.md
       - Speed: speed.md
+      - Other RL libraries: interop.md
       - Layout: layout.md
   - Science:
       - Stress-test science: stress_science.md
