@@ -59,6 +59,22 @@ def _print_comparison(console: Console, payload: dict) -> None:
         console.print(table)
 
 
+def final_rows(payload: dict, missing: str) -> tuple[list[list[str]], dict[str, str]]:
+    """The final-step table's rows (alpha, algorithm, the three metrics' mean ± std, R*, R* bound; ``missing`` where
+    R* does not apply) and, per (algorithm, alpha) without R*, the theory's reason."""
+    rows, notes = [], {}
+    for key, per_alg in payload["results"].items():
+        for alg, r in per_alg.items():
+            th = payload["theory"][key][alg]
+            if th["R_star"] is None:
+                notes[f"{alg}, alpha {key}"] = th["reason"]
+            cells = [f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")]
+            rstar = missing if th["R_star"] is None else f"{th['R_star']:.4g}"
+            bound = missing if th["R_star_bound"] is None else f"{th['R_star_bound']:.4g}"
+            rows.append([key, alg, *cells, rstar, bound])
+    return rows, notes
+
+
 def _print_table(console: Console, payload: dict) -> None:
     s = payload["settings"]
     where = f"instance {s['instance']}" if s["instance"] else f"{s['scenario']} seed {s['seed']}"
@@ -68,21 +84,9 @@ def _print_table(console: Console, payload: dict) -> None:
     )
     for col in ("alpha", "algorithm", "||xbar - x*||", "f(xbar) - f*", "diameter", "R* (run's x_c)", "R* bound"):
         table.add_column(col, justify="left" if col == "algorithm" else "right")
-    notes = {}
-    for key, per_alg in payload["results"].items():
-        for alg, r in per_alg.items():
-            th = payload["theory"][key][alg]
-            if th["R_star"] is None:
-                notes[f"{alg}, alpha {key}"] = th["reason"]
-            rstar = f"{th['R_star']:.4g}" if th["R_star"] is not None else "n/a*"
-            bound = f"{th['R_star_bound']:.4g}" if th["R_star_bound"] is not None else "n/a*"
-            table.add_row(
-                key,
-                alg,
-                *(f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter")),
-                rstar,
-                bound,
-            )
+    rows, notes = final_rows(payload, "n/a*")
+    for row in rows:
+        table.add_row(*row)
     ml = payload["min_local"]
     table.add_row("", "min_local", f"{ml['dist']:.4f}", f"{ml['gap']:.4f}", "", "", "", style="dim")
     console.print(table)
@@ -109,16 +113,8 @@ def markdown(payload: dict) -> str:
         "| alpha | algorithm | ‖x̄ − x*‖ | f(x̄) − f* | diameter | R* (run's x_c) | R* bound |",
         "|---|---|---|---|---|---|---|",
     ]
-    notes = {}
-    for key, per_alg in payload["results"].items():
-        for alg, r in per_alg.items():
-            th = payload["theory"][key][alg]
-            if th["R_star"] is None:
-                notes[f"{alg}, alpha {key}"] = th["reason"]
-            cells = (f"{r[m]['mean']:.4f} ± {r[m]['std']:.4f}" for m in ("dist", "gap", "diameter"))
-            rstar = "n/a" if th["R_star"] is None else f"{th['R_star']:.4g}"
-            bound = "n/a" if th["R_star_bound"] is None else f"{th['R_star_bound']:.4g}"
-            lines.append(f"| {key} | {alg} | {' | '.join(cells)} | {rstar} | {bound} |")
+    rows, notes = final_rows(payload, "n/a")
+    lines += [f"| {' | '.join(row)} |" for row in rows]
     ml = payload["min_local"]
     lines += [f"| | min_local | {ml['dist']:.4f} | {ml['gap']:.4f} | | | |", ""]
     lines += [f"- {where}: {why}" for where, why in notes.items()]
