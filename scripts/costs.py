@@ -1,7 +1,7 @@
 """What each main command costs: CPU seconds (user + system, the command and its children) and wall seconds, each
 command run once in a scratch folder. Writes ``docs/results/costs.json`` (with its provenance) for the README's
 expected-cost table, and the JSON results of the commands that the results pages show (``RESULTS``: reproduce, the
-quick stress test, the quick benchmark, the tasks) as ``docs/results/<name>.json`` with the same provenance;
+quick stress test, the quick benchmark, the tasks, the simulator's speed) as ``docs/results/<name>.json`` with the same provenance;
 ``scripts/render_results.py`` renders them.
 
 Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them).
@@ -35,10 +35,17 @@ COMMANDS = {
     "stress": [REDGRAF, "stress", "--budget", "quick"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
     "tasks": [REDGRAF, "tasks"],
+    "bench": [REDGRAF, "bench", "--algorithms", "cwtm,sdfd,sdmmfd,dgd,rvo"],
     "tests (not slow)": [sys.executable, "-m", "pytest", "-q", "-m", "not slow", str(ROOT / "tests")],
 }
 """Each measured command, as the README gives it (its defaults: ``redgraf train`` trains PPO for 100,000 steps)."""
-RESULTS = {"reproduce": "reproduce", "stress": "stress_quick", "benchmark": "benchmark_quick", "tasks": "tasks"}
+RESULTS = {
+    "reproduce": "reproduce",
+    "stress": "stress_quick",
+    "benchmark": "benchmark_quick",
+    "tasks": "tasks",
+    "bench": "speed",
+}
 """The commands whose ``--json`` result is kept, and the result file's name in ``docs/results``."""
 
 

@@ -14,7 +14,7 @@ from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
 from redgraf_env.train import baseline
-from redgraf_env.train.output import make_console, provenance, write_json
+from redgraf_env.train.output import make_console, provenance, quiet_console, write_json
 
 REFERENCE_MS = {"sdmmfd": 5.6, "sdfd": 4.7, "cwtm": 2.0, "rvo": 267.0}
 """The reference code's time per iteration of one N = 40 network (REFERENCE 1: numba column; RVO pure Python)."""
@@ -67,20 +67,16 @@ def bench(
     repeats: int = 7,
     min_time: float = 0.2,
     seed: int = 0,
-    json_path: Path | None = None,
     console: Console | None = None,
 ) -> dict:
     """Env-steps/s of ``Simulator.step`` and, measured alternately in the same run, its ratio to the composition of
-    the standard operations and to the plain numpy baseline."""
+    the standard operations and to the plain numpy baseline (``redgraf_env.train.report.bench`` renders it)."""
     import torch
 
     torch.set_num_threads(1)
-    console = console or make_console()
+    console = console or quiet_console()
     scenario = make_scenario("paper", seed=44)
     rows = []
-    table = Table(title=f"Simulator.step on the paper scenario (N = 40, d = 2), {weights} weights, median of {repeats}")
-    for col in ("algorithm", "batch", "ms / step", "env-steps/s", "x numpy", "x composition", "x reference code"):
-        table.add_column(col, justify="right")
     with Progress(console=console, transient=True) as progress:
         task = progress.add_task("timing", total=len(algorithms) * len(batches))
         for alg in algorithms:
@@ -92,7 +88,6 @@ def bench(
                         samples[name] += _seconds(step, 1, min_time)
                 seconds = {name: float(np.median(v)) for name, v in samples.items()}
                 rate = batch / seconds["default"]
-                ratio = rate * REFERENCE_MS[alg] / 1e3 if alg in REFERENCE_MS else None
                 rows.append(
                     {
                         "algorithm": alg,
@@ -104,24 +99,11 @@ def bench(
                         "numpy_baseline": alg if alg in baseline.ALGORITHMS else "cwtm",
                         "ratio_to_numpy": seconds["numpy"] / seconds["default"],
                         "ratio_to_composition": seconds["composition"] / seconds["default"],
-                        "ratio_to_reference": ratio,
+                        "ratio_to_reference": rate * REFERENCE_MS[alg] / 1e3 if alg in REFERENCE_MS else None,
                     }
                 )
-                r = rows[-1]
-                table.add_row(
-                    alg,
-                    str(batch),
-                    f"{seconds['default'] * 1e3:.3f}",
-                    f"{rate:,.0f}",
-                    f"{r['ratio_to_numpy']:.1f}x" + ("" if alg in baseline.ALGORITHMS else " (of CWTM's)"),
-                    f"{r['ratio_to_composition']:.2f}x",
-                    "-" if ratio is None else f"{ratio:.0f}x",
-                )
                 progress.advance(task)
-    console.print(table)
-    payload = {"weights": weights, "repeats": repeats, "results": rows, "provenance": provenance()}
-    write_json(json_path, payload, console)
-    return payload
+    return {"weights": weights, "repeats": repeats, "results": rows, "provenance": provenance()}
 
 
 def _rate(step, n_envs: int, steps: int, repeats: int) -> float:

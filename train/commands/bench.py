@@ -27,8 +27,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> None:
     from redgraf_env.train.bench import bench, bench_env
+    from redgraf_env.train.output import make_console, write_json
+    from redgraf_env.train.report.bench import table
 
     if args.env:
         bench_env(args.algorithms[0], args.batch, ppo_steps=args.ppo_steps, json_path=args.json_path)
     else:
-        bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, json_path=args.json_path)
+        console = make_console()
+        payload = bench(args.algorithms, args.batch, weights=args.weights, repeats=args.repeats, console=console)
+        console.print(table(payload))
+        write_json(args.json_path, payload, console)

@@ -15,7 +15,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from redgraf_env.train.report import benchmark, reproduce, stress
+from redgraf_env.train.report import bench, benchmark, reproduce, stress
 
 COSTS_START, COSTS_END = "<!-- costs: rendered by scripts/render_results.py -->", "<!-- costs: end -->"
 
@@ -101,6 +101,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "reproduce": reproduce.markdown,
     "certify_brackets": _brackets,
     "worstcase_scaling": _scaling,
+    "speed": bench.markdown,
 }
 """The renderer of each result file, by its name in ``docs/results/``."""
 
@@ -112,6 +113,7 @@ TITLES = {
     "reproduce": "the reproduction of Section 6",
     "certify_brackets": "certified bound against the strongest attack",
     "worstcase_scaling": "how far the exact worst case scales",
+    "speed": "the speed of the simulator's step",
 }
 
 

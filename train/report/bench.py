@@ -1,0 +1,52 @@
+"""``redgraf bench``'s report: ``Simulator.step``'s throughput against the numpy baseline, the composition of the
+standard operations and the reference code, as a table and as the documentation's speed page."""
+
+from __future__ import annotations
+
+from rich.table import Table
+
+COLUMNS = ("algorithm", "batch", "ms / step", "env-steps/s", "x numpy", "x composition", "x reference code")
+
+
+def _cells(r: dict) -> list[str]:
+    own = r["numpy_baseline"] == r["algorithm"]
+    return [
+        r["algorithm"],
+        str(r["batch"]),
+        f"{r['ms_per_step']:.3f}",
+        f"{r['env_steps_per_s']:,.0f}",
+        f"{r['ratio_to_numpy']:.1f}x" + ("" if own else f" (of {r['numpy_baseline'].upper()}'s)"),
+        f"{r['ratio_to_composition']:.2f}x",
+        "-" if r["ratio_to_reference"] is None else f"{r['ratio_to_reference']:.0f}x",
+    ]
+
+
+def table(payload: dict) -> Table:
+    table = Table(
+        title=f"Simulator.step on the paper scenario (N = 40, d = 2), {payload['weights']} weights, median of "
+        f"{payload['repeats']}"
+    )
+    for col in COLUMNS:
+        table.add_column(col, justify="right")
+    for r in payload["results"]:
+        table.add_row(*_cells(r))
+    return table
+
+
+def markdown(payload: dict) -> str:
+    """The speed page: env-steps/s of one network advanced one step, and the ratios measured in the same run."""
+    lines = [
+        "# Speed of the simulator's step",
+        "",
+        f"`Simulator.step` on the paper scenario (N = 40, d = 2), {payload['weights']} weights, one thread; each "
+        f"contender timed alternately, median of {payload['repeats']} repeats of at least 0.2 s, messages prepared "
+        "outside the timed loop. x numpy: against the plain numpy step (`train/baseline.py`; RVO against CWTM's, it "
+        "has none); x composition: against the composition of the standard operations (`Simulator(..., "
+        "fused=False)`); x reference code: against the authors' numba time per iteration (pure Python for RVO). "
+        "Compare ratios measured in one run: this is a shared machine.",
+        "",
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
+        *("| " + " | ".join(_cells(r)) + " |" for r in payload["results"]),
+    ]
+    return "\n".join(lines) + "\n"
