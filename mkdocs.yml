@@ -63,6 +63,7 @@ nav:
       - Reproduction: results/reproduce.md
       - Certified brackets: results/certify_brackets.md
       - Worst-case scaling: results/worstcase_scaling.md
+      - Speed: results/speed.md
   - API reference:
       - reference/index.md
       - Operations: reference/operations.md
