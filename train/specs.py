@@ -26,7 +26,7 @@ class InstanceRef:
     """One instance: the scenario family ``scenario`` drawn from ``seed`` with the scenario ``options``
     (``redgraf_env.scenario.ScenarioSpec``), or the instance file ``instance`` in place of all three.
     ``robustness_check``: "strict" refuses a graph certified less robust than the filter's theorem assumes, "warn"
-    (``--allow-weak-graph``) only warns."""
+    (``--allow-weak-graph``) only warns, "off" skips the check (``redgraf_env.checks``)."""
 
     scenario: str = "paper"
     seed: int = 44
@@ -50,11 +50,11 @@ class InstanceRef:
         return scenario_overrides(dict(self.options))
 
     @classmethod
-    def from_args(cls, args: Any, scenario: str | None = None) -> InstanceRef:
+    def from_args(cls, args: Any) -> InstanceRef:
         """From a command's parsed arguments (``--scenario``, ``--seed``, ``--instance``, ``--scenario-option``,
         ``--allow-weak-graph``; those a command lacks take their defaults)."""
         return cls(
-            scenario=scenario or getattr(args, "scenario", cls.scenario),
+            scenario=getattr(args, "scenario", cls.scenario),
             seed=getattr(args, "seed", cls.seed),
             instance=getattr(args, "instance", None),
             options=dict(getattr(args, "scenario_options", ())),
