@@ -155,7 +155,8 @@ def test_compare_command_ranks_the_algorithms(tmp_path):
 def test_compare_records_an_attack_under_which_the_states_diverge(monkeypatch):
     """DGD filters nothing, so an attack can make its states diverge (``line_search`` does on ``two_cliques`` at the
     default 300 steps): ``redgraf compare`` records that attack as the algorithm's worst case (inf, null in the JSON)
-    instead of failing; everywhere else (``redgraf attack``, ``redgraf stress``) a divergence stays an error."""
+    instead of failing; for the paper's filters, and everywhere else (``redgraf attack``, ``redgraf stress``), a
+    divergence stays an error."""
     import json
 
     import redgraf_env.train.attack as attack_module
@@ -181,3 +182,11 @@ def test_compare_records_an_attack_under_which_the_states_diverge(monkeypatch):
     sc = InstanceRef("two_cliques").resolve()
     with pytest.raises(RunFailedError):
         attack_module.run_attacks(sc, "dgd", ["dissensus"], 2, 20)
+    real_diverging = diverging
+
+    def every_rule_diverges(sc, algorithm, attack, *args, **kwargs):  # a paper filter diverging is a bug, not a row
+        return real_diverging(sc, "dgd" if algorithm == "cwtm" else algorithm, attack, *args, **kwargs)
+
+    monkeypatch.setattr(attack_module, "evaluate", every_rule_diverges)
+    with pytest.raises(RunFailedError):
+        compare(InstanceRef("paper"), Protocol(2, 20), ["cwtm"], ["none", "dissensus"])

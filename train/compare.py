@@ -9,8 +9,9 @@ algorithm, the a-priori R* ("no bound" where it does not, "n/a here" where its a
 over the algorithm's strongest formula attack) is trained per algorithm and joins the attacks. An algorithm whose graph
 condition fails on the instance (its in-degree condition, or the robustness the theory assumes unless
 ``--allow-weak-graph``) is reported as skipped, with the condition. An attack under which an algorithm's regular
-states diverge (DGD, which filters nothing) is that algorithm's worst case: its figure is inf (null in the JSON) and
-the algorithm's ``diverged`` names it with the error.
+states diverge (DGD, which filters nothing) is, for a rule without the paper's guarantee, that algorithm's worst case:
+its figure is inf (null in the JSON) and the algorithm's ``diverged`` names it with the error; for the paper's filters
+(CWTM, SDFD, SDMMFD, RVO) a divergence stays an error, a bug to find.
 """
 
 from __future__ import annotations
@@ -55,16 +56,18 @@ def compare(
             skipped[alg] = str(err)
             console.print(f"[yellow]{alg} skipped[/]: {err}")
             continue
-        diverged: dict[str, str] = {}
+        facts, diverged = get_algorithm(alg), {}
+        # only a rule without the paper's guarantee may diverge; for the paper's filters a divergence is a bug
+        tolerated = diverged if facts.gamma is None else None
         results = run_attacks(
-            sc, alg, names, episodes, steps, seed, console, weights=protocol.weights, diverged=diverged
+            sc, alg, names, episodes, steps, seed, console, weights=protocol.weights, diverged=tolerated
         )
         figures = {name: results[name].mean("max_dist") if name in results else float("inf") for name in names}
         if learned:
             figures["learned"] = _learned(where, protocol, sc, alg, figures, learned, out, console)
         worst = max(figures, key=figures.get)
         accuracy = {name: ev.mean("accuracy") for name, ev in results.items() if "accuracy" in ev.per_episode}
-        theory, facts = analyse(sc, alg), get_algorithm(alg)
+        theory = analyse(sc, alg)
         assumed = rob is None or rob.holds(facts.robustness_needed(sc.d, sc.F)) is True  # the graph the theorem needs
         rows[alg] = {
             "worst": figures[worst],
