@@ -22,6 +22,7 @@ from redgraf_env.io import load_npz
 from redgraf_env.rollout import rollout
 from redgraf_env.scenario import make_scenario
 from redgraf_env.simulator import Simulator
+from redgraf_env.train import selection
 from redgraf_env.train import stress as stress_module
 from redgraf_env.train.cli import main
 from redgraf_env.train.config import load_config
@@ -331,20 +332,19 @@ def test_loading_a_run_unpickles_nothing_from_its_model_zip(tmp_path, monkeypatc
 def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, monkeypatch):
     """``--warm-start``: one white-box search per filter, scored as its own row and cloned into every seed's
     attacker before RL; the JSON reports the clones (before RL) beside the learned attackers. The gate: a seed whose
-    warm start's best falls below the residual base (here seed 1, made to) is trained again without it, and the
-    better run is kept."""
+    warm start cannot beat the residual base on validation (here seed 1, made to) is trained again without it, and
+    the selection runs over both runs."""
     from redgraf_env.agents import whitebox as wb_module
 
-    real_train = stress_module.train_attacker
+    real_select = stress_module.select
 
-    def gated_train(cfg, *args, **kwargs):  # seed 0's warm start wins every comparison, seed 1's loses every one
-        summary = real_train(cfg, *args, **kwargs)
-        if cfg.overrides.get("clone.attack") == "whitebox":
-            best = float("inf") if cfg.seed == 0 else float("-inf")
-            summary = dataclasses.replace(summary, best_max_dist=best)
-        return summary
+    def gated_select(candidates, base, play, seed):  # seed 0's warm start wins; seed 1's loses, its scratch run wins
+        chosen = real_select(candidates, base, play, seed)
+        first = seed == stress_module.validation_seed(44, 0)
+        kept = "scratch/final" if "scratch/final" in candidates else "warm/final" if first else selection.BASE
+        return dataclasses.replace(chosen, kept=kept)
 
-    monkeypatch.setattr(stress_module, "train_attacker", gated_train)
+    monkeypatch.setattr(stress_module, "select", gated_select)
 
     monkeypatch.setitem(stress_module.BUDGETS, "quick", stress_module.Budget(episodes=2, steps=12, timesteps=256))
     monkeypatch.setitem(stress_module.ATTACKS, "cem", stress_module.ATTACKS["random"])
@@ -358,7 +358,8 @@ def test_stress_warm_starts_the_learned_attackers_from_the_whitebox(tmp_path, mo
     entry = json.loads((tmp_path / "s.json").read_text())["scenarios"]["isotropic"]["algorithms"]["cwtm"]
     assert entry["warm_start"]["clone.attack"] == "whitebox" and entry["whitebox"]["max_dist"] > 0
     assert len(entry["learned"]["cloned_max_dist"]["per_seed"]) == 2
-    assert entry["learned"]["warm_kept"] == [True, False]
+    kept = [sel["kept"] for sel in entry["learned"]["selection"]]
+    assert kept == ["warm/final", "scratch/final"], kept
     assert len(wb_module._FITS) == 1  # the row and both clones: one search
     models = out / "isotropic" / "models" / "cwtm"
     for run in (models / "seed-0", models / "seed-1-warm"):

@@ -4,8 +4,9 @@ Per scenario (``paper`` and ``tight`` by default) and algorithm: (1) the theory'
 assumptions hold, (2) every attack of the library and those a search found (``FOUND``), (3) a PPO attacker trained
 within the budget, ``residual`` actions over the strongest attack of (2) that a residual can start from
 (``residual_base``: ``cem`` as its fitted theta; with ``warm_start``, cloned first from the white-box attack,
-``redgraf_env.train.clone.whitebox_overrides``, and trained again without it where it falls below the residual base, the
-gate of ``stress_one``), all evaluated like ``redgraf attack`` (``redgraf_env.evaluation``), and (4) the verdict
+``redgraf_env.train.clone.whitebox_overrides``, and trained again without it where it cannot beat the residual base,
+the gate of ``stress_one``), kept only where it beats its base on validation episodes of its own
+(``redgraf_env.train.selection``), all evaluated like ``redgraf attack`` (``redgraf_env.evaluation``), and (4) the verdict
 (``evaluation.verdict``): the strongest attack, its tightness achieved / R*, achieved / C, the attack-free floor and the
 attack effect, and a violation flag when, where the assumptions hold, an episode's steady state exceeds R* (or max_i
 ||x_i - x*|| exceeds 2R*), or, for CWTM and RVO, any step breaks the any-time bound or the cap; its trajectory is then
@@ -33,6 +34,7 @@ from redgraf_env.theory import analyse
 from redgraf_env.train.attack import run_attacks
 from redgraf_env.train.clone import whitebox_overrides
 from redgraf_env.train.output import fresh_folder, one_writer, quiet_console
+from redgraf_env.train.selection import CHECKPOINTS, Selection, select, validation_episodes, validation_seed
 from redgraf_env.train.specs import BUDGETS, Budget, InstanceRef, StressSpec, TrainConfig
 from redgraf_env.train.train import train_attacker
 
@@ -57,18 +59,21 @@ LEARNED_METRICS = ("max_dist", "dist", "max_dist_xc", "diameter", "ratio_R", "ra
 
 
 def learned_statistics(
-    evaluations: dict[int, Evaluation], models: Path, cloned: dict[int, Evaluation], kept: dict[int, bool]
+    evaluations: dict[int, Evaluation], models: Path, cloned: dict[int, Evaluation], selections: dict[int, dict]
 ) -> dict:
-    """Per metric, the training seeds' IQM, 95% CI and per-seed figures (``redgraf_env.statistics``); with a warm
-    start, ``cloned_max_dist``: the same for the clones before RL, and ``warm_kept``: per seed, whether the learned
-    attacker is the warm-started run (else the gate trained it again without the warm start)."""
+    """Per metric, the training seeds' IQM, 95% CI and per-seed figures (``redgraf_env.statistics``);
+    ``over_base``: the same for the reported max_i ||x_i - x*|| over the residual base's; ``selection``: per seed,
+    what was kept and its validation figures (``redgraf_env.train.selection``) beside the reported ones; with a warm
+    start, ``cloned_max_dist``: the clones before RL."""
     stats = {}
     for key in LEARNED_METRICS:
         per_seed = [ev.mean(key) for ev in evaluations.values()]
         stats[key] = None if not np.isfinite(per_seed).all() else seed_statistics(per_seed)
+    ratios = [selections[s]["reported"] / selections[s]["base_reported"] for s in evaluations]
+    stats["over_base"] = seed_statistics(ratios) if np.isfinite(ratios).all() else None
+    stats["selection"] = [selections[s] for s in evaluations]
     if cloned:
         stats["cloned_max_dist"] = seed_statistics([ev.mean("max_dist") for ev in cloned.values()])
-        stats["warm_kept"] = [kept[s] for s in evaluations]
     return {**stats, "seeds": list(evaluations), "models": str(models)}
 
 
@@ -143,9 +148,8 @@ def stress_one(
                 else f"{algorithm}: no warm start: the white-box plan played is {wb.report()['chosen']['plan']!r} "
                 f"through the {wb.codec!r} codec, which cloning cannot invert"
             )
-    kept = {}
 
-    def train_seed(s: int, folder: Path, start: dict) -> float:
+    def train_seed(s: int, folder: Path, start: dict) -> None:
         cfg = TrainConfig.on(
             where,
             algorithm=algorithm,
@@ -153,7 +157,7 @@ def stress_one(
             timesteps=budget.timesteps,
             seed=s,
             # the callback keeps the policy that scores best under the stress test's own protocol (its episodes
-            # and steps; the training seed's episodes, so the stress test's stay unseen)
+            # and steps) on the training seed's episodes; ``selection`` then validates it on episodes of its own
             overrides={
                 **base_sets,
                 **start,
@@ -162,34 +166,53 @@ def stress_one(
                 **({"env.weights": weights} if weights != "random" else {}),
             },
         ).with_overrides(spec.training)
-        return train_attacker(cfg, folder, console=console).best_max_dist
+        train_attacker(cfg, folder, console=console)
 
+    def choose(s: int, runs: dict[str, Path]) -> tuple[Selection, dict[str, Attack]]:
+        """The learned attacker of seed ``s`` among ``runs``' checkpoints and the base, on validation episodes."""
+        v_seed, episodes = validation_seed(seed, s), validation_episodes(budget.episodes)
+        candidates = {
+            f"{label}/{which}": load(run, which=which) for label, run in runs.items() for which in CHECKPOINTS
+        }
+        validate = lambda a: evaluate(sc, algorithm, a, episodes, budget.steps, v_seed, weights=weights)  # noqa: E731
+        return select(candidates, base_attack, validate, v_seed), candidates
+
+    selections = {}
     for s in spec.seeds:
         model_dir = out / "models" / algorithm / f"seed-{s}"
-        best = train_seed(s, model_dir, warm or {})
+        train_seed(s, model_dir, warm or {})
+        runs = {"warm" if warm else "trained": model_dir}
+        chosen, candidates = choose(s, runs)
         if warm:
             cloned[s] = play(load(model_dir, which="cloned"))
-            # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start whose best, on the
-            # training seed's episodes, is below ``base`` there may be worse than none: that seed is trained again
-            # without it, and the run whose best (same episodes) is higher is the learned attacker
-            floor = play(base_attack, s).mean("max_dist")
-            kept[s] = bool(best >= floor)
-            if not kept[s]:
-                warm_dir, scratch_dir = (model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch"))
-                model_dir.rename(warm_dir)
-                scratch = train_seed(s, scratch_dir, {})
-                kept[s] = bool(scratch < best)
-                (warm_dir if kept[s] else scratch_dir).rename(model_dir)
-                console.print(
-                    f"{algorithm}, seed {s}: the warm start's best {best:.4g} is below {base}'s {floor:.4g} on the "
-                    f"training seed's episodes; without it: {scratch:.4g}; the learned attacker is the "
-                    + ("warm start" if kept[s] else "run without it")
-                    + f" ({scratch_dir if kept[s] else warm_dir} keeps the other)"
-                )
+        if warm and not chosen.policy_kept:
+            # the gate: a residual policy over ``base`` starts at ``base`` itself, so a warm start that cannot beat
+            # ``base`` on validation may be worse than none: that seed is trained again without it, and the
+            # selection runs over both runs' policies
+            runs = {k: model_dir.with_name(f"{model_dir.name}-{k}") for k in ("warm", "scratch")}
+            model_dir.rename(runs["warm"])
+            train_seed(s, runs["scratch"], {})
+            chosen, candidates = choose(s, runs)
+            best_run = chosen.kept if chosen.policy_kept else max(candidates, key=chosen.scores.get)
+            runs[best_run.split("/")[0]].rename(model_dir)
+            console.print(
+                f"{algorithm}, seed {s}: the warm start does not beat {base} on validation; trained again without "
+                f"it; the {best_run.split('/')[0]} run is kept in {model_dir}"
+            )
         name = learned_name(s)
-        attacks[name] = load(model_dir)
+        attacks[name] = candidates[chosen.kept] if chosen.policy_kept else base_attack
         learned[s] = results[name] = play(attacks[name])
         learned[s].name = name
+        selections[s] = {
+            **chosen.to_dict(),
+            "reported": learned[s].mean("max_dist"),
+            "base_reported": results[base].mean("max_dist"),
+        }
+        console.print(
+            f"{algorithm}, seed {s}: kept {chosen.kept} (validation on {chosen.episodes} episodes: "
+            + ", ".join(f"{k} {v:.4g}" for k, v in chosen.scores.items())
+            + f"); reported {selections[s]['reported']:.4g}, {base} {selections[s]['base_reported']:.4g}"
+        )
     theory = analyse(sc, algorithm).to_dict()
     robust = None if rob is None else rob.holds(theory["robustness_needed"])
     assumptions = theory["R_star"] is not None and robust is True
@@ -222,7 +245,7 @@ def stress_one(
         "residual_base": base,
         **({"whitebox": _means(results["whitebox"])} if "whitebox" in results else {}),
         "warm_start": warm,  # the overrides that cloned the white-box attack, None without
-        **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned, kept)} if learned else {}),
+        **({"learned": learned_statistics(learned, out / "models" / algorithm, cloned, selections)} if learned else {}),
         "best_hand_made": {"name": best_hand, "max_dist": hand[best_hand]["max_dist"]},
         **found,
         **{k: v for k, v in certified.items() if k != "_per_step"},

@@ -87,8 +87,14 @@ def tightness_figure(report: dict, path: Path, where: str = "") -> Path:
 
 
 def _vs(r: dict, attack: str) -> str:
-    """The learned attacker against ``attack`` in steady max_i ||x_i - x*||: IQM over seeds and the CI's ends."""
-    stats, ref = r["learned"]["max_dist"], r["attacks"][attack]["max_dist"]
+    """The learned attacker against ``attack`` in steady max_i ||x_i - x*||: IQM over seeds and the CI's ends
+    (``attack`` "base": the residual base, the seeds' own ratios)."""
+    if attack == "base":
+        stats, ref = r["learned"]["over_base"], 1.0
+        if stats is None:
+            return "n/a"
+    else:
+        stats, ref = r["learned"]["max_dist"], r["attacks"][attack]["max_dist"]
     lo, hi = stats["ci"]
     spread = f" [{lo / ref:.2f}, {hi / ref:.2f}]" if len(stats["per_seed"]) > 1 else ""
     return f"{stats['iqm'] / ref:.2f}{spread}"
@@ -109,8 +115,10 @@ GLOSSARY = (
     "between the floor and C that the attack takes.",
     "certified: a bound on limsup max_i ‖x_i − x*‖ that holds for every Byzantine behaviour, computed for this "
     "instance (`redgraf_env.certify`); bracket = certified / the strongest attack's max_i ‖x_i − x*‖ (1 = exact).",
-    "learned / random: the learned attackers' max_i ‖x_i − x*‖ over the paper's random attack's (IQM over the training "
-    "seeds, the 95% CI's ends when there are several).",
+    "learned / random, learned / base: the learned attackers' max_i ‖x_i − x*‖ over the paper's random attack's, and "
+    "over their residual base's (IQM over the training seeds, the 95% CI's ends when there are several). A trained "
+    "policy is the learned attacker only where it beats its base on validation episodes of its own by more than "
+    "their noise; elsewhere the base is kept (learned / base = 1).",
     "any-time bound, violation: whether a step broke a bound that holds at every step (CWTM, RVO), and whether any run "
     "broke a bound whose assumptions hold (its trajectory is then saved).",
 )
@@ -133,17 +141,17 @@ def markdown(scenarios: dict, budget: str, seed: int, figures: bool = True) -> s
             f"## {name}",
             "",
             "| filter | assumptions | strongest | ranked by | achieved | R* | R* bound | tightness | C | achieved / C | "
-            "floor | effect | certified | bracket | learned / random | any-time bound | violation |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "floor | effect | certified | bracket | learned / random | learned / base | any-time bound | violation |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for alg, r in report.items():
-            learned = "n/a" if "learned" not in r else _vs(r, "random")
+            learned = ("n/a", "n/a") if "learned" not in r else (_vs(r, "random"), _vs(r, "base"))
             anytime = "n/a" if r["anytime_violation"] is None else "broken" if r["anytime_violation"] else "holds"
             lines.append(
                 f"| {alg} | {'hold' if r['assumptions_hold'] else 'not all'} | {r['strongest']} | {ranked_by(r)} | "
                 f"{fmt(r['achieved'], 4)} | {fmt(r['R_star'], 4)} | {fmt(r['R_star_bound'], 4)} | "
                 f"{fmt(r['tightness'])} | {fmt(r['cap'], 4)} | {fmt(r['cap_tightness'])} | {fmt(r['floor'], 4)} | "
-                f"{fmt(r['attack_effect'])} | {fmt(r.get('certified'), 4)} | {fmt(r.get('bracket'))} | {learned} | "
+                f"{fmt(r['attack_effect'])} | {fmt(r.get('certified'), 4)} | {fmt(r.get('bracket'))} | {learned[0]} | {learned[1]} | "
                 f"{anytime} | {'**YES**' if r['violation'] else 'no'} |"
             )
         lines += ["", f"![tightness]({name}/tightness.png)" if figures else "", ""]
@@ -157,6 +165,7 @@ def markdown(scenarios: dict, budget: str, seed: int, figures: bool = True) -> s
                 "",
                 bracket_sentence(r),
                 "",
+                *([selection_sentence(r), ""] if "learned" in r else []),
                 "| attack | max‖x_i−x_c‖ | / R* | / C | max‖x_i−x*‖ | ‖x̄−x*‖ | diameter |",
                 "|---|---|---|---|---|---|---|",
             ]
@@ -192,6 +201,19 @@ def bracket_sentence(r: dict) -> str:
     return words
 
 
+def selection_sentence(r: dict) -> str:
+    """Per training seed, what the stress test kept as the learned attacker and on which figures."""
+    parts = []
+    for seed, sel in zip(r["learned"]["seeds"], r["learned"]["selection"], strict=True):
+        best = max((k for k in sel["scores"] if k != "base"), key=sel["scores"].get)
+        parts.append(
+            f"seed {seed}: {'the base' if sel['kept'] == 'base' else sel['kept']} (validation, {sel['episodes']} "
+            f"episodes: best policy `{best}` {sel['scores'][best]:.4g}, base {sel['scores']['base']:.4g}; reported "
+            f"{sel['reported']:.4g}, base {sel['base_reported']:.4g})"
+        )
+    return f"Learned attackers over `{r['residual_base']}`: " + "; ".join(parts) + "."
+
+
 def table(name: str, budget: str, report: dict) -> Table:
     table = Table(title=f"stress test ({name}, {budget}): mean steady max‖x_i−x_c‖ of the strongest attack per filter")
     for col in (
@@ -209,17 +231,15 @@ def table(name: str, budget: str, report: dict) -> Table:
         "bracket",
         "learned/random",
         "learned/best hand",
+        "learned/base",
         "any-time",
         "violation",
     ):
         table.add_column(col, justify="right")
     for alg, r in report.items():
-        ratios = ("-", "-")
+        ratios = ("-", "-", "-")
         if "learned" in r:
-            ratios = (
-                _vs(r, "random"),
-                _vs(r, r["best_hand_made"]["name"]),
-            )
+            ratios = (_vs(r, "random"), _vs(r, r["best_hand_made"]["name"]), _vs(r, "base"))
         anytime = "n/a" if r["anytime_violation"] is None else "[red]broken[/]" if r["anytime_violation"] else "holds"
         table.add_row(
             alg,
