@@ -481,13 +481,21 @@ def random_messages(sim: Simulator, state: State, rng: np.random.Generator, scal
     """The paper's attack: "a random vector that resembles the received ones".
 
     For every Byzantine sender, receiver i, step and channel, independently per coordinate:
-    mid_i + scale * (u - 1/2) * range_i with u ~ U(0, 1), mid and range over S_i (see ``honest_spread``).
+    mid_i + scale * (u - 1/2) * range_i with u ~ U(0, 1), mid and range over S_i (see ``honest_spread``). The
+    uniforms are drawn for every (B, N, K, d) slot, as they always were (the same stream, the same numbers), but the
+    messages are made only in the slots the filters read (``Network.byzantine_slot_index``; the others hold 0).
     """
     net = sim.net
+    slots = net.byzantine_slot_index
+    receivers = slots // net.max_in_degree  # flat (B, N) index of each slot's receiver
 
     def channel(values: np.ndarray) -> np.ndarray:
-        mid, rng_ = honest_spread(net, values)
+        mid, spread = (a.reshape(-1, net.d) for a in honest_spread(net, values))
         u = rng.random((net.batch, net.n, net.max_in_degree, net.d))
-        return mid[:, :, None] + scale * (u - 0.5) * rng_[:, :, None]
+        out = np.zeros(u.shape)  # calloc'd: only the pages the slots touch are written
+        out.reshape(-1, net.d)[slots] = (
+            mid[receivers] + scale * (u.reshape(-1, net.d)[slots] - 0.5) * spread[receivers]
+        )
+        return out
 
     return Messages(channel(state.x), channel(state.y) if sim.has_y else None)

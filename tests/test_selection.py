@@ -46,9 +46,9 @@ def test_a_policy_is_kept_only_where_it_beats_the_base(offsets, kept):
 def test_a_gain_inside_the_noise_keeps_the_base():
     """A candidate whose mean is higher by less than MARGIN standard errors of the paired difference is noise."""
     noise = 0.2 * RNG.standard_normal(64)
-    noise -= noise.mean() - 0.01  # mean gain 0.01, standard error about 0.025
+    noise -= noise.mean() - 0.05  # mean gain 0.05, standard error about 0.025
     chosen = select({"lucky": Fixed("lucky", BASE_VALUES + noise)}, Fixed("base", BASE_VALUES), play, seed=0)
-    assert chosen.gain["lucky"] == pytest.approx(0.01) and chosen.gain["lucky"] < MARGIN * chosen.se["lucky"]
+    assert chosen.gain["lucky"] == pytest.approx(0.05) and chosen.gain["lucky"] < MARGIN * chosen.se["lucky"]
     assert chosen.kept == BASE
 
 
@@ -63,4 +63,4 @@ def test_validation_episodes_are_their_own():
     seeds = {validation_seed(44, s) for s in range(20)}
     assert len(seeds) == 20 and not seeds & {44, *range(20)}
     assert validation_seed(44, 0) == validation_seed(44, 0) and 0 <= validation_seed(44, 0) < 2**31
-    assert validation_episodes(4) == 16 and validation_episodes(16) == 64
+    assert validation_episodes(4) == 64 and validation_episodes(32) == 128

@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 from rich.progress import Progress
-from rich.table import Table
 
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Simulator, random_messages
 from redgraf_env.train import baseline
-from redgraf_env.train.output import make_console, provenance, quiet_console, write_json
+from redgraf_env.train.output import provenance, quiet_console
 
 REFERENCE_MS = {"sdmmfd": 5.6, "sdfd": 4.7, "cwtm": 2.0, "rvo": 267.0}
 """The reference code's time per iteration of one N = 40 network (REFERENCE 1: numba column; RVO pure Python)."""
@@ -107,7 +105,9 @@ def bench(
 
 
 def _rate(step, n_envs: int, steps: int, repeats: int) -> float:
-    """Median env-steps per second of ``steps`` calls of ``step`` (each advancing ``n_envs`` envs)."""
+    """Median env-steps per second of ``steps`` calls of ``step`` (each advancing ``n_envs`` envs), after one
+    untimed call (compilation, first allocations)."""
+    step()
     samples = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -117,47 +117,78 @@ def _rate(step, n_envs: int, steps: int, repeats: int) -> float:
     return float(np.median(samples))
 
 
+def build_times(algorithm: str, n_envs: int, repeats: int) -> dict:
+    """Median seconds to build a batch of ``n_envs`` networks and to reset it once (the default warm start: 100
+    steps of the paper's random attack) through ``make_vec_env`` and ``gymnasium.make_vec``."""
+    import gymnasium
+
+    import redgraf_env
+
+    makers = {
+        "make_vec_env": lambda: redgraf_env.make_vec_env(n_envs, algorithm, mode="shared", seed=None),
+        "gymnasium.make_vec": lambda: gymnasium.make_vec(
+            "redgraf_env/REDGRAF-v1", num_envs=n_envs, vectorization_mode="vector_entry_point", algorithm=algorithm
+        ),
+    }
+    out = {}
+    for view, make in makers.items():
+        built, reset = [], []
+        for r in range(repeats):
+            start = time.perf_counter()
+            env = make()
+            built.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            env.reset(seed=r) if view == "gymnasium.make_vec" else (env.seed(r), env.reset())
+            reset.append(time.perf_counter() - start)
+        out[view] = {"build_s": float(np.median(built)), "reset_s": float(np.median(reset))}
+    return out
+
+
 def bench_env(
     algorithm: str = "cwtm",
     n_envs: list[int] | None = None,
     ppo_steps: int = 16_384,
     repeats: int = 3,
-    json_path: Path | None = None,
+    build_envs: list[int] | None = None,
     console: Console | None = None,
 ) -> dict:
     """Env-only steps/s of the PettingZoo env and the native VecEnv beside the bare simulator's in the same run
     (``vec_over_simulator``: the VecEnv's env-steps/s over ``Simulator.step``'s at the same batch, the environment's
-    cost in one number; warm start off, so the figure is the step's), and SB3 PPO training steps/s (64 networks,
-    MlpPolicy, one torch thread) for the native VecEnv against SuperSuit's conversion of the PettingZoo env."""
+    cost in one number; warm start off, so the figure is the step's), SB3 PPO training steps/s (64 networks,
+    MlpPolicy, one torch thread) for the native VecEnv against SuperSuit's conversion of the PettingZoo env, and the
+    seconds to build and reset batches of ``build_envs`` networks (``build_times``). Silent without a console
+    (``redgraf_env.train.report.bench.env_table`` renders it)."""
     import torch
     from stable_baselines3 import PPO
 
     import redgraf_env
 
     torch.set_num_threads(1)
-    console = console or make_console()
+    console = console or quiet_console()
     n_envs = n_envs or [1, 64, 1024]
     rows = []
-    env = redgraf_env.parallel_env(algorithm, warm_start=0)
-    env.reset(seed=0)
-    acts = {a: env.action_space(a).sample() for a in env.agents}
+    with console.status("the PettingZoo env"):
+        env = redgraf_env.parallel_env(algorithm, warm_start=0)
+        env.reset(seed=0)
+        acts = {a: env.action_space(a).sample() for a in env.agents}
 
-    def pz_step() -> None:
-        if not env.agents:
-            env.reset()
-        env.step(acts)
+        def pz_step() -> None:
+            if not env.agents:
+                env.reset()
+            env.step(acts)
 
-    rows.append({"view": "pettingzoo", "n_envs": 1, "steps_per_s": _rate(pz_step, 1, 200, repeats)})
+        rows.append({"view": "pettingzoo", "n_envs": 1, "steps_per_s": _rate(pz_step, 1, 200, repeats)})
     ratio = {}
     for n in n_envs:
-        venv = redgraf_env.make_vec_env(n, algorithm, warm_start=0)
-        venv.reset()
-        action = np.stack([venv.action_space.sample() for _ in range(n)])
-        steps = max(20, 2000 // n)
-        vecs, sims = [], []
-        for _ in range(max(repeats, 5)):  # alternated, so both see the same machine state
-            vecs.append(_rate(lambda v=venv, a=action: v.step(a), n, steps, 1))
-            sims.append(n / time_step(venv.game.fixed.sim, derive_rng(0, "bench-env", n), 1, 0.2))
+        with console.status(f"the VecEnv, {n} networks"):
+            venv = redgraf_env.make_vec_env(n, algorithm, warm_start=0)
+            venv.reset()
+            action = np.stack([venv.action_space.sample() for _ in range(n)])
+            steps = max(20, 2000 // n)
+            vecs, sims = [], []
+            for _ in range(max(repeats, 5)):  # alternated, so both see the same machine state
+                vecs.append(_rate(lambda v=venv, a=action: v.step(a), n, steps, 1))
+                sims.append(n / time_step(venv.game.fixed.sim, derive_rng(0, "bench-env", n), 1, 0.2))
         vec, sim = float(np.median(vecs)), float(np.median(sims))
         ratio[str(n)] = float(np.median(np.array(vecs) / np.array(sims)))
         rows.append({"view": "vec", "n_envs": n, "steps_per_s": vec, "simulator_steps_per_s": sim})
@@ -169,36 +200,29 @@ def bench_env(
         model.learn(total_timesteps=ppo_steps, reset_num_timesteps=False)
         return ppo_steps / (time.perf_counter() - start)
 
-    native = ppo_rate(redgraf_env.make_vec_env(64, algorithm, mode="shared", warm_start=0))
-    try:
-        import supersuit as ss
+    with console.status("PPO on the native VecEnv and on SuperSuit's"):
+        native = ppo_rate(redgraf_env.make_vec_env(64, algorithm, mode="shared", warm_start=0))
+        try:
+            import supersuit as ss
 
-        par = redgraf_env.parallel_env(algorithm, warm_start=0)
-        ssv = ss.concat_vec_envs_v1(
-            ss.pettingzoo_env_to_vec_env_v1(par), 64, num_cpus=0, base_class="stable_baselines3"
-        )
-        supersuit = ppo_rate(ssv)
-        ssv.close()
-    except ImportError:
-        supersuit = None
-    payload = {
+            par = redgraf_env.parallel_env(algorithm, warm_start=0)
+            ssv = ss.concat_vec_envs_v1(
+                ss.pettingzoo_env_to_vec_env_v1(par), 64, num_cpus=0, base_class="stable_baselines3"
+            )
+            supersuit = ppo_rate(ssv)
+            ssv.close()
+        except ImportError:
+            supersuit = None
+    build = {}
+    for n in build_envs if build_envs is not None else [4096]:
+        with console.status(f"building and resetting {n} networks"):
+            build[str(n)] = build_times(algorithm, n, repeats)
+    return {
         "algorithm": algorithm,
+        "repeats": repeats,
         "env": rows,
         "vec_over_simulator": ratio,
         "ppo": {"native": native, "supersuit": supersuit},
+        "build": build,
         "provenance": provenance(),
     }
-    table = Table(title=f"Environment throughput, {algorithm} on paper (env-steps/s; PPO: agent-steps/s, 64 networks)")
-    for col in ("view", "n_envs", "steps/s", "simulator steps/s", "vec / simulator"):
-        table.add_column(col, justify="right")
-    for r in rows:
-        sim = r.get("simulator_steps_per_s")
-        cells = ("-", "-") if sim is None else (f"{sim:,.0f}", f"{r['steps_per_s'] / sim:.2f}")
-        table.add_row(r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}", *cells)
-    table.add_row("PPO native (shared)", "64", f"{native:,.0f}", "", "")
-    table.add_row("PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}", "", "")
-    console.print(table)
-    if supersuit:
-        console.print(f"native / SuperSuit = {native / supersuit:.2f}x")
-    write_json(json_path, payload, console)
-    return payload

@@ -20,10 +20,13 @@ import numpy as np
 from redgraf_env.agents.base import Attack
 from redgraf_env.evaluation import Evaluation
 
-MIN_VALIDATION = 16
+MIN_VALIDATION = 64
 VALIDATION_FACTOR = 4
-MARGIN = 2.0
-"""Standard errors of the paired gain over the base that a policy must clear to be kept."""
+MARGIN = 3.0
+"""Standard errors of the paired gain over the base that a policy must clear to be kept. Two were too few: on
+``tight`` (instance 13, RVO) a policy cleared 2.4 standard errors on 16 validation episodes (+8%) whose gain on 192
+episodes of three other seeds is +0.3% (+-0.5%); with a few dozen candidates per stress test, three standard errors
+on 64 episodes keep such a chance win out."""
 BASE = "base"
 CHECKPOINTS = ("best", "final")
 """The models of a training run that are candidates: the callback's best and the last."""

@@ -50,3 +50,33 @@ def markdown(payload: dict) -> str:
         *("| " + " | ".join(_cells(r)) + " |" for r in payload["results"]),
     ]
     return "\n".join(lines) + "\n"
+
+
+def env_table(payload: dict) -> Table:
+    """``redgraf bench --env``: env-steps/s per view beside the bare simulator's, PPO's agent-steps/s, and the
+    seconds to build and reset a large batch."""
+    table = Table(
+        title=f"Environment throughput, {payload['algorithm']} on paper (env-steps/s; PPO: agent-steps/s, "
+        f"64 networks), median of {payload['repeats']}"
+    )
+    for col in ("view", "n_envs", "steps/s", "simulator steps/s", "vec / simulator"):
+        table.add_column(col, justify="right")
+    for r in payload["env"]:
+        sim = r.get("simulator_steps_per_s")
+        cells = ("-", "-") if sim is None else (f"{sim:,.0f}", f"{r['steps_per_s'] / sim:.2f}")
+        table.add_row(r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}", *cells)
+    native, supersuit = payload["ppo"]["native"], payload["ppo"]["supersuit"]
+    table.add_row("PPO native (shared)", "64", f"{native:,.0f}", "", "")
+    table.add_row("PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}", "", "")
+    return table
+
+
+def build_table(payload: dict) -> Table:
+    """Seconds to build a batch and to reset it once (the default warm start of 100 random-attack steps)."""
+    table = Table(title="Building a batch of networks (seconds; reset: the first, with the default warm start)")
+    for col in ("n_envs", "view", "build s", "reset s"):
+        table.add_column(col, justify="right")
+    for n, views in payload["build"].items():
+        for view, t in views.items():
+            table.add_row(n, view, f"{t['build_s']:.2f}", f"{t['reset_s']:.2f}")
+    return table
