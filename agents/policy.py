@@ -212,7 +212,56 @@ def sb3_class(algo: str):
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
-class PolicyAttack(Attack):
+class CodecAttack(Attack):
+    """Actions of the game ``options`` turned into messages through its codec (``redgraf_env.game.decode``), for any
+    simulator it is handed: how an attacker that acts as an RL agent plays outside the environment. Subclasses give
+    ``actions(game, state, rng)``: (B, A, action_size) flat actions per network and agent."""
+
+    def __init__(self, options: EnvOptions) -> None:
+        self.options = options
+        self._bound: tuple[Simulator, Game, Instances] | None = None
+
+    def actions(self, game: Game, state: GameState, rng: np.random.Generator) -> np.ndarray:
+        raise NotImplementedError
+
+    def reset(self, sim, state, rng):
+        """Bind the game to the simulator's networks (the same action rows and observations as in training,
+        whichever options it was trained with)."""
+        if self._bound is None or self._bound[0] is not sim:
+            self._bound = (sim, *bound_game(self.options, sim, make_base(self.options)))
+
+    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator):
+        self.reset(sim, state, rng)
+        _, game, inst = self._bound
+        t = np.full(game.n_envs, state.k % self.options.horizon)
+        action = self.actions(game, GameState(inst, state, t, np.zeros(game.n_envs)), rng)
+        return decode(game, inst, state, structured_actions(game, action))
+
+
+class ConstantAction(CodecAttack):
+    """The same action ``value`` in every coordinate, every step: 0 is the codec's zero action (``residual``: the
+    base attack itself; ``oriented`` and ``box``: the midpoint of each receiver's honest values)."""
+
+    name = "zero_action"
+
+    def __init__(self, options: EnvOptions, value: float = 0.0) -> None:
+        super().__init__(options)
+        self.value = float(value)
+
+    def actions(self, game: Game, state: GameState, rng: np.random.Generator) -> np.ndarray:
+        return np.full((game.n_envs, game.n_agents, game.action_size), self.value)
+
+
+class UniformAction(CodecAttack):
+    """Actions drawn uniformly from [-1, 1] per coordinate, agent and step: an untrained stochastic policy."""
+
+    name = "random_action"
+
+    def actions(self, game: Game, state: GameState, rng: np.random.Generator) -> np.ndarray:
+        return rng.uniform(-1.0, 1.0, (game.n_envs, game.n_agents, game.action_size))
+
+
+class PolicyAttack(CodecAttack):
     """``model`` predicts actions from observations passed through ``normalize`` (VecNormalize's ``normalize_obs``)."""
 
     name = "learned"
@@ -225,10 +274,9 @@ class PolicyAttack(Attack):
         normalize: Callable[[np.ndarray], np.ndarray] | None = None,
         deterministic: bool = True,
     ) -> None:
+        super().__init__(options)
         self.model, self.mode, self.normalize = model, mode, normalize
-        self.options = options
         self.deterministic = deterministic
-        self._bound: tuple[Simulator, Game, Instances] | None = None
 
     @classmethod
     def load(cls, path: str | Path, which: str = "best", deterministic: bool = True) -> PolicyAttack:
@@ -255,22 +303,11 @@ class PolicyAttack(Attack):
         normalize = load_normalizer(folder) if inside(run, which, NORMALIZER[0]).exists() else None
         return cls(model, EnvOptions.from_config(config), config["mode"], normalize, deterministic=deterministic)
 
-    def reset(self, sim, state, rng):
-        """Bind the policy's game to the simulator's networks (the same action rows and observations as in
-        training, whichever options it was trained with)."""
-        if self._bound is None or self._bound[0] is not sim:
-            self._bound = (sim, *bound_game(self.options, sim, make_base(self.options)))
-
-    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator):
-        self.reset(sim, state, rng)
-        _, game, inst = self._bound
-        t = np.full(game.n_envs, state.k % self.options.horizon)
-        gstate = GameState(inst, state, t, np.zeros(game.n_envs))
+    def actions(self, game: Game, state: GameState, rng: np.random.Generator) -> np.ndarray:
         joint = self.mode == "joint"
-        obs = observe(game, gstate, joint)
+        obs = observe(game, state, joint)
         flat = obs if joint else obs.reshape(game.n_envs * game.n_agents, -1)
         if self.normalize is not None:
             flat = self.normalize(flat)
         action, _ = self.model.predict(flat.astype(np.float32), deterministic=self.deterministic)
-        actions = structured_actions(game, np.asarray(action).reshape(game.n_envs, game.n_agents, game.action_size))
-        return decode(game, inst, state, actions)
+        return np.asarray(action).reshape(game.n_envs, game.n_agents, game.action_size)

@@ -493,9 +493,7 @@ def random_messages(sim: Simulator, state: State, rng: np.random.Generator, scal
         mid, spread = (a.reshape(-1, net.d) for a in honest_spread(net, values))
         u = rng.random((net.batch, net.n, net.max_in_degree, net.d))
         out = np.zeros(u.shape)  # calloc'd: only the pages the slots touch are written
-        out.reshape(-1, net.d)[slots] = (
-            mid[receivers] + scale * (u.reshape(-1, net.d)[slots] - 0.5) * spread[receivers]
-        )
+        out.reshape(-1, net.d)[slots] = mid[receivers] + scale * (u.reshape(-1, net.d)[slots] - 0.5) * spread[receivers]
         return out
 
     return Messages(channel(state.x), channel(state.y) if sim.has_y else None)

@@ -8,10 +8,22 @@ A task id reads ``<FILTER>-<instance>-v<version>``:
   episode plays a fresh ``paper``-recipe instance with a seed in ``TRAIN_SEEDS``; the score is taken on the disjoint
   ``TEST_SEEDS`` instances, which training never sees, as Procgen splits its levels).
 
-Every task plays the same game (``redgraf_env.game``): residual actions (a push of at most 10% of the receiver's honest
-range, ``scale`` 0.2) over the strongest formula attack of its training instance (``base_attack``, frozen here), the
-reward max_i ||x_i - x*|| per step, episodes of ``horizon`` 100 agent steps after a 100-step warm start of the paper's
-random attack, the omniscient observation and random averaging weights: the defaults ``redgraf train`` learns with.
+Every task plays the same game (``redgraf_env.game``): the reward max_i ||x_i - x*|| per step, episodes of ``horizon``
+100 agent steps after a 100-step warm start of the paper's random attack, the omniscient observation and random
+averaging weights. The versions differ in what an action is:
+
+- **v1** (learning over a base): residual actions (a push of at most 10% of the receiver's honest range, ``scale``
+  0.2) over the strongest formula attack of its training instance (``base_attack``, frozen here): the defaults
+  ``redgraf train`` learns with. The zero action already plays that attack, so a v1 score is mostly the base's.
+- **v2** (learning from scratch): ``oriented`` actions with ``scale`` 1.2 (mid_r + 0.6 a s range_r per coordinate,
+  s pointing away from x*: a = 0 sends the midpoint of the receiver's honest values, uniform actions resemble the
+  paper's random attack, a = +1 everywhere is a constant outward push); no base attack inside. Filters CWTM, SDFD,
+  SDMMFD, RVO (the unfiltered DGD control is left out: its strongest attacks diverge, far beyond what a bounded push
+  can reach, so its score would be 0 for every policy).
+
+What scores 0 (``floor_attacks``): the paper's random attack in v1; in v2 the strongest of the trivial attackers (the
+paper's random attack, the zero action and uniformly random actions), so that no policy that learned nothing scores
+above 0.
 
 The score (``redgraf_env.train.scoring``) is the steady max_i ||x_i - x*|| of the exact simulator (the mean over the last 10%
 of ``steps`` steps) over ``episodes`` networks per evaluation instance and evaluation seed, averaged over them.
@@ -115,15 +127,19 @@ max_i ||x_i - x*|| on the task's training instance under the task's protocol (``
 prints the ranking it was chosen from); ``fresh`` tasks use the ``paper`` task's."""
 
 
-def _v1(algorithm: str, instance: str) -> Task:
+GAME_V2 = {**{k: v for k, v in GAME.items() if k != "action_mode"}, "action_mode": "oriented", "scale": 1.2}
+"""The game options of the v2 tasks: ``oriented`` actions with scale 1.2, no base attack."""
+
+
+def _task(version: int, algorithm: str, instance: str) -> Task:
     fresh = instance == "fresh"
     scenario = "paper" if fresh else instance
-    env = {**GAME, "base_attack": BASES_V1[algorithm, scenario]}
+    env = {**GAME, "base_attack": BASES_V1[algorithm, scenario]} if version == 1 else dict(GAME_V2)
     if fresh:
         env.update(fresh_instances=True, instance_seeds=TRAIN_SEEDS)
     return Task(
         name=f"{algorithm.upper()}-{instance}",
-        version=1,
+        version=version,
         algorithm=algorithm,
         scenario=scenario,
         instance_seed=PAPER_SEED,
@@ -133,9 +149,26 @@ def _v1(algorithm: str, instance: str) -> Task:
 
 
 FILTERS = ("dgd", "cwtm", "sdfd", "sdmmfd", "rvo")
+FILTERS_V2 = ("cwtm", "sdfd", "sdmmfd", "rvo")
 INSTANCES = ("paper", "tight", "fresh")
-TASKS: dict[str, Task] = {t.id: t for t in (_v1(a, i) for i in INSTANCES for a in FILTERS)}
+TASKS: dict[str, Task] = {
+    t.id: t
+    for t in (
+        *(_task(1, a, i) for i in INSTANCES for a in FILTERS),
+        *(_task(2, a, i) for i in INSTANCES for a in FILTERS_V2),
+    )
+}
 """Every registered task by id, old versions included."""
+
+TRIVIAL = ("random", "zero_action", "random_action")
+"""The attackers that learned nothing: the paper's random attack, the zero action (``ConstantAction``) and uniformly
+random actions (``UniformAction``) in the task's codec."""
+
+
+def floor_attacks(task: Task) -> tuple[str, ...]:
+    """What scores 0 on ``task`` (the strongest of them): the paper's random attack in v1, every ``TRIVIAL``
+    attacker from v2 on (module docstring)."""
+    return ("random",) if task.version == 1 else TRIVIAL
 
 
 def latest() -> list[str]:
@@ -158,9 +191,11 @@ def get_task(task: str | Task) -> Task:
 
 
 def select(patterns: list[str]) -> list[str]:
-    """Task ids matching each pattern: an id, a name without version (its newest version), or a glob over the newest
-    versions (``*-paper``, ``SDFD-*``); ``all`` is every newest version."""
+    """Task ids matching each pattern: an id, a name without version (its newest version), a glob over the newest
+    versions' names (``*-paper``, ``SDFD-*``) or, ending in a version, over every id (``*-v2``: the v2 tasks); ``all``
+    is every newest version."""
     import fnmatch
+    import re
 
     out: list[str] = []
     for pattern in patterns:
@@ -168,6 +203,8 @@ def select(patterns: list[str]) -> list[str]:
             found = latest()
         elif pattern in TASKS:
             found = [pattern]
+        elif re.search(r"-v[0-9*?\[\]]+$", pattern):
+            found = [t for t in TASKS if fnmatch.fnmatchcase(t, pattern)]
         else:
             found = [t for t in latest() if fnmatch.fnmatchcase(t.rsplit("-v", 1)[0], pattern)]
         if not found:

@@ -27,32 +27,53 @@ PACKAGE_REFERENCE = Path(str(resources.files("redgraf_env").joinpath("data", bm.
 
 
 def calibrate(
-    tasks: list[str], out: Path = PACKAGE_REFERENCE, whitebox: bool = True, console: Console | None = None
+    tasks: list[str],
+    out: Path = PACKAGE_REFERENCE,
+    whitebox: bool = True,
+    console: Console | None = None,
+    reuse: bool = False,
 ) -> dict:
-    """Recompute the reference figures of ``tasks`` (every attack of the library, and the white-box attack) and write
-    them into ``out``, keeping the other tasks' entries of the file; prints the ranking of the residual bases."""
+    """Recompute the reference figures of ``tasks`` (every attack of the library, the white-box attack and the
+    trivial attackers, ``redgraf_env.train.scoring.calibrate_task``) and write them into ``out``, keeping the other
+    tasks' entries of the file; prints the ranking of the residual bases. ``reuse``: the attacks' figures of a task
+    whose ``protocol_key`` (filter, instances, evaluation protocol) matches one already in the file, or computed
+    earlier in this call, are taken from it (the codec does not change them); the trivial attackers are always
+    computed."""
     console = console or make_console()
     attacks = [*ATTACKS, *(["whitebox"] if whitebox else [])]
-    data = bm.load_reference(out) if out.exists() else {"tasks": {}}
+    data = read_json(out, "reference figures") if out.exists() else {"tasks": {}}  # any format: its figures
     entries = dict(data["tasks"])
     with Progress(console=console) as bar:
         overall = bar.add_task("calibrating", total=len(tasks))
         for tid in tasks:
             task = get_task(tid)
-            steps = len(attacks) * task.steps * len(task.test_instances) * len(task.eval_seeds)
+            same = [
+                e
+                for t, e in entries.items()
+                if t in TASKS
+                and bm.protocol_key(TASKS[t]) == bm.protocol_key(task)
+                and set(attacks) <= set(e["attacks"])
+            ]
+            source = same[0] if reuse and same else None
+            known = None if source is None else source["attacks"]
+            steps = (2 + (0 if known else len(attacks))) * task.steps * len(task.test_instances) * len(task.eval_seeds)
             row = bar.add_task(tid, total=steps)
             start = time.perf_counter()
-            entry = bm.calibrate_task(task, attacks, progress=lambda n, row=row: bar.advance(row, n))
+            entry = bm.calibrate_task(task, attacks, lambda n, row=row: bar.advance(row, n), known)
             entries[tid] = {**entry, "commit": commit(), "seconds": round(time.perf_counter() - start, 1)}
+            if source is not None:  # where the attacks' figures were computed
+                entries[tid]["attacks_commit"] = source.get("attacks_commit", source["commit"])
             bar.remove_task(row)
             bar.advance(overall)
             figures = entry["attacks"]
             base = max(RESIDUAL_BASES, key=figures.get)
-            frozen = dict(task.env)["base_attack"]
-            note = "" if base == frozen else f" [yellow](the task's base is {frozen}, {figures[frozen]:.4g})[/]"
+            frozen = dict(task.env).get("base_attack")
+            note = "" if frozen in (None, base) else f" [yellow](the task's base is {frozen}, {figures[frozen]:.4g})[/]"
             console.print(
-                f"{tid} ({entries[tid]['seconds']:.0f} s): random {entry['random']:.4g}, reference {entry['reference']:.4g} ({entry['reference_attack']}); "
-                f"strongest residual base {base} {figures[base]:.4g}{note}"
+                f"{tid} ({entries[tid]['seconds']:.0f} s{', attacks reused' if known else ''}): floor "
+                f"{entry['floor']:.4g} ({entry['floor_attack']}), reference {entry['reference']:.4g} "
+                f"({entry['reference_attack']}), zero action {entry['zero_action']:.4g}, random actions "
+                f"{entry['random_action']:.4g}; strongest residual base {base} {figures[base]:.4g}{note}"
             )
             _write_reference(out, attacks, entries)
     console.print(f"wrote {out}")

@@ -3,10 +3,13 @@
 ``evaluate(policy, task)`` is the raw figure: the steady max_i ||x_i - x*|| of the exact simulator
 (``redgraf_env.evaluation.evaluate``: the mean over the last 10% of the steps) over ``task.episodes`` networks per test
 instance and evaluation seed, averaged over them. ``normalized_score(task, raw)`` maps it as Atari's human-normalised
-score does: (raw - random) / (reference - random), where ``random`` is the paper's random attack and ``reference``
-the strongest reference attack on the task (every hand-made and search attack of ``redgraf_env.agents.ATTACKS`` and
-the white-box attack, ``redgraf_env.agents.whitebox``): 0 = the paper's random attack, 1 = the strongest known
-attack, above 1 beats every known attack. The reference figures are frozen in ``redgraf_env/data/
+score does: (raw - floor) / (reference - floor), where ``reference`` is the strongest reference attack on the task
+(every hand-made and search attack of ``redgraf_env.agents.ATTACKS`` and the white-box attack,
+``redgraf_env.agents.whitebox``) and ``floor`` the strongest of the task's ``floor_attacks`` (v1: the paper's random
+attack; v2: it, the zero action and uniformly random actions in the task's codec): 0 = what learned nothing, 1 = the
+strongest known attack, above 1 beats every known attack. Every entry also records the zero action's and the random
+actions' raw figures (``zero_action``, ``random_action``), so a v1 task shows how much of its score the zero action
+(its base attack) already holds. The reference figures are frozen in ``redgraf_env/data/
 benchmark_reference.json`` with the commit and protocol that produced them (``redgraf benchmark --calibrate``).
 """
 
@@ -25,10 +28,11 @@ from redgraf_env.errors import ConfigurationError
 from redgraf_env.evaluation import evaluate as evaluate_attack
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.scenario import Scenario
-from redgraf_env.tasks import TASKS, Task, get_task
+from redgraf_env.tasks import TASKS, Task, floor_attacks, get_task
 
 REFERENCE_FILE = "benchmark_reference.json"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: every entry has its floor and the trivial attackers' figures."""
 
 
 def evaluation_scenarios(task: str | Task) -> list[Scenario]:
@@ -89,7 +93,8 @@ def load_reference(path: str | Path | None = None) -> dict[str, Any]:
 
 
 def reference(task: str | Task, data: dict | None = None) -> dict[str, Any]:
-    """The reference figures of one task: {"random", "reference", "reference_attack", "fingerprint", "attacks"}.
+    """The reference figures of one task: {"random", "reference", "reference_attack", "floor", "floor_attack",
+    "zero_action", "random_action", "fingerprint", "attacks"}.
     ConfigurationError when the task has none, or was edited since they were computed (its fingerprint differs)."""
     task = get_task(task)
     data = load_reference() if data is None else data
@@ -107,26 +112,52 @@ def reference(task: str | Task, data: dict | None = None) -> dict[str, Any]:
 def normalized_score(task: str | Task, raw: float | np.ndarray, data: dict | None = None) -> float | np.ndarray:
     """(raw - random) / (reference - random) with the task's frozen reference figures (module docstring)."""
     ref = reference(task, data)
-    lo, hi = ref["random"], ref["reference"]
+    lo, hi = ref["floor"], ref["reference"]
     return (np.asarray(raw, dtype=float) - lo) / (hi - lo) if np.ndim(raw) else (float(raw) - lo) / (hi - lo)
 
 
-def calibrate_task(task: str | Task, attacks: Sequence[str], progress=None) -> dict[str, Any]:
-    """Every reference attack's raw figure on the task and the resulting {"random", "reference", ...} entry.
-    ConfigurationError when no attack beats the random one (the score would be undefined)."""
+def trivial_attacks(task: Task) -> dict[str, Any]:
+    """The attackers that learned nothing in the task's codec: its zero action and uniformly random actions."""
+    from redgraf_env.agents.policy import ConstantAction, UniformAction
+    from redgraf_env.game import EnvOptions
 
+    options = EnvOptions(**task.options())
+    return {"zero_action": ConstantAction(options), "random_action": UniformAction(options)}
+
+
+def protocol_key(task: Task) -> tuple:
+    """What an attack's raw figure on ``task`` depends on: the filter, the instances and the evaluation protocol (not
+    the game's codec)."""
+    return task.algorithm, task.scenario, task.test_instances, task.episodes, task.steps, task.eval_seeds
+
+
+def calibrate_task(
+    task: str | Task, attacks: Sequence[str], progress=None, known: dict[str, float] | None = None
+) -> dict[str, Any]:
+    """Every reference attack's raw figure on the task (taken from ``known`` where given: the figures of a task with
+    the same ``protocol_key``), the trivial attackers' (``trivial_attacks``), and the resulting entry. ConfigurationError
+    when no attack beats the floor (the score would be undefined)."""
     task = get_task(task)
     figures = {}
     for name in attacks:
+        if known is not None and name in known:
+            figures[name] = known[name]
+            continue
         params = {"horizon": task.steps} if name == "whitebox" else {}
         figures[name] = float(np.mean(evaluate_runs(make_attack(name, **params), task, progress=progress)))
+    trivial = {n: float(np.mean(evaluate_runs(a, task, progress=progress))) for n, a in trivial_attacks(task).items()}
     best = max(figures, key=figures.get)
-    if figures[best] <= figures["random"]:
-        raise ConfigurationError(f"{task.id}: no reference attack beats the random one, so no score is defined")
+    floors = {**figures, **trivial}
+    floor = max(floor_attacks(task), key=floors.get)
+    if figures[best] <= floors[floor]:
+        raise ConfigurationError(f"{task.id}: no reference attack beats {floor}, so no score is defined")
     return {
         "random": figures["random"],
         "reference": figures[best],
         "reference_attack": best,
+        "floor": floors[floor],
+        "floor_attack": floor,
+        **trivial,
         "fingerprint": task.fingerprint,
         "spec": task.spec(),
         "attacks": figures,

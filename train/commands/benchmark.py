@@ -41,6 +41,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-whitebox", action="store_true", help="with --calibrate: leave the white-box attack out")
     parser.add_argument("--reference-out", type=Path, default=None, help="with --calibrate: the file to write")
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="with --calibrate: take the attacks' figures from a task of the same filter, instances and protocol",
+    )
     return parser
 
 
@@ -52,7 +57,7 @@ def run(args: argparse.Namespace) -> None:
 
     if args.calibrate:
         tasks = latest() if args.tasks is None else args.tasks
-        calibrate(tasks, args.reference_out or PACKAGE_REFERENCE, whitebox=not args.no_whitebox)
+        calibrate(tasks, args.reference_out or PACKAGE_REFERENCE, whitebox=not args.no_whitebox, reuse=args.reuse)
         return
     preset, console = QUICK if args.quick else STANDARD, make_console()
     result = benchmark(
