@@ -19,7 +19,18 @@ from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions, resolve_options
 from redgraf_env.statistics import aggregate_scores, improvement, performance_profile
-from redgraf_env.tasks import FILTERS, INSTANCES, TASKS, TEST_SEEDS, TRAIN_SEEDS, get_task, latest, select
+from redgraf_env.tasks import (
+    FILTERS,
+    FILTERS_V2,
+    INSTANCES,
+    TASKS,
+    TEST_SEEDS,
+    TRAIN_SEEDS,
+    TRIVIAL,
+    get_task,
+    latest,
+    select,
+)
 from redgraf_env.train import scoring as bm
 from redgraf_env.train.cli import main
 
@@ -27,15 +38,17 @@ REFERENCE = bm.load_reference()
 
 
 def test_registry_ids_and_lookup():
-    assert len(TASKS) == len(FILTERS) * len(INSTANCES)
+    assert len(TASKS) == (len(FILTERS) + len(FILTERS_V2)) * len(INSTANCES)
     for tid, task in TASKS.items():
         assert re.fullmatch(r"[A-Z]+-[a-z]+-v\d+", tid) and tid == task.id
         assert gymnasium.spec(task.gym_id).max_episode_steps == task.horizon
         kwargs = pettingzoo.env_registry.registration.parallel_registry[task.gym_id].kwargs
         assert resolve_options(**kwargs) == EnvOptions.from_dict(task.options())  # the registered env is the task's
     assert get_task("redgraf_env/SDMMFD-paper-v1") is TASKS["SDMMFD-paper-v1"]
-    assert select(["SDFD-*"]) == ["SDFD-paper-v1", "SDFD-tight-v1", "SDFD-fresh-v1"]
-    assert select(["CWTM-paper", "all"])[0] == "CWTM-paper-v1" and len(select(["all"])) == len(latest())
+    assert select(["SDFD-*"]) == ["SDFD-paper-v2", "SDFD-tight-v2", "SDFD-fresh-v2"]  # a name: its newest version
+    assert select(["SDFD-*-v1"]) == ["SDFD-paper-v1", "SDFD-tight-v1", "SDFD-fresh-v1"]
+    assert select(["DGD-paper", "all"])[0] == "DGD-paper-v1" and len(select(["all"])) == len(latest())
+    assert len(select(["*-v2"])) == len(FILTERS_V2) * len(INSTANCES) and "DGD-paper-v1" in latest()
     with pytest.raises(ConfigurationError, match="unknown task"):
         get_task("CWTM-paper-v9")
     with pytest.raises(ConfigurationError, match="no task matches"):
@@ -67,7 +80,14 @@ def test_version_rule_every_task_matches_its_recorded_fingerprint():
 
 def test_normalized_score_on_hand_values():
     data = {
-        "tasks": {"CWTM-paper-v1": {"random": 0.2, "reference": 0.6, "fingerprint": TASKS["CWTM-paper-v1"].fingerprint}}
+        "tasks": {
+            "CWTM-paper-v1": {
+                "random": 0.2,
+                "floor": 0.2,
+                "reference": 0.6,
+                "fingerprint": TASKS["CWTM-paper-v1"].fingerprint,
+            }
+        }
     }
     assert bm.normalized_score("CWTM-paper-v1", 0.2, data) == 0.0
     assert bm.normalized_score("CWTM-paper-v1", 0.6, data) == 1.0
@@ -78,24 +98,50 @@ def test_normalized_score_on_hand_values():
 
 
 def test_reference_figures_are_consistent():
-    """The reference is the strongest recorded attack, random is the random attack's figure, and each task's
-    frozen residual base is the strongest base on its training instance (fresh tasks: that of their paper task)."""
+    """The reference is the strongest recorded attack, random is the random attack's figure, the floor the
+    strongest of the task's floor attackers (v1: the random attack; v2: every trivial attacker, so none scores above
+    0), and each v1 task's frozen residual base is the strongest base on its training instance (fresh tasks: that of
+    their paper task)."""
     for tid, entry in REFERENCE["tasks"].items():
-        figures = entry["attacks"]
+        figures, task = entry["attacks"], TASKS[tid]
         assert entry["reference"] == max(figures.values()) == figures[entry["reference_attack"]]
         assert entry["random"] == figures["random"] < entry["reference"]
-        task = TASKS[tid]
-        if not dict(task.env).get("fresh_instances"):
-            assert dict(task.env)["base_attack"] == max(RESIDUAL_BASES, key=figures.get)
+        trivial = {
+            "random": entry["random"],
+            "zero_action": entry["zero_action"],
+            "random_action": entry["random_action"],
+        }
+        if task.version == 1:
+            assert entry["floor"] == entry["random"] and entry["floor_attack"] == "random"
+            if not dict(task.env).get("fresh_instances"):
+                assert dict(task.env)["base_attack"] == max(RESIDUAL_BASES, key=figures.get)
+        else:
+            assert entry["floor"] == max(trivial.values()) == trivial[entry["floor_attack"]]
+            assert all(bm.normalized_score(tid, v) <= 0 for v in trivial.values())
 
 
 @pytest.mark.parametrize("tid", list(TASKS))
 def test_frozen_random_figure_reproduces(tid):
-    """The dynamics under every task are those its reference figures were computed with (the random attack's figure
-    and that of the task's residual base, to 1e-9)."""
-    entry = REFERENCE["tasks"][tid]
-    for name in ("random", dict(TASKS[tid].env)["base_attack"]):
-        assert math.isclose(bm.evaluate(name, tid), entry["attacks"][name], rel_tol=1e-9)
+    """The dynamics under every task are those its reference figures were computed with (the random attack's figure,
+    that of the task's residual base or, in v2, of its zero action, to 1e-9)."""
+    entry, task = REFERENCE["tasks"][tid], TASKS[tid]
+    checks = {"random": entry["attacks"]["random"]}
+    if task.version == 1:
+        base = dict(task.env)["base_attack"]
+        checks[base] = entry["attacks"][base]
+    else:
+        checks[bm.trivial_attacks(task)["zero_action"]] = entry["zero_action"]
+    for attack, figure in checks.items():
+        assert math.isclose(bm.evaluate(attack, tid), figure, rel_tol=1e-9)
+
+
+def test_v2_codecs_hold_no_base_attack():
+    """A v2 task learns from scratch: its actions are ``oriented`` pushes, and the zero action is no attack of the
+    library (it scores at most 0)."""
+    for tid in select(["*-v2"]):
+        env = dict(TASKS[tid].env)
+        assert env["action_mode"] == "oriented" and "base_attack" not in env
+        assert bm.normalized_score(tid, REFERENCE["tasks"][tid]["zero_action"]) <= 0 and TRIVIAL[0] == "random"
 
 
 def test_task_views_freeze_their_options():
@@ -134,15 +180,16 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
     args = ["benchmark", "--tasks", "CWTM-paper", "--algos", "ppo,td3", "--seeds", "0-1", "--timesteps", "256"]
     assert main([*args, "--out", str(out), "--json", str(js)]) == 0
     payload = json.loads(js.read_text())
-    assert payload["tasks"] == ["CWTM-paper-v1"] and set(payload["algos"]) == {"ppo", "td3"}
-    ref = payload["reference"]["CWTM-paper-v1"]
-    assert ref["random"] == REFERENCE["tasks"]["CWTM-paper-v1"]["random"]
+    assert payload["tasks"] == ["CWTM-paper-v2"] and set(payload["algos"]) == {"ppo", "td3"}
+    ref = payload["reference"]["CWTM-paper-v2"]
+    assert ref["floor"] == REFERENCE["tasks"]["CWTM-paper-v2"]["floor"] and ref["floor_attack"] == "random_action"
+    assert ref["zero_action_score"] <= 0 < ref["reference"]
     for algo, stats in payload["algos"].items():
         assert np.shape(stats["per_run"]) == (2, 1) and stats["ci"][0] <= stats["iqm"] <= stats["ci"][1]
         for seed, (raw,) in zip((0, 1), stats["raw"], strict=True):
-            score = json.loads((out / "runs" / "CWTM-paper-v1" / algo / f"seed-{seed}" / "score.json").read_text())
+            score = json.loads((out / "runs" / "CWTM-paper-v2" / algo / f"seed-{seed}" / "score.json").read_text())
             assert score["raw"] == raw and math.isclose(
-                score["normalized"], (raw - ref["random"]) / (ref["reference"] - ref["random"])
+                score["normalized"], (raw - ref["floor"]) / (ref["reference"] - ref["floor"])
             )
     assert set(payload["probability_of_improvement"]) == {"ppo,td3", "td3,ppo"}
     assert payload["provenance"]["packages"]["numpy"] == np.__version__
@@ -153,8 +200,8 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
         "intervals.png",
         "improvement.png",
     }
-    config = (out / "runs" / "CWTM-paper-v1" / "ppo" / "seed-0" / "config.yaml").read_text()
-    assert "task: CWTM-paper-v1" in config and "base_attack: stealth" in config
+    config = (out / "runs" / "CWTM-paper-v2" / "ppo" / "seed-0" / "config.yaml").read_text()
+    assert "task: CWTM-paper-v2" in config and "action_mode: oriented" in config
     before = (out / "results.json").read_text()
     assert main([*args, "--out", str(out)]) == 0  # the same benchmark: every run reused
     assert json.loads((out / "results.json").read_text())["algos"] == json.loads(before)["algos"]
@@ -163,7 +210,7 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
     capsys.readouterr()
     assert main(["tasks", "--markdown"]) == 0
     listing = capsys.readouterr().out
-    assert all(f"`{tid}`" in listing for tid in TASKS) and "0.1355 | 0.3672 (stealth)" in listing
+    assert all(f"`{tid}`" in listing for tid in TASKS) and "0.1355 (random) | 0.3672 (stealth)" in listing
 
 
 def test_concurrent_local_runs_give_the_sequential_scores(tmp_path):

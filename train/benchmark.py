@@ -94,6 +94,17 @@ def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
     atomic_write(out, to_json(payload))
 
 
+def _figures(ref: dict | None) -> dict:
+    """A task's raw reference figures and, normalised, the scores of the attackers that learned nothing (None
+    where the task has no reference figures)."""
+    keys = ("random", "reference", "reference_attack", "floor", "floor_attack", "zero_action", "random_action")
+    if ref is None:
+        return {k: None for k in (*keys, "random_score", "zero_action_score", "random_action_score")}
+    span = ref["reference"] - ref["floor"]
+    scores = {f"{k}_score": (ref[k] - ref["floor"]) / span for k in ("random", "zero_action", "random_action")}
+    return {**{k: ref[k] for k in keys}, **scores}
+
+
 def task_rows() -> list[dict]:
     """The registered tasks with their sizes and reference figures (``redgraf tasks``)."""
     try:
@@ -107,7 +118,7 @@ def task_rows() -> list[dict]:
         env = dict(task.env)
         if env.get("fresh_instances"):
             lo, hi = env["instance_seeds"]
-            instances = f"fresh in [{lo:,}, {hi:,}); test {', '.join(f'{s:,}' for s in task.test_instances)}"
+            instances = f"fresh {lo:,}-{hi - 1:,}; test {', '.join(f'{s:,}' for s in task.test_instances)}"
         else:
             instances = str(task.instance_seed)
         rows.append(
@@ -121,10 +132,9 @@ def task_rows() -> list[dict]:
                 "joint_obs_size": game.obs_size(True),
                 "action_size": game.action_size,
                 "horizon": task.horizon,
-                "random": None if ref is None else ref["random"],
-                "reference": None if ref is None else ref["reference"],
-                "reference_attack": None if ref is None else ref["reference_attack"],
+                "codec": env["action_mode"],
                 "instances": instances,
+                **_figures(ref),
             }
         )
     return rows
@@ -308,7 +318,7 @@ def benchmark(
     payload = {
         "tasks": tasks,
         "algos": aggregate,
-        "reference": {t: {k: refs[t][k] for k in ("random", "reference", "reference_attack")} for t in tasks},
+        "reference": {t: _figures(refs[t]) for t in tasks},
         "probability_of_improvement": improvement(matrices),
         "seeds": seeds,
         "timesteps": timesteps,

@@ -39,51 +39,61 @@ def write_report(result: BenchmarkResult, out: Path, console: Console) -> None:
     console.print(f"report, figures and results in {out}")
 
 
+TASK_COLUMNS = (
+    "id",
+    "filter",
+    "codec",
+    "instances",
+    "agents",
+    "obs (agent / joint)",
+    "act",
+    "horizon",
+    "floor (attack)",
+    "reference (attack)",
+    "zero",
+    "uniform",
+    "random",
+)
+"""The tasks table: raw figures of the floor and the reference, and the normalised scores of the attackers that
+learned nothing (zero: the zero action; uniform: uniformly random actions; random: the paper's random attack)."""
+
+
+def _task_cells(r: dict) -> list[str]:
+    def named(value, attack) -> str:
+        return "-" if value is None else f"{value:.4g} ({attack})"
+
+    return [
+        r["id"],
+        r["algorithm"],
+        r["codec"],
+        r["instances"],
+        str(r["agents"]),
+        f"{r['obs_size']} / {r['joint_obs_size']}",
+        str(r["action_size"]),
+        str(r["horizon"]),
+        named(r["floor"], r["floor_attack"]),
+        named(r["reference"], r["reference_attack"]),
+        *(fmt(r[f"{k}_score"], 2, "-") for k in ("zero_action", "random_action", "random")),
+    ]
+
+
 def tasks_table(rows: list[dict]) -> Table:
     """The registered tasks (``redgraf_env.train.benchmark.task_rows``) as a table."""
-    table = Table(title="redgraf_env tasks: score = steady max_i ||x_i - x*||, normalised (0 = random, 1 = reference)")
-    for col in (
-        "id",
-        "filter",
-        "instances",
-        "agents",
-        "obs (agent / joint)",
-        "act / agent",
-        "horizon",
-        "random",
-        "reference",
-        "by",
-    ):
-        table.add_column(col, justify="right" if col not in ("id", "filter", "by") else "left", no_wrap=True)
+    table = Table(
+        title="redgraf_env tasks: score = steady max_i ||x_i - x*||, normalised (0 = floor, 1 = reference); the last "
+        "three columns: what attackers that learned nothing score"
+    )
+    for col in TASK_COLUMNS:
+        table.add_column(col, justify="left" if col in ("id", "filter", "codec") else "right", no_wrap=True)
     for r in rows:
-        table.add_row(
-            r["id"],
-            r["algorithm"],
-            r["instances"],
-            str(r["agents"]),
-            f"{r['obs_size']} / {r['joint_obs_size']}",
-            str(r["action_size"]),
-            str(r["horizon"]),
-            fmt(r["random"], 4, "-"),
-            fmt(r["reference"], 4, "-"),
-            r["reference_attack"] or "-",
-        )
+        table.add_row(*_task_cells(r))
     return table
 
 
 def markdown_tasks(rows: list[dict]) -> str:
     """The tasks table in markdown (the README's)."""
-    lines = [
-        "| task | filter | instances | agents | obs (agent / joint) | action / agent | horizon | random | reference (attack) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        ref = "-" if r["reference"] is None else f"{r['reference']:.4g} ({r['reference_attack']})"
-        rnd = "-" if r["random"] is None else f"{r['random']:.4g}"
-        lines.append(
-            f"| `{r['id']}` | {r['algorithm']} | {r['instances']} | {r['agents']} | {r['obs_size']} / "
-            f"{r['joint_obs_size']} | {r['action_size']} | {r['horizon']} | {rnd} | {ref} |"
-        )
+    lines = ["| " + " | ".join(TASK_COLUMNS) + " |", "|" + "---|" * len(TASK_COLUMNS)]
+    lines += ["| " + " | ".join([f"`{r['id']}`", *_task_cells(r)[1:]]) + " |" for r in rows]
     return "\n".join(lines)
 
 
@@ -98,9 +108,11 @@ def markdown(payload: dict) -> str:
     lines = [
         f"# Benchmark: {len(tasks)} tasks, seeds {payload['seeds']}, {payload['timesteps']:,} steps per run",
         "",
-        "Normalised score (raw - random) / (reference - random) of steady max_i ||x_i - x*|| (0 = the paper's random "
-        "attack, 1 = the strongest reference attack); IQM and optimality gap over all runs and tasks with 95% "
-        "stratified-bootstrap CIs (rliable).",
+        "Normalised score (raw - floor) / (reference - floor) of steady max_i ||x_i - x*|| (0 = the floor: the paper's "
+        "random attack in v1 tasks, the strongest attacker that learned nothing in v2 ones; 1 = the strongest "
+        "reference attack); IQM and optimality gap over all runs and tasks with 95% stratified-bootstrap CIs "
+        "(rliable). `zero action`: what the policy's zero action scores (in v1 tasks: its residual base), the "
+        "starting point learning is measured from.",
         "",
         *([f"**{w}**", ""] if (w := few_runs_warning(payload)) else []),
         "| algo | IQM [95% CI] | optimality gap [95% CI] | " + " | ".join(tasks) + " |",
@@ -111,9 +123,17 @@ def markdown(payload: dict) -> str:
         lines.append(
             f"| {name} | {_ci(a['iqm'], a['ci'])} | {_ci(a['optimality_gap'], a['optimality_gap_ci'])} | {cells} |"
         )
-    lines += ["", "| task | random | reference | reference attack |", "|---|---|---|---|"]
+    lines.append("| zero action | - | - | " + " | ".join(_zero(payload)) + " |")
+    lines += [
+        "",
+        "| task | floor (attack) | reference (attack) | zero action | random actions | random attack |",
+        "|---|---|---|---|---|---|",
+    ]
     for t, r in payload["reference"].items():
-        lines.append(f"| {t} | {r['random']:.4g} | {r['reference']:.4g} | {r['reference_attack']} |")
+        lines.append(
+            f"| {t} | {r['floor']:.4g} ({r['floor_attack']}) | {r['reference']:.4g} ({r['reference_attack']}) | "
+            f"{r['zero_action_score']:.3f} | {r['random_action_score']:.3f} | {r['random_score']:.3f} |"
+        )
     pi = payload["probability_of_improvement"]
     if pi:
         lines += ["", "| P(X > Y) | [95% CI] |", "|---|---|"]
@@ -121,8 +141,13 @@ def markdown(payload: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _zero(payload: dict) -> list[str]:
+    """The zero action's normalised score per task."""
+    return [f"{payload['reference'][t]['zero_action_score']:.3f}" for t in payload["tasks"]]
+
+
 def table(payload: dict) -> Table:
-    table = Table(title="benchmark: normalised scores (0 = random attack, 1 = strongest reference attack)")
+    table = Table(title="benchmark: normalised scores (0 = floor, 1 = strongest reference attack)")
     for col in ("algo", "IQM [95% CI]", "optimality gap [95% CI]", *payload["tasks"]):
         table.add_column(col, justify="right", no_wrap=True)
     for name, a in payload["algos"].items():
@@ -132,6 +157,7 @@ def table(payload: dict) -> Table:
             _ci(a["optimality_gap"], a["optimality_gap_ci"]),
             *(f"{v:.3f}" for v in a["per_task_mean"]),
         )
+    table.add_row("zero action", "-", "-", *_zero(payload))
     return table
 
 
