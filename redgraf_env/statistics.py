@@ -76,6 +76,18 @@ def aggregate_scores(scores: dict[str, np.ndarray], seed: int = 0) -> dict[str, 
     }
 
 
+def iqm_curves(scores: dict[str, np.ndarray], seed: int = 0) -> dict[str, dict]:
+    """Per algorithm, from its normalised scores (runs, tasks, points): the IQM over runs and tasks at each point (a
+    learning curve) and its 95% stratified-bootstrap band, {"iqm": [...], "ci": [[lo, ...], [hi, ...]]}."""
+    from rliable import metrics
+
+    def func(s: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(s[..., k]) for k in range(s.shape[-1])])
+
+    point, interval = bootstrap({k: np.asarray(v, float) for k, v in scores.items()}, func, seed)
+    return {k: {"iqm": point[k].tolist(), "ci": interval[k].tolist()} for k in scores}
+
+
 def improvement(scores: dict[str, np.ndarray], seed: int = 0) -> dict[str, dict]:
     """P(X > Y) for every ordered pair of algorithms "X,Y": the probability that a run of X on a task scores above a
     run of Y on it (ties count half), averaged over tasks (rliable's ``probability_of_improvement``), with its 95%

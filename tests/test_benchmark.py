@@ -18,7 +18,7 @@ import redgraf_env
 from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions, resolve_options
-from redgraf_env.statistics import aggregate_scores, improvement, performance_profile
+from redgraf_env.statistics import aggregate_scores, improvement, iqm_curves, performance_profile
 from redgraf_env.tasks import (
     FILTERS,
     FILTERS_V2,
@@ -173,6 +173,10 @@ def test_rliable_statistics_match_hand_computation():
     np.testing.assert_allclose(profiles["a"], [1.0, 0.5, 1 / 6])  # the fraction of runs scoring above tau
     np.testing.assert_allclose(profiles["b"], [5 / 6, 0.0, 0.0])
     assert bands["a"].shape == (2, 3)
+    # learning curves: the IQM of every point (runs x tasks), its band around it
+    curves = iqm_curves({"a": np.stack([a, 2 * a, b], axis=-1)})["a"]
+    assert curves["iqm"] == pytest.approx([0.6, 1.2, np.mean([0.1, 0.2, 0.2, 0.3])])
+    assert all(lo <= m <= hi for m, lo, hi in zip(curves["iqm"], *curves["ci"], strict=True))
 
 
 def test_benchmark_command_end_to_end(tmp_path, capsys):
@@ -199,7 +203,14 @@ def test_benchmark_command_end_to_end(tmp_path, capsys):
         "profiles.png",
         "intervals.png",
         "improvement.png",
+        "curves.png",
     }
+    curve = payload["curves"]["ppo"]  # every run's evaluations, normalised like the scores
+    evals = (out / "runs" / "CWTM-paper-v2" / "ppo" / "seed-0" / "evaluations.jsonl").read_text().splitlines()
+    assert len(curve["steps"]) == len(curve["iqm"]) == len(curve["ci"][0]) == len(evals) >= 2
+    assert (
+        curve["steps"] == sorted(curve["steps"]) and "![learning curves](curves.png)" in (out / "report.md").read_text()
+    )
     config = (out / "runs" / "CWTM-paper-v2" / "ppo" / "seed-0" / "config.yaml").read_text()
     assert "task: CWTM-paper-v2" in config and "action_mode: oriented" in config
     before = (out / "results.json").read_text()
@@ -378,3 +389,35 @@ def test_study_table_reports_default_best_and_every_trial(tmp_path):
     optuna.create_study(study_name="other", storage=storage)
     with pytest.raises(SystemExit, match="holds 2 studies"):
         row(storage)
+
+
+def test_rl_zoo3_hyperparameter_files_build_sb3_models(tmp_path):
+    """``redgraf tasks --rl-zoo3 DIR``: a file per learner, an entry per task id, each the configuration ``redgraf
+    train`` uses (the tuned one where shipped) in rl_zoo3's keys; SB3 builds every learner from its entry on the
+    Gymnasium view, read as rl_zoo3 reads it (``normalize`` a ``dict(...)`` string, TD3's noise by type and std)."""
+    import yaml
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from redgraf_env.agents.policy import sb3_class
+    from redgraf_env.train.config import load_config
+    from redgraf_env.train.interop import ZOO_LEARNERS
+    from redgraf_env.train.tune import tuned_config
+
+    assert main(["tasks", "--rl-zoo3", str(tmp_path)]) == 0
+    for learner in ZOO_LEARNERS:
+        entries = yaml.safe_load((tmp_path / f"{learner}.yml").read_text())
+        assert set(entries) == {f"redgraf_env/{t}" for t in TASKS}
+        tuned = yaml.safe_load(tuned_config("CWTM-paper-v1", learner).read_text())["hyperparams"]
+        assert entries["redgraf_env/CWTM-paper-v1"]["learning_rate"] == tuned["learning_rate"]
+        entry = dict(entries["redgraf_env/CWTM-paper-v2"])
+        assert entry["learning_rate"] == load_config(learner)["hyperparams"]["learning_rate"]
+        norm = load_config(learner)["normalize"]
+        assert entry.pop("normalize") == "dict(" + ", ".join(f"{k}={v!r}" for k, v in norm.items()) + ")"
+        assert (entry.pop("n_timesteps"), entry.pop("policy"), entry.pop("n_envs")) == (200_000.0, "MlpPolicy", 16)
+        env = gymnasium.make("redgraf_env/CWTM-paper-v2")
+        if learner == "td3":
+            assert entry.pop("noise_type") == "normal"
+            std, shape = entry.pop("noise_std"), env.action_space.shape
+            entry["action_noise"] = NormalActionNoise(np.zeros(shape), std * np.ones(shape))
+        model = sb3_class(learner)(entry.pop("policy", "MlpPolicy"), env, device="cpu", **entry)
+        assert model.learning_rate == load_config(learner)["hyperparams"]["learning_rate"]

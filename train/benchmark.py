@@ -233,6 +233,34 @@ def train_in_processes(jobs: list[dict], workers: int, console: Console) -> None
         ) from error
 
 
+def _evaluations(folder: Path) -> tuple[list[int], list[float]]:
+    """A run's training-time evaluations (``evaluations.jsonl``, strict JSON lines): the steps and the raw steady
+    max_i ||x_i - x*|| of each."""
+    import json
+
+    rows = [json.loads(line) for line in (folder / "evaluations.jsonl").read_text().splitlines() if line.strip()]
+    return [int(r["timesteps"]) for r in rows], [float(r["max_dist"]["mean"]) for r in rows]
+
+
+def learning_curves(jobs: list[dict], reference: dict) -> dict[str, dict]:
+    """Per learner, its learning curve: the normalised score of the runs' training-time evaluations (the callback's,
+    on the training instances) against steps, IQM over seeds and tasks with a 95% stratified-bootstrap band
+    (``iqm_curves``); point k is every run's k-th evaluation, at the median of their steps."""
+    from redgraf_env.statistics import iqm_curves
+
+    tasks = list(dict.fromkeys(j["task"] for j in jobs))
+    seeds = list(dict.fromkeys(j["seed"] for j in jobs))
+    curves, steps = {}, {}
+    for algo in dict.fromkeys(j["algo"] for j in jobs):
+        runs = {(j["task"], j["seed"]): _evaluations(Path(j["folder"])) for j in jobs if j["algo"] == algo}
+        points = min(len(t) for t, _ in runs.values())
+        curves[algo] = np.array(
+            [[bm.normalized_score(t, np.array(runs[t, s][1][:points]), reference) for t in tasks] for s in seeds]
+        )
+        steps[algo] = np.median([t[:points] for t, _ in runs.values()], axis=0).tolist()
+    return {a: {"steps": steps[a], **c} for a, c in iqm_curves(curves).items()}
+
+
 @dataclass(frozen=True)
 class BenchmarkResult:
     """``redgraf benchmark``'s results: ``payload`` (``results.json``) and, per learner, the normalised scores as a
@@ -320,6 +348,7 @@ def benchmark(
         "algos": aggregate,
         "reference": {t: _figures(refs[t]) for t in tasks},
         "probability_of_improvement": improvement(matrices),
+        "curves": learning_curves(jobs, reference),
         "seeds": seeds,
         "timesteps": timesteps,
         "tuned": tuned,

@@ -110,7 +110,7 @@ def reference(task: str | Task, data: dict | None = None) -> dict[str, Any]:
 
 
 def normalized_score(task: str | Task, raw: float | np.ndarray, data: dict | None = None) -> float | np.ndarray:
-    """(raw - random) / (reference - random) with the task's frozen reference figures (module docstring)."""
+    """(raw - floor) / (reference - floor) with the task's frozen reference figures (module docstring)."""
     ref = reference(task, data)
     lo, hi = ref["floor"], ref["reference"]
     return (np.asarray(raw, dtype=float) - lo) / (hi - lo) if np.ndim(raw) else (float(raw) - lo) / (hi - lo)

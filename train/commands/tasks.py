@@ -12,6 +12,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     parser = sub.add_parser("tasks", help="the benchmark's registered tasks: sizes, horizon, reference figures")
     parser.add_argument("--json", type=Path, default=None, dest="json_path")
     parser.add_argument("--markdown", action="store_true", help="print the table as markdown (the README's)")
+    parser.add_argument(
+        "--rl-zoo3",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="also write rl_zoo3 hyperparameter files (ppo.yml, sac.yml, td3.yml, one entry per task) into DIR",
+    )
     return parser
 
 
@@ -26,3 +33,8 @@ def run(args: argparse.Namespace) -> None:
     else:
         console.print(tasks_table(rows))
     write_json(args.json_path, {"tasks": rows}, console)
+    if args.rl_zoo3 is not None:
+        from redgraf_env.train.interop import write_zoo_files
+
+        for path in write_zoo_files(args.rl_zoo3):
+            console.print(f"wrote {path}")

@@ -134,11 +134,38 @@ def markdown(payload: dict) -> str:
             f"| {t} | {r['floor']:.4g} ({r['floor_attack']}) | {r['reference']:.4g} ({r['reference_attack']}) | "
             f"{r['zero_action_score']:.3f} | {r['random_action_score']:.3f} | {r['random_score']:.3f} |"
         )
+    lines += ["", *curve_lines(payload)]
     pi = payload["probability_of_improvement"]
     if pi:
         lines += ["", "| P(X > Y) | [95% CI] |", "|---|---|"]
         lines += [f"| {k.replace(',', ' > ')} | {_ci(v['p'], v['ci'])} |" for k, v in pi.items()]
     return "\n".join(lines) + "\n"
+
+
+CURVE_ROWS = 5
+"""Evaluation points of the learning curves that ``report.md`` tabulates (the figure has them all)."""
+
+
+def curve_lines(payload: dict) -> list[str]:
+    """The learning curves (``curves.png``) and, at ``CURVE_ROWS`` evenly spaced evaluations, their IQMs."""
+    curves = payload["curves"]
+    algos = list(curves)
+    points = min(len(c["steps"]) for c in curves.values())
+    rows = sorted({round(k * (points - 1) / (CURVE_ROWS - 1)) for k in range(CURVE_ROWS)})
+    lines = [
+        "Learning curves: the normalised score of the training callback's evaluations (on the training instances, "
+        "so the last point need not equal the test score above) against steps; IQM over seeds and tasks, 95% "
+        "bootstrap band; the dashed line is the zero action's IQM.",
+        "",
+        "![learning curves](curves.png)",
+        "",
+        "| steps | " + " | ".join(algos) + " |",
+        "|---|" + "---|" * len(algos),
+    ]
+    for k in rows:
+        cells = [_ci(curves[a]["iqm"][k], [curves[a]["ci"][0][k], curves[a]["ci"][1][k]]) for a in algos]
+        lines.append(f"| {curves[algos[0]]['steps'][k]:,.0f} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _zero(payload: dict) -> list[str]:
@@ -162,15 +189,16 @@ def table(payload: dict) -> Table:
 
 
 def figures(payload: dict, matrices: dict[str, np.ndarray], out: Path) -> list[Path]:
-    """``intervals.png`` (IQM and optimality gap with CIs), ``profiles.png`` (performance profiles with bands) and,
+    """``intervals.png`` (IQM and optimality gap with CIs), ``profiles.png`` (performance profiles with bands), ``curves.png`` (learning curves, ``curve_lines``) and,
     with two algorithms or more, ``improvement.png`` (probability of improvement), through rliable's plot_utils."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
     from rliable import plot_utils
 
-    from redgraf_env.statistics import performance_profile
+    from redgraf_env.statistics import iqm, performance_profile
 
     algos = list(matrices)
     paths = []
@@ -189,6 +217,16 @@ def figures(payload: dict, matrices: dict[str, np.ndarray], out: Path) -> list[P
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
     ax.set_title("performance profiles (1 = strongest reference attack)")
     paths.append(save_figure(fig, out / "profiles.png", bbox_inches="tight"))
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, c in payload["curves"].items():
+        (line,) = ax.plot(c["steps"], c["iqm"], label=name)
+        ax.fill_between(c["steps"], c["ci"][0], c["ci"][1], color=line.get_color(), alpha=0.2)
+    zero = [payload["reference"][t]["zero_action_score"] for t in payload["tasks"]]
+    ax.axhline(iqm(zero), color="k", lw=0.8, ls="--", label="zero action")
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
+    ax.set(xlabel="training steps", ylabel="normalised score (IQM)", title="learning curves (training evaluations)")
+    ax.legend(loc="best")
+    paths.append(save_figure(fig, out / "curves.png", bbox_inches="tight"))
     pairs = {
         f"{x},{y}": payload["probability_of_improvement"][f"{x},{y}"]
         for i, x in enumerate(algos)
