@@ -4,7 +4,7 @@ expected-cost table, and the JSON results of the commands that the results pages
 quick stress test, the quick benchmark, the tasks, the simulator's speed) as ``docs/results/<name>.json`` with the same provenance;
 ``scripts/render_results.py`` renders them.
 
-Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them).
+Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them but ``benchmark-ppo``, which takes about 60 more).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ COMMANDS = {
     "train": [REDGRAF, "train", "--algorithm", "cwtm", "--no-progress"],
     "stress": [REDGRAF, "stress", "--budget", "quick"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
+    "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
     "tasks": [REDGRAF, "tasks"],
     "bench": [REDGRAF, "bench", "--algorithms", "cwtm,sdfd,sdmmfd,dgd,rvo"],
     "tests (not slow)": [sys.executable, "-m", "pytest", "-q", "-m", "not slow", str(ROOT / "tests")],
@@ -43,6 +44,7 @@ RESULTS = {
     "reproduce": "reproduce",
     "stress": "stress_quick",
     "benchmark": "benchmark_quick",
+    "benchmark-ppo": "benchmark_ppo",
     "tasks": "tasks",
     "bench": "speed",
 }

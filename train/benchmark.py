@@ -19,7 +19,7 @@ from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions, make_game
 from redgraf_env.io import atomic_write, read_json, to_json
-from redgraf_env.tasks import TASKS, get_task
+from redgraf_env.tasks import TASKS, get_task, select
 from redgraf_env.train import scoring as bm
 from redgraf_env.train.output import claim_folder, commit, make_console, one_writer, provenance, quiet_console
 
@@ -140,9 +140,10 @@ def task_rows() -> list[dict]:
     return rows
 
 
-QUICK = {"tasks": ["CWTM-paper-v1", "SDMMFD-paper-v1"], "algos": ["ppo", "td3"], "seeds": [0, 1, 2], "timesteps": 4096}
-STANDARD = {"tasks": None, "algos": ["ppo", "sac", "td3"], "seeds": [0, 1, 2, 3, 4], "timesteps": 200_000}
-"""The presets: ``--quick`` (a smoke run of minutes) and the standard one (``tasks`` None: every newest task)."""
+QUICK = {"tasks": ["CWTM-paper-v2", "SDMMFD-paper-v2"], "algos": ["ppo", "td3"], "seeds": [0, 1, 2], "timesteps": 4096}
+STANDARD = {"tasks": select(["*-v2"]), "algos": ["ppo", "sac", "td3"], "seeds": [0, 1, 2, 3, 4], "timesteps": 200_000}
+"""The presets: ``--quick`` (a smoke run of minutes: too short to learn) and the standard one (the v2 tasks: learning
+from scratch)."""
 MANIFEST = "benchmark.json"
 
 

@@ -101,9 +101,10 @@ def _ci(value: float, ci: list[float]) -> str:
     return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
-def markdown(payload: dict) -> str:
+def markdown(payload: dict, figures: bool = True) -> str:
     """The benchmark's results as a markdown table: per algorithm the IQM and optimality gap with their CIs, and the
-    mean normalised score per task."""
+    mean normalised score per task, then the tasks' floors and references and the learning curves (``curve_lines``;
+    ``figures``: with a link to ``curves.png``)."""
     tasks, algos = payload["tasks"], payload["algos"]
     lines = [
         f"# Benchmark: {len(tasks)} tasks, seeds {payload['seeds']}, {payload['timesteps']:,} steps per run",
@@ -134,7 +135,7 @@ def markdown(payload: dict) -> str:
             f"| {t} | {r['floor']:.4g} ({r['floor_attack']}) | {r['reference']:.4g} ({r['reference_attack']}) | "
             f"{r['zero_action_score']:.3f} | {r['random_action_score']:.3f} | {r['random_score']:.3f} |"
         )
-    lines += ["", *curve_lines(payload)]
+    lines += ["", *curve_lines(payload, figures)]
     pi = payload["probability_of_improvement"]
     if pi:
         lines += ["", "| P(X > Y) | [95% CI] |", "|---|---|"]
@@ -146,8 +147,9 @@ CURVE_ROWS = 5
 """Evaluation points of the learning curves that ``report.md`` tabulates (the figure has them all)."""
 
 
-def curve_lines(payload: dict) -> list[str]:
-    """The learning curves (``curves.png``) and, at ``CURVE_ROWS`` evenly spaced evaluations, their IQMs."""
+def curve_lines(payload: dict, figures: bool = True) -> list[str]:
+    """The learning curves (with ``figures``, a link to ``curves.png``) and, at ``CURVE_ROWS`` evenly spaced
+    evaluations, their IQMs."""
     curves = payload["curves"]
     algos = list(curves)
     points = min(len(c["steps"]) for c in curves.values())
@@ -155,10 +157,9 @@ def curve_lines(payload: dict) -> list[str]:
     lines = [
         "Learning curves: the normalised score of the training callback's evaluations (on the training instances, "
         "so the last point need not equal the test score above) against steps; IQM over seeds and tasks, 95% "
-        "bootstrap band; the dashed line is the zero action's IQM.",
+        "bootstrap band" + ("; in the figure, the dashed line is the zero action's IQM." if figures else "."),
         "",
-        "![learning curves](curves.png)",
-        "",
+        *(["![learning curves](curves.png)", ""] if figures else []),
         "| steps | " + " | ".join(algos) + " |",
         "|---|" + "---|" * len(algos),
     ]

@@ -96,7 +96,8 @@ def _tasks(result: dict) -> str:
 RENDERERS: dict[str, Callable[[dict], str]] = {
     "costs": _costs,
     "stress_quick": _stress,
-    "benchmark_quick": benchmark.markdown,
+    "benchmark_quick": lambda r: benchmark.markdown(r, figures=False),
+    "benchmark_ppo": lambda r: benchmark.markdown(r, figures=False),
     "tasks": _tasks,
     "reproduce": reproduce.markdown,
     "certify_brackets": _brackets,
@@ -109,6 +110,7 @@ TITLES = {
     "costs": "what each command costs",
     "stress_quick": "the stress test at the quick budget",
     "benchmark_quick": "the benchmark's quick preset",
+    "benchmark_ppo": "PPO on the v2 tasks, learning from scratch",
     "tasks": "the benchmark's tasks",
     "reproduce": "the reproduction of Section 6",
     "certify_brackets": "certified bound against the strongest attack",
