@@ -59,6 +59,7 @@ nav:
       - Expected cost: results/costs.md
       - Stress test (quick): results/stress_quick.md
       - Benchmark (quick): results/benchmark_quick.md
+      - "Benchmark: PPO on v2": results/benchmark_ppo.md
       - Tasks: results/tasks.md
       - Reproduction: results/reproduce.md
       - Certified brackets: results/certify_brackets.md

@@ -392,20 +392,24 @@ def test_study_table_reports_default_best_and_every_trial(tmp_path):
 
 
 def test_rl_zoo3_hyperparameter_files_build_sb3_models(tmp_path):
-    """``redgraf tasks --rl-zoo3 DIR``: a file per learner, an entry per task id, each the configuration ``redgraf
+    """``redgraf tasks --rl-zoo3 DIR``: a file per learner (what the shipped module ``redgraf_env.train.zoo.<learner>``,
+    rl_zoo3's ``-conf``, holds as ``hyperparams``), an entry per task id, each the configuration ``redgraf
     train`` uses (the tuned one where shipped) in rl_zoo3's keys; SB3 builds every learner from its entry on the
     Gymnasium view, read as rl_zoo3 reads it (``normalize`` a ``dict(...)`` string, TD3's noise by type and std)."""
+    import importlib
+
     import yaml
     from stable_baselines3.common.noise import NormalActionNoise
 
     from redgraf_env.agents.policy import sb3_class
     from redgraf_env.train.config import load_config
-    from redgraf_env.train.interop import ZOO_LEARNERS
     from redgraf_env.train.tune import tuned_config
+    from redgraf_env.train.zoo import ZOO_LEARNERS
 
     assert main(["tasks", "--rl-zoo3", str(tmp_path)]) == 0
     for learner in ZOO_LEARNERS:
         entries = yaml.safe_load((tmp_path / f"{learner}.yml").read_text())
+        assert importlib.import_module(f"redgraf_env.train.zoo.{learner}").hyperparams == entries
         assert set(entries) == {f"redgraf_env/{t}" for t in TASKS}
         tuned = yaml.safe_load(tuned_config("CWTM-paper-v1", learner).read_text())["hyperparams"]
         assert entries["redgraf_env/CWTM-paper-v1"]["learning_rate"] == tuned["learning_rate"]

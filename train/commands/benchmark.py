@@ -13,7 +13,10 @@ NAME = "benchmark"
 def add_parser(sub) -> argparse.ArgumentParser:
     parser = sub.add_parser("benchmark", help="train SB3 algorithms on benchmark tasks over seeds; normalised scores")
     parser.add_argument(
-        "--tasks", type=o.task_names, default=None, help="task ids, names or globs (default: the v2 tasks, *-v2; --quick: two)"
+        "--tasks",
+        type=o.task_names,
+        default=None,
+        help="task ids, names or globs (default: the v2 tasks, *-v2; --quick: two)",
     )
     parser.add_argument(
         "--algos", type=o.algos, default=None, help="SB3 algorithms (default ppo,sac,td3; --quick: ppo,td3)"

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> None:
         console.print(tasks_table(rows))
     write_json(args.json_path, {"tasks": rows}, console)
     if args.rl_zoo3 is not None:
-        from redgraf_env.train.interop import write_zoo_files
+        from redgraf_env.train.zoo import write_zoo_files
 
         for path in write_zoo_files(args.rl_zoo3):
             console.print(f"wrote {path}")

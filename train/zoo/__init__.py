@@ -1,9 +1,11 @@
-"""The project's training configurations in another client's format: rl_zoo3's hyperparameter files.
+"""The project's training configurations in rl_zoo3's format, shipped as the modules rl_zoo3's ``-conf`` loads.
 
-``python -m rl_zoo3.train --algo ppo --env redgraf_env/CWTM-paper-v2 --gym-packages redgraf_env -conf ppo.yml``
-trains rl_zoo3's own PPO on a task's Gymnasium view (one network, one policy for every Byzantine node) with the
-hyperparameters ``redgraf train`` uses: the tuned ones (``train/configs/tuned``) where the task has them, else the
-learner's defaults (``train/configs/<learner>.yaml``). ``redgraf tasks --rl-zoo3 DIR`` writes the files.
+``python -m rl_zoo3.train --algo ppo --env redgraf_env/CWTM-paper-v2 --gym-packages redgraf_env -conf
+redgraf_env.train.zoo.ppo`` trains rl_zoo3's own PPO on a task's Gymnasium view (one network, one policy for every
+Byzantine node) with the hyperparameters ``redgraf train`` uses: the tuned ones (``train/configs/tuned``) where the
+task has them, else the learner's defaults (``train/configs/<learner>.yaml``). ``redgraf_env.train.zoo.{ppo,sac,td3}``
+each hold ``hyperparams`` (rl_zoo3's name), built from those files on import, so they never go stale; ``redgraf tasks
+--rl-zoo3 DIR`` writes the same as YAML files to edit.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ def zoo_hyperparams(learner: str) -> dict[str, dict]:
 def write_zoo_files(folder: Path) -> list[Path]:
     """``folder/<learner>.yml`` for each of ``ZOO_LEARNERS`` (written atomically); the paths."""
     folder.mkdir(parents=True, exist_ok=True)
-    header = "# rl_zoo3 hyperparameters written by `redgraf tasks --rl-zoo3` (redgraf_env.train.interop)\n"
+    header = "# rl_zoo3 hyperparameters written by `redgraf tasks --rl-zoo3` (redgraf_env.train.zoo)\n"
     return [
         atomic_write(folder / f"{learner}.yml", header + yaml.safe_dump(zoo_hyperparams(learner), sort_keys=False))
         for learner in ZOO_LEARNERS
