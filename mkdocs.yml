@@ -65,6 +65,7 @@ nav:
       - Certified brackets: results/certify_brackets.md
       - Worst-case scaling: results/worstcase_scaling.md
       - Speed: results/speed.md
+      - Speed of the environments: results/speed_env.md
   - API reference:
       - reference/index.md
       - Operations: reference/operations.md

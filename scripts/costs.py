@@ -37,6 +37,7 @@ COMMANDS = {
     "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
     "tasks": [REDGRAF, "tasks"],
     "bench": [REDGRAF, "bench", "--algorithms", "cwtm,sdfd,sdmmfd,dgd,rvo"],
+    "bench-env": [REDGRAF, "bench", "--env"],
     "tests (not slow)": [sys.executable, "-m", "pytest", "-q", "-m", "not slow", str(ROOT / "tests")],
 }
 """Each measured command, as the README gives it (its defaults: ``redgraf train`` trains PPO for 100,000 steps)."""
@@ -47,6 +48,7 @@ RESULTS = {
     "benchmark-ppo": "benchmark_ppo",
     "tasks": "tasks",
     "bench": "speed",
+    "bench-env": "speed_env",
 }
 """The commands whose ``--json`` result is kept, and the result file's name in ``docs/results``."""
 

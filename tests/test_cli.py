@@ -93,3 +93,18 @@ def test_bad_scenario_sizes_are_explained():
         make_scenario("paper", seed=1, d=0)
     with pytest.raises(ConfigurationError, match="init_low < init_high"):
         make_scenario("paper", seed=1, init_low=5.0, init_high=1.0)
+
+
+def test_bench_env_times_views_ppo_and_building(tmp_path):
+    """``redgraf bench --env`` at a tiny size: every view, PPO and the build of a batch are timed (positive rates and
+    seconds) and the speed page renders them."""
+    from redgraf_env.train.report.bench import env_markdown
+
+    out = tmp_path / "env.json"
+    args = ["bench", "--env", "--batch", "4", "--ppo-steps", "512", "--repeats", "1", "--build-envs", "8"]
+    assert main([*args, "--json", str(out)]) == 0
+    payload = json.loads(out.read_text())
+    assert [r["view"] for r in payload["env"]] == ["pettingzoo", "vec"] and payload["ppo"]["native"] > 0
+    assert all(t["build_s"] > 0 and t["reset_s"] > 0 for t in payload["build"]["8"].values())
+    page = env_markdown(payload)
+    assert page.count("\n| 8 |") == len(payload["build"]["8"]) and "PPO native" in page

@@ -52,6 +52,30 @@ def markdown(payload: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+ENV_COLUMNS = ("view", "n_envs", "steps/s", "simulator steps/s", "vec / simulator")
+BUILD_COLUMNS = ("n_envs", "view", "build s", "reset s")
+
+
+def _env_rows(payload: dict) -> list[list[str]]:
+    rows = []
+    for r in payload["env"]:
+        sim = r.get("simulator_steps_per_s")
+        cells = ["-", "-"] if sim is None else [f"{sim:,.0f}", f"{r['steps_per_s'] / sim:.2f}"]
+        rows.append([r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}", *cells])
+    native, supersuit = payload["ppo"]["native"], payload["ppo"]["supersuit"]
+    rows.append(["PPO native (shared)", "64", f"{native:,.0f}", "", ""])
+    rows.append(["PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}", "", ""])
+    return rows
+
+
+def _build_rows(payload: dict) -> list[list[str]]:
+    return [
+        [n, view, f"{t['build_s']:.2f}", f"{t['reset_s']:.2f}"]
+        for n, views in payload["build"].items()
+        for view, t in views.items()
+    ]
+
+
 def env_table(payload: dict) -> Table:
     """``redgraf bench --env``: env-steps/s per view beside the bare simulator's, PPO's agent-steps/s, and the
     seconds to build and reset a large batch."""
@@ -59,24 +83,45 @@ def env_table(payload: dict) -> Table:
         title=f"Environment throughput, {payload['algorithm']} on paper (env-steps/s; PPO: agent-steps/s, "
         f"64 networks), median of {payload['repeats']}"
     )
-    for col in ("view", "n_envs", "steps/s", "simulator steps/s", "vec / simulator"):
+    for col in ENV_COLUMNS:
         table.add_column(col, justify="right")
-    for r in payload["env"]:
-        sim = r.get("simulator_steps_per_s")
-        cells = ("-", "-") if sim is None else (f"{sim:,.0f}", f"{r['steps_per_s'] / sim:.2f}")
-        table.add_row(r["view"], str(r["n_envs"]), f"{r['steps_per_s']:,.0f}", *cells)
-    native, supersuit = payload["ppo"]["native"], payload["ppo"]["supersuit"]
-    table.add_row("PPO native (shared)", "64", f"{native:,.0f}", "", "")
-    table.add_row("PPO SuperSuit", "64", "not installed" if supersuit is None else f"{supersuit:,.0f}", "", "")
+    for row in _env_rows(payload):
+        table.add_row(*row)
     return table
 
 
 def build_table(payload: dict) -> Table:
     """Seconds to build a batch and to reset it once (the default warm start of 100 random-attack steps)."""
     table = Table(title="Building a batch of networks (seconds; reset: the first, with the default warm start)")
-    for col in ("n_envs", "view", "build s", "reset s"):
+    for col in BUILD_COLUMNS:
         table.add_column(col, justify="right")
-    for n, views in payload["build"].items():
-        for view, t in views.items():
-            table.add_row(n, view, f"{t['build_s']:.2f}", f"{t['reset_s']:.2f}")
+    for row in _build_rows(payload):
+        table.add_row(*row)
     return table
+
+
+def env_markdown(payload: dict) -> str:
+    """The environments' speed page: ``env_table`` and ``build_table`` in markdown."""
+
+    def rows(columns: tuple[str, ...], cells: list[list[str]]) -> list[str]:
+        return [
+            "| " + " | ".join(columns) + " |",
+            "|" + "---|" * len(columns),
+            *("| " + " | ".join(c) + " |" for c in cells),
+        ]
+
+    lines = [
+        "# Speed of the environments",
+        "",
+        f"{payload['algorithm'].upper()} on the paper scenario, one thread, median of {payload['repeats']} repeats "
+        "after an untimed warm-up: env-steps/s of each view beside the bare simulator's at the same batch, and PPO's "
+        "agent-steps/s (training included) on 64 networks.",
+        "",
+        *rows(ENV_COLUMNS, _env_rows(payload)),
+        "",
+        "Building a batch of networks and resetting it once (the reset runs the default warm start: 100 steps of the "
+        "paper's random attack), in seconds:",
+        "",
+        *rows(BUILD_COLUMNS, _build_rows(payload)),
+    ]
+    return "\n".join(lines) + "\n"

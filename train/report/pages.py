@@ -103,6 +103,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "certify_brackets": _brackets,
     "worstcase_scaling": _scaling,
     "speed": bench.markdown,
+    "speed_env": bench.env_markdown,
 }
 """The renderer of each result file, by its name in ``docs/results/``."""
 
@@ -116,6 +117,7 @@ TITLES = {
     "certify_brackets": "certified bound against the strongest attack",
     "worstcase_scaling": "how far the exact worst case scales",
     "speed": "the speed of the simulator's step",
+    "speed_env": "the speed of the environments, and building large batches",
 }
 
 
