@@ -76,28 +76,29 @@ def _build_rows(payload: dict) -> list[list[str]]:
     ]
 
 
+def _table(title: str, columns: tuple[str, ...], rows: list[list[str]]) -> Table:
+    table = Table(title=title)
+    for col in columns:
+        table.add_column(col, justify="right")
+    for row in rows:
+        table.add_row(*row)
+    return table
+
+
 def env_table(payload: dict) -> Table:
     """``redgraf bench --env``: env-steps/s per view beside the bare simulator's, PPO's agent-steps/s, and the
     seconds to build and reset a large batch."""
-    table = Table(
-        title=f"Environment throughput, {payload['algorithm']} on paper (env-steps/s; PPO: agent-steps/s, "
-        f"64 networks), median of {payload['repeats']}"
+    title = (
+        f"Environment throughput, {payload['algorithm']} on paper (env-steps/s; PPO: agent-steps/s, 64 networks), "
+        f"median of {payload['repeats']}"
     )
-    for col in ENV_COLUMNS:
-        table.add_column(col, justify="right")
-    for row in _env_rows(payload):
-        table.add_row(*row)
-    return table
+    return _table(title, ENV_COLUMNS, _env_rows(payload))
 
 
 def build_table(payload: dict) -> Table:
     """Seconds to build a batch and to reset it once (the default warm start of 100 random-attack steps)."""
-    table = Table(title="Building a batch of networks (seconds; reset: the first, with the default warm start)")
-    for col in BUILD_COLUMNS:
-        table.add_column(col, justify="right")
-    for row in _build_rows(payload):
-        table.add_row(*row)
-    return table
+    title = "Building a batch of networks (seconds; reset: the first, with the default warm start)"
+    return _table(title, BUILD_COLUMNS, _build_rows(payload))
 
 
 def env_markdown(payload: dict) -> str:
