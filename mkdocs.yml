@@ -60,6 +60,7 @@ nav:
       - Stress test (quick): results/stress_quick.md
       - Benchmark (quick): results/benchmark_quick.md
       - "Benchmark: PPO on v2": results/benchmark_ppo.md
+      - "Benchmark: SAC, TD3 on paper v2": results/benchmark_offpolicy.md
       - Tasks: results/tasks.md
       - Reproduction: results/reproduce.md
       - Certified brackets: results/certify_brackets.md

@@ -4,7 +4,8 @@ expected-cost table, and the JSON results of the commands that the results pages
 quick stress test, the quick benchmark, the tasks, the simulator's speed) as ``docs/results/<name>.json`` with the same provenance;
 ``scripts/render_results.py`` renders them.
 
-Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them but ``benchmark-ppo``, which takes about 60 more).
+Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them
+but ``benchmark-ppo`` and ``benchmark-offpolicy``, which take about 45 and 80 more).
 """
 
 from __future__ import annotations
@@ -35,6 +36,18 @@ COMMANDS = {
     "stress": [REDGRAF, "stress", "--budget", "quick"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
     "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
+    "benchmark-offpolicy": [
+        REDGRAF,
+        "benchmark",
+        "--algos",
+        "sac,td3",
+        "--tasks",
+        "*-paper-v2",
+        "--seeds",
+        "0-2",
+        "--concurrent",
+        "2",
+    ],
     "tasks": [REDGRAF, "tasks"],
     "bench": [REDGRAF, "bench", "--algorithms", "cwtm,sdfd,sdmmfd,dgd,rvo"],
     "bench-env": [REDGRAF, "bench", "--env"],
@@ -46,6 +59,7 @@ RESULTS = {
     "stress": "stress_quick",
     "benchmark": "benchmark_quick",
     "benchmark-ppo": "benchmark_ppo",
+    "benchmark-offpolicy": "benchmark_offpolicy",
     "tasks": "tasks",
     "bench": "speed",
     "bench-env": "speed_env",
