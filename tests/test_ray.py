@@ -16,7 +16,7 @@ from redgraf_env.train.ray_engine import rllib_train
 
 
 def test_rllib_ppo_trains_two_iterations_with_a_shared_policy(tmp_path):
-    summary = rllib_train("CWTM-paper-v1", iterations=2, seed=0, out=tmp_path / "rllib", batch=400)
+    summary = rllib_train("CWTM-paper-v2", iterations=2, seed=0, out=tmp_path / "rllib", batch=400)
     assert [it["iteration"] for it in summary["iterations"]] == [1, 2]
     assert all(math.isfinite(it["episode_return_mean"]) for it in summary["iterations"])
     assert math.isfinite(summary["raw"]) and math.isfinite(summary["normalized"])
@@ -26,10 +26,10 @@ def test_rllib_ppo_trains_two_iterations_with_a_shared_policy(tmp_path):
 
 def test_ray_tune_sweep_runs_two_trials_in_parallel(tmp_path):
     out = tmp_path / "bench"
-    args = ["benchmark", "--engine", "ray", "--tasks", "CWTM-paper", "--algos", "ppo", "--seeds", "0,1"]
+    args = ["benchmark", "--engine", "ray", "--tasks", "CWTM-paper-v2", "--algos", "ppo", "--seeds", "0,1"]
     assert main([*args, "--timesteps", "256", "--out", str(out), "--json", str(tmp_path / "b.json")]) == 0
     scores = [
-        json.loads((out / "runs" / "CWTM-paper-v1" / "ppo" / f"seed-{s}" / "score.json").read_text()) for s in (0, 1)
+        json.loads((out / "runs" / "CWTM-paper-v2" / "ppo" / f"seed-{s}" / "score.json").read_text()) for s in (0, 1)
     ]
     (a0, a1), (b0, b1) = ((s["started"], s["finished"]) for s in scores)
     assert max(a0, b0) < min(a1, b1), "the two trials did not overlap in time"
