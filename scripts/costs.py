@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -103,7 +104,7 @@ def main() -> None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     for name in names:
         argv = COMMANDS[name]
-        command = " ".join(["redgraf", *argv[1:]]) if argv[0] == REDGRAF else "python -m pytest -m 'not slow'"
+        command = shlex.join(["redgraf", *argv[1:]]) if argv[0] == REDGRAF else "python -m pytest -m 'not slow'"
         print(f"{name}: {command}", flush=True)
         cost, result = measure(argv, name in RESULTS)
         rows[name] = {"command": command, **cost}
