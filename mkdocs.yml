@@ -58,6 +58,7 @@ nav:
       - results/index.md
       - Expected cost: results/costs.md
       - Stress test (quick): results/stress_quick.md
+      - "Stress test (quick, 5 seeds)": results/stress_quick_seeds.md
       - Benchmark (quick): results/benchmark_quick.md
       - "Benchmark: PPO on v2": results/benchmark_ppo.md
       - "Benchmark: SAC, TD3 on paper v2": results/benchmark_offpolicy.md

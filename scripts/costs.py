@@ -35,6 +35,7 @@ COMMANDS = {
     "worstcase": [REDGRAF, "worstcase", "--algorithm", "cwtm", "--scenario", "small", "--seed", "1"],
     "train": [REDGRAF, "train", "--algorithm", "cwtm", "--no-progress"],
     "stress": [REDGRAF, "stress", "--budget", "quick"],
+    "stress-seeds": [REDGRAF, "stress", "--budget", "quick", "--seeds", "0,1,2,3,4"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
     "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
     "benchmark-offpolicy": [
@@ -58,6 +59,7 @@ COMMANDS = {
 RESULTS = {
     "reproduce": "reproduce",
     "stress": "stress_quick",
+    "stress-seeds": "stress_quick_seeds",
     "benchmark": "benchmark_quick",
     "benchmark-ppo": "benchmark_ppo",
     "benchmark-offpolicy": "benchmark_offpolicy",

@@ -96,6 +96,7 @@ def _tasks(result: dict) -> str:
 RENDERERS: dict[str, Callable[[dict], str]] = {
     "costs": _costs,
     "stress_quick": _stress,
+    "stress_quick_seeds": _stress,
     "benchmark_quick": lambda r: benchmark.markdown(r, figures=False),
     "benchmark_ppo": lambda r: benchmark.markdown(r, figures=False),
     "benchmark_offpolicy": lambda r: benchmark.markdown(r, figures=False),
@@ -111,6 +112,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
 TITLES = {
     "costs": "what each command costs",
     "stress_quick": "the stress test at the quick budget",
+    "stress_quick_seeds": "the stress test at the quick budget, five training seeds",
     "benchmark_quick": "the benchmark's quick preset",
     "benchmark_ppo": "PPO on the v2 tasks, learning from scratch",
     "benchmark_offpolicy": "SAC and TD3 on the paper v2 tasks",
