@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from rich.table import Table
 
+from redgraf_env.train.report import markdown_table
+
 COLUMNS = ("algorithm", "batch", "ms / step", "env-steps/s", "x numpy", "x composition", "x reference code")
 
 
@@ -45,9 +47,7 @@ def markdown(payload: dict) -> str:
         "fused=False)`); x reference code: against the authors' numba time per iteration (pure Python for RVO). "
         "Compare ratios measured in one run: this is a shared machine.",
         "",
-        "| " + " | ".join(COLUMNS) + " |",
-        "|" + "---|" * len(COLUMNS),
-        *("| " + " | ".join(_cells(r)) + " |" for r in payload["results"]),
+        *markdown_table(COLUMNS, [_cells(r) for r in payload["results"]]),
     ]
     return "\n".join(lines) + "\n"
 
@@ -104,13 +104,6 @@ def build_table(payload: dict) -> Table:
 def env_markdown(payload: dict) -> str:
     """The environments' speed page: ``env_table`` and ``build_table`` in markdown."""
 
-    def rows(columns: tuple[str, ...], cells: list[list[str]]) -> list[str]:
-        return [
-            "| " + " | ".join(columns) + " |",
-            "|" + "---|" * len(columns),
-            *("| " + " | ".join(c) + " |" for c in cells),
-        ]
-
     lines = [
         "# Speed of the environments",
         "",
@@ -118,11 +111,11 @@ def env_markdown(payload: dict) -> str:
         "after an untimed warm-up: env-steps/s of each view beside the bare simulator's at the same batch, and PPO's "
         "agent-steps/s (training included) on 64 networks.",
         "",
-        *rows(ENV_COLUMNS, _env_rows(payload)),
+        *markdown_table(ENV_COLUMNS, _env_rows(payload)),
         "",
         "Building a batch of networks and resetting it once (the reset runs the default warm start: 100 steps of the "
         "paper's random attack), in seconds:",
         "",
-        *rows(BUILD_COLUMNS, _build_rows(payload)),
+        *markdown_table(BUILD_COLUMNS, _build_rows(payload)),
     ]
     return "\n".join(lines) + "\n"

@@ -11,7 +11,7 @@ from rich.table import Table
 from redgraf_env.io import atomic_write
 from redgraf_env.plotting import save_figure
 from redgraf_env.train.benchmark import BenchmarkResult
-from redgraf_env.train.report import fmt
+from redgraf_env.train.report import fmt, markdown_table
 
 FEW_SEEDS = 5
 """Below this many seeds per (task, learner), a report warns that its confidence intervals say little."""
@@ -92,9 +92,7 @@ def tasks_table(rows: list[dict]) -> Table:
 
 def markdown_tasks(rows: list[dict]) -> str:
     """The tasks table in markdown (the README's)."""
-    lines = ["| " + " | ".join(TASK_COLUMNS) + " |", "|" + "---|" * len(TASK_COLUMNS)]
-    lines += ["| " + " | ".join([f"`{r['id']}`", *_task_cells(r)[1:]]) + " |" for r in rows]
-    return "\n".join(lines)
+    return "\n".join(markdown_table(TASK_COLUMNS, [[f"`{r['id']}`", *_task_cells(r)[1:]] for r in rows]))
 
 
 def _ci(value: float, ci: list[float]) -> str:
