@@ -240,13 +240,13 @@ class CodecAttack(Attack):
 
 class ConstantAction(CodecAttack):
     """The same action ``value`` in every coordinate, every step: 0 is the codec's zero action (``residual``: the
-    base attack itself; ``oriented`` and ``box``: the midpoint of each receiver's honest values)."""
-
-    name = "zero_action"
+    base attack itself; ``oriented`` and ``box``: the midpoint of each receiver's honest values), named
+    ``zero_action``; another value is named ``constant_action_<value>``."""
 
     def __init__(self, options: EnvOptions, value: float = 0.0) -> None:
         super().__init__(options)
         self.value = float(value)
+        self.name = "zero_action" if self.value == 0 else f"constant_action_{self.value:g}"
 
     def actions(self, game: Game, state: GameState, rng: np.random.Generator) -> np.ndarray:
         return np.full((game.n_envs, game.n_agents, game.action_size), self.value)
