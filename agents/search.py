@@ -18,7 +18,7 @@ import numpy as np
 from redgraf_env.agents import registry
 from redgraf_env.agents.base import Attack
 from redgraf_env.errors import ConfigurationError
-from redgraf_env.rollout import rollout, steady
+from redgraf_env.rollout import objective_metric, rollout, steady
 from redgraf_env.simulator import Messages, Simulator
 
 
@@ -46,12 +46,18 @@ class Directional(Attack):
 
 class LineSearch(Attack):
     """Each step, for every network, the scale a of ``Directional((a, 0, 0))`` from ``grid`` that maximises the next
-    step's max_i ||x_i - x*|| (ByzFL's Opt-ALIE idea), evaluated with one common random stream for all candidates."""
+    step's ``objective`` (``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*|| or max_i ||x_i - x_c||; ByzFL's
+    Opt-ALIE idea), evaluated with one common random stream for all candidates."""
 
     name = "line_search"
 
-    def __init__(self, grid: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0)) -> None:
+    def __init__(
+        self,
+        grid: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0),
+        objective: str = "x_star",
+    ) -> None:
         self.grid = np.asarray(grid, dtype=float)
+        self.metric = objective_metric(objective)
 
     def __call__(self, sim, state, rng):
         seed = int(rng.integers(2**63))
@@ -60,7 +66,7 @@ class LineSearch(Attack):
         for a in self.grid:
             msgs = Directional((a, 0.0, 0.0))(sim, state, rng)
             nxt, _ = sim.step(state, msgs, np.random.default_rng(seed))
-            score = sim.metrics(nxt, sim.contraction_centre(nxt))["max_dist"]
+            score = sim.metrics(nxt, sim.contraction_centre(nxt))[self.metric]
             better = score > best_score
             best_score = np.where(better, score, best_score)
             best = msgs if best is None else _pick(better, msgs, best)
@@ -75,8 +81,9 @@ def _pick(mask: np.ndarray, new: Messages, old: Messages) -> Messages:
 
 class CEM(Attack):
     """The cross-entropy method over theta of ``Directional``: ``population`` candidates per iteration, each scored by
-    a whole-episode rollout (``horizon`` steps, steady-state max_i ||x_i - x*||) on copies of the first instance; the
-    ``elites`` best refit a Gaussian. Fitted once per simulator at ``reset``; then it plays the best theta found."""
+    a whole-episode rollout (``horizon`` steps, the steady state of ``objective``, as in ``LineSearch``) on copies of
+    the first instance; the ``elites`` best refit a Gaussian. Fitted once per simulator at ``reset``; then it plays the
+    best theta found."""
 
     name = "cem"
 
@@ -88,8 +95,10 @@ class CEM(Attack):
         horizon: int = 100,
         init_mean: tuple[float, float, float] = (1.0, 0.0, 0.0),
         init_std: float = 1.5,
+        objective: str = "x_star",
     ) -> None:
         self.population, self.elites, self.iterations, self.horizon = population, elites, iterations, horizon
+        self.metric = objective_metric(objective)
         self.init_mean, self.init_std = np.asarray(init_mean, dtype=float), init_std
         self.theta: np.ndarray | None = None
         self.history: list[float] = []
@@ -105,7 +114,7 @@ class CEM(Attack):
             thetas = mean + std * rng.standard_normal((self.population, 3))
             thetas[0] = mean
             run = rollout(search, Directional(thetas), self.horizon, np.random.default_rng(int(rng.integers(2**63))))
-            scores = steady(run.metrics["max_dist"])
+            scores = steady(run.metrics[self.metric])
             top = np.argsort(scores)[::-1][: self.elites]
             if scores[top[0]] > best_score:
                 best_score, best_theta = float(scores[top[0]]), thetas[top[0]].copy()

@@ -4,9 +4,10 @@ An attacker that knows the instance, the filter and the dynamics (``redgraf_env.
 open-loop schedule theta (T, A, d_msg): at step k every agent a sends a_k = tanh(theta[min(k, T-1), a]) through one of
 the game's codecs (``quantile`` by default, which contains the trimming filters' kept edges; or ``oriented``), the
 same row to every receiver (``redgraf_env.game``). The objective is the stress test's figure, steady
-max_i ||x_i - x*|| (the mean over the last 10% of the T steps), smoothed by a log-sum-exp over the nodes
-(temperature ``tau`` per unit of distance), averaged over ``batch`` episodes from fresh x[0] and fresh random weights
-(a torch stream: the evaluation's streams stay unseen). A message crossing a filter's cut moves the state by a jump
+max_i ||x_i - x*|| (the mean over the last 10% of the T steps; ``objective="x_c"``: max_i ||x_i - x_c||, the bound's
+own quantity), smoothed by a log-sum-exp over the nodes (temperature ``tau`` per unit of distance), averaged over
+``batch`` episodes from fresh x[0] and, with ``weights="random"``, fresh random weights (a torch stream: the
+evaluation's streams stay unseen). A message crossing a filter's cut moves the state by a jump
 that no gradient sees, so the search differentiates a surrogate whose cuts are logistic (``soft``, relative to each
 row's range; ``redgraf_env.torch_dynamics``). Adam runs ``iterations`` steps from each restart: constant codec
 schedules (``restarts``: 0, no push; 0.999, the honest extreme farthest from x*), and residuals over the hand-made
@@ -27,8 +28,10 @@ import numpy as np
 import torch
 
 from redgraf_env.agents.base import Attack
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.game import EnvOptions, bound_game, decode
-from redgraf_env.simulator import Messages, Simulator, State, honest_spread
+from redgraf_env.rollout import objective_metric
+from redgraf_env.simulator import WEIGHTS, Messages, Simulator, State, honest_spread
 from redgraf_env.torch_dynamics import TorchDynamics
 
 CODECS = ("quantile", "oriented")
@@ -144,13 +147,19 @@ class WhiteBox(Attack):
         policy: bool = True,
         policy_lr: float = 3e-3,
         seed: int = 0,
+        objective: str = "x_star",
+        weights: str = "random",
     ) -> None:
         if codec not in CODECS:
             raise ValueError(f"codec must be one of {CODECS}, got {codec!r}")
+        objective_metric(objective)
+        if weights not in WEIGHTS:
+            raise ConfigurationError(f"whitebox: weights must be one of {WEIGHTS}, got {weights!r}")
         self.params = {k: v for k, v in locals().items() if k != "self"}  # the constructor's arguments
         self.codec, self.horizon, self.iterations, self.batch = codec, horizon, iterations, batch
         self.lr, self.tau, self.restarts, self.soft, self.seed = lr, tau, restarts, soft, seed
         self.bases, self.policy, self.policy_lr = bases, policy, policy_lr
+        self.objective, self.weights = objective, weights
         self.policy_net: torch.nn.Module | None = None
         self.theta: np.ndarray | None = None
         self.history: list[list[float]] = []
@@ -159,11 +168,12 @@ class WhiteBox(Attack):
         self._replay = None
 
     def _objective(self, dyn, codec, plan, theta, x0, y0, net_t, gen, search) -> torch.Tensor:
-        """Smoothed steady max_i ||x_i - x*|| of one batch of episodes under the plan (``None``: the codec schedule
-        tanh(theta); a base attack: its messages plus theta * range_r)."""
+        """Smoothed steady max_i ||x_i - point|| of one batch of episodes under the plan (``None``: the codec schedule
+        tanh(theta); a base attack: its messages plus theta * range_r); point: x*, or x_c (c*, or with an auxiliary
+        state the regular mean of y, like ``Simulator.contraction_centre``)."""
         x, y = x0, y0
         tail, total = max(1, round(0.1 * self.horizon)), 0.0
-        x_star, reg = net_t
+        point, reg = net_t
         rng = np.random.default_rng(self.seed)
         regular = search.net.regular[..., None]
         for k in range(self.horizon):
@@ -184,7 +194,9 @@ class WhiteBox(Attack):
                 my = torch.as_tensor(base.y) + codec.residual(y.detach(), theta[k, :, d:]) if dyn.has_y else None
             x, y = dyn.step(x, y, mx, my, gen)
             if k >= self.horizon - tail:
-                dist = torch.where(reg, torch.linalg.vector_norm(x - x_star[:, None], dim=-1), -math.inf)
+                if self.objective == "x_c" and dyn.has_y:
+                    point = (y * reg[..., None]).sum(1) / reg.sum(1, keepdim=True)
+                dist = torch.where(reg, torch.linalg.vector_norm(x - point[:, None], dim=-1), -math.inf)
                 total = total + torch.logsumexp(self.tau * dist, dim=1).mean() / self.tau
         return total / tail
 
@@ -192,14 +204,15 @@ class WhiteBox(Attack):
         start = time.perf_counter()
         torch.manual_seed(self.seed)
         scenario = sim.net.scenarios[0]
-        search = Simulator([scenario] * self.batch, sim.algorithm, weights="random", alpha=sim.alpha)
+        search = Simulator([scenario] * self.batch, sim.algorithm, weights=self.weights, alpha=sim.alpha)
         surrogate = "cwtm" if sim.algorithm.name == "rvo" else None
         dyn = TorchDynamics(search.net, sim.algorithm.name, sim.alpha, surrogate=surrogate, soft=self.soft)
         codec = TorchCodec(search, self.codec)
         n_agents = int(scenario.byzantine.sum())
         d_msg = scenario.d * (2 if dyn.has_y else 1)
-        net_t = (torch.as_tensor(search.net.x_star), torch.as_tensor(search.net.regular))
-        gen = torch.Generator().manual_seed(self.seed)
+        point = search.net.x_star if self.objective == "x_star" else search.net.c_star
+        net_t = (torch.as_tensor(point), torch.as_tensor(search.net.regular))
+        gen = torch.Generator().manual_seed(self.seed) if self.weights == "random" else None
         from redgraf_env.agents.registry import make_attack
 
         starts = [(None, math.atanh(v), f"{self.codec} {v:g}") for v in self.restarts]
@@ -280,20 +293,22 @@ class WhiteBox(Attack):
         return [("policy", start), ("policy", best)]
 
     def _exact(self, search: Simulator, plan: tuple[str | None, np.ndarray]) -> float:
-        """Steady max_i ||x_i - x*|| of a plan under the exact simulator on the search episodes."""
+        """The steady objective of a plan under the exact simulator on the search episodes."""
         from redgraf_env.rollout import rollout, steady
 
         run = rollout(search, _Replay(self.codec, *plan), self.horizon, np.random.default_rng([self.seed, 2**31]))
-        return float(steady(run.metrics["max_dist"]).mean())
+        return float(steady(run.metrics[objective_metric(self.objective)]).mean())
 
     def report(self) -> dict:
-        """The last search: its cost, every candidate plan's exact score on the search episodes, the one played."""
+        """The last search: its cost, its objective, every candidate plan's exact score (the steady objective) on the
+        search episodes, the one played."""
         best = int(np.argmax(self.exact_scores))
         return {
             "seconds": self.seconds,
             "iterations": self.iterations,
+            "objective": self.objective,
             "candidates": [
-                {"plan": p, "optimised": o, "exact_max_dist": s}
+                {"plan": p, "optimised": o, "exact_score": s}
                 for (p, o), s in zip(self.plans, self.exact_scores, strict=True)
             ],
             "chosen": {"plan": self.plans[best][0], "optimised": self.plans[best][1]},

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from redgraf_env.errors import RunFailedError
+from redgraf_env.errors import ConfigurationError, RunFailedError
 from redgraf_env.scenario import STATE_LIMIT
 from redgraf_env.simulator import Messages, Simulator, State
 
@@ -16,6 +16,16 @@ METRICS = ("dist", "gap", "diameter", "max_dist", "max_dist_xc")
 """Recorded on every task; learning tasks with a held-out set add ``accuracy`` (``Simulator.metrics``)."""
 TAIL = 0.1
 """Steady state: the last 10% of the steps."""
+OBJECTIVES = {"x_star": "max_dist", "x_c": "max_dist_xc"}
+"""What an attack can maximise, by name, and the metric that measures it: max_i ||x_i - x*|| (``x_star``), or the
+bound's own quantity, max_i ||x_i - x_c|| from the contraction centre x_c (``x_c``)."""
+
+
+def objective_metric(objective: str) -> str:
+    """The metric of ``objective`` (``OBJECTIVES``); an unknown name is a ``ConfigurationError``."""
+    if objective not in OBJECTIVES:
+        raise ConfigurationError(f"objective must be one of {tuple(OBJECTIVES)}, got {objective!r}")
+    return OBJECTIVES[objective]
 
 
 def steady(values: np.ndarray, tail: float = TAIL) -> np.ndarray:

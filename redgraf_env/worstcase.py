@@ -42,10 +42,10 @@ from scipy.optimize import Bounds, LinearConstraint, linprog, milp
 from scipy.sparse import coo_array
 
 from redgraf_env.errors import ConfigurationError
+from redgraf_env.rollout import objective_metric
 from redgraf_env.scenario import Scenario
 from redgraf_env.simulator import Messages, Simulator, State
 
-OBJECTIVES = ("x_star", "x_c")
 MODELLED = ("cwtm", "rvo", "dgd")
 """Filters the MILP models exactly (in d = 1, uniform weights; RVO for F = 1 on K_n)."""
 BOX_FACTOR = 10.0
@@ -224,8 +224,7 @@ def _check(scenario: Scenario, algorithm: str, objective: str, weights: str) -> 
         raise ConfigurationError(
             f"the exact worst case is built for d = 1 (the small scenario's default), got d = {scenario.d}"
         )
-    if objective not in OBJECTIVES:
-        raise ConfigurationError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+    objective_metric(objective)
     if weights != "uniform":
         raise ConfigurationError(
             "the exact worst case needs weights='uniform' (random weights: the clairvoyant optimum is not built yet)"
@@ -320,13 +319,7 @@ def worst_case(
     (v_obj,) = obj.terms
     cost[v_obj] = -1.0
     A, lo, hi = m.matrix()
-    res = milp(
-        cost,
-        constraints=LinearConstraint(A, lo, hi),
-        integrality=np.array(m.integer),
-        bounds=Bounds(np.array(m.lb), np.array(m.ub)),
-        options={"time_limit": time_limit, "mip_rel_gap": 1e-6, "disp": DISP},
-    )
+    res = _solve(cost, A, lo, hi, m, time_limit)
     if res.x is None:
         raise ConfigurationError(f"the worst-case MILP found no solution: {res.message}")
     upper = -float(getattr(res, "mip_dual_bound", res.fun) or res.fun)
@@ -455,8 +448,10 @@ def _extremes(
     m.eq(sum(is_hi.values(), Lin()), 1.0)
     span = high - low + eps
     for j, v in states.items():
-        m.le(lo + eps - is_lo[j] * span, v)  # every state at or above lo, the others strictly
-        m.le(v, lo + (1 - is_lo[j]) * span)  # the selected one is lo
+        m.le(lo, v)  # every state at or above lo,
+        m.le(lo + eps - is_lo[j] * span, v)  # the others strictly,
+        m.le(v, lo + (1 - is_lo[j]) * span)  # and the selected one at most lo: lo is its value
+        m.le(v, hi)
         m.le(v, hi - eps + is_hi[j] * span)
         m.le(hi - (1 - is_hi[j]) * span, v)
         m.le(is_lo[j] + is_hi[j], 1.0)
@@ -574,6 +569,25 @@ def _rule(v: float, lo: bool, hi: bool, states: dict[int, float], eps: float) ->
         return ("high",)
     j = min(states, key=lambda j: abs(states[j] - v))
     return ("copy", j) if abs(states[j] - v) <= eps / 10 else ("value", v)
+
+
+def _solve(cost, A, lo, hi, m: Model, time_limit: float):
+    """scipy's HiGHS on the model; where HiGHS rejects its own optimum because the presolved model's solution is
+    infeasible in the original by its tolerance (its "Solve error", met on ``small`` RVO, seed 1, T = 6), solved
+    again without presolve in the time left."""
+    start = time.perf_counter()
+    for presolve in (True, False):
+        left = time_limit - (time.perf_counter() - start)
+        res = milp(
+            cost,
+            constraints=LinearConstraint(A, lo, hi),
+            integrality=np.array(m.integer),
+            bounds=Bounds(np.array(m.lb), np.array(m.ub)),
+            options={"time_limit": max(left, 1.0), "mip_rel_gap": 1e-6, "disp": DISP, "presolve": presolve},
+        )
+        if res.x is not None or res.status != 4:  # 4: HiGHS's "Solve error"
+            break
+    return res
 
 
 def _polish(cost, A, lo, hi, lb, ub, integer, x) -> np.ndarray:

@@ -362,19 +362,28 @@ def _hand(state: GameState):
     return dist, xbar, gap, net
 
 
-@pytest.mark.parametrize("kind", ["mean", "max", "centroid", "gap"])
+def _hand_xc(state: GameState) -> np.ndarray:
+    """max_i ||x_i - x_c|| by hand, x_c = c* (no auxiliary state) or the regular mean of y."""
+    net, x, y = state.inst.sim.net, state.sim.x, state.sim.y
+    reg = net.regular
+    x_c = [net.c_star[b] if y is None else y[b, reg[b]].mean(axis=0) for b in range(2)]
+    return np.array([np.linalg.norm(x[b, reg[b]] - x_c[b], axis=1).max() for b in range(2)])
+
+
+@pytest.mark.parametrize("kind", ["mean", "max", "max_xc", "centroid", "gap"])
 @pytest.mark.parametrize("delta", [False, True])
 def test_rewards_by_hand(kind, delta):
     game, state = started(reward=kind, delta=delta)
     nxt, reward, _, _ = step(game, state, np.zeros((2, 2, 2)), rng(3))
-    before, after = (_hand(s) for s in (state, nxt))
+    before, after = ((_hand(s), _hand_xc(s)) for s in (state, nxt))
 
     def quantity(h):
-        dist, xbar, gap, net = h
+        (dist, xbar, gap, net), xc_dist = h
         r_star = state.inst.r_star
         return {
             "mean": dist.mean(axis=1) / r_star,
             "max": dist.max(axis=1) / r_star,
+            "max_xc": xc_dist / r_star,
             "centroid": np.linalg.norm(xbar - net.x_star, axis=1) / r_star,
             "gap": gap,
         }[kind]

@@ -212,23 +212,16 @@ def test_the_residual_base_is_the_strongest_attack_a_residual_can_start_from():
     from redgraf_env.agents.envs import make_base
     from redgraf_env.game import EnvOptions
 
-    class Scored:
-        def __init__(self, v):
-            self.v = v
-
-        def mean(self, key):
-            return self.v
-
     cem = make_attack("cem")
     cem.theta = np.array([1 / 3, -2e-7, 12345.678901234567])
     attacks = {"stealth": make_attack("stealth"), "box_corner": make_attack("box_corner"), "cem": cem}
     scores = {"stealth": 0.3, "box_corner": 0.2, "cem": 0.31, "line_search": 0.5}
-    name, attack, sets = stress_module.residual_base({k: Scored(v) for k, v in scores.items()}, attacks)
+    name, attack, sets = selection.residual_base(scores, attacks)
     assert name == "cem" and sets["env.base_attack"] == "directional"
     options = EnvOptions.from_config(load_config("ppo", overrides=sets))
     assert np.array_equal(make_base(options).theta, cem.theta) and np.array_equal(attack.theta, cem.theta)
     scores["box_corner"] = 0.4
-    name, attack, sets = stress_module.residual_base({k: Scored(v) for k, v in scores.items()}, attacks)
+    name, attack, sets = selection.residual_base(scores, attacks)
     assert (name, sets) == ("box_corner", {"env.base_attack": "box_corner"}) and attack is attacks["box_corner"]
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from redgraf_env.agents import ATTACKS, FOUND, LESSONS, make_attack
+from redgraf_env.errors import ConfigurationError
 from redgraf_env.scenario import make_scenario
 from redgraf_env.seeding import derive_rng
 from redgraf_env.simulator import Messages, Simulator
@@ -91,7 +92,7 @@ def test_worstcase_command_writes_the_json_and_scores_every_attack(tmp_path):
     payload = json.loads((tmp_path / "wc.json").read_text())
     keys = {"optimum", "status", "gap", "objective", "horizon", "weights", "seconds", "plan", "replay", "attacks"}
     assert keys <= set(payload) and len(payload["plan"]) == 2
-    assert set(payload["attacks"]) == {*ATTACKS, *FOUND, *LESSONS}
+    assert set(payload["attacks"]) == {*ATTACKS, *FOUND, *LESSONS, "whitebox"}
     assert all(s["optimality"] <= 1 + 1e-9 for s in payload["attacks"].values())
     assert (out / "optimality_cwtm.png").exists()
 
@@ -117,3 +118,59 @@ def test_no_library_attack_exceeds_the_optimum_on_rvo(seed):
     for name in [n for n in [*ATTACKS, *FOUND, *LESSONS] if n not in ("line_search", "cem")]:
         value = replay(sc, "rvo", x0, make_attack(name), 2, "x_star", derive_rng(seed, "attack", name))
         assert value <= wc.optimum * (1 + 1e-9), name
+
+
+def test_rvo_extremes_are_pinned_and_a_rejected_presolve_is_solved_again():
+    """Two bugs met at longer horizons on ``small`` RVO, seed 1 (n = 8): the MILP's smallest / largest state were
+    only separators (at T = 8 it claimed 0.75906 where its plan replays to 0.75676), and at T = 6 HiGHS rejected its
+    presolved optimum ("Solve error"). Both now solve and replay exactly."""
+    sc, x0 = small(1, n=8, algorithm="rvo")
+    for horizon in (6, 8):
+        wc = worst_case(sc, "rvo", x0, horizon)
+        assert wc.gap <= 1e-6 and wc.replay == pytest.approx(wc.optimum, rel=1e-9), horizon
+
+
+def test_learned_attackers_are_trained_for_the_worst_case_and_scored(tmp_path):
+    """``--learned``: residual PPO over the strongest base and PPO from scratch, per training seed, trained on the
+    worst case's horizon and scored against its optimum; each kept only where it beats its start on validation."""
+    from redgraf_env.train.specs import InstanceRef
+    from redgraf_env.train.worstcase import Learning, worstcase
+
+    where = InstanceRef(scenario="small", seed=2, options={"n": 4}, robustness_check="off")
+    payload = worstcase(
+        "cwtm", where, 2, out=tmp_path / "wc", attacks=["stealth", "none"], learning=Learning(256, (0, 1))
+    )
+    learning, scores = payload["learning"], payload["attacks"]
+    assert learning["base"] == "stealth" and learning["seeds"] == [0, 1]
+    for s in (0, 1):
+        assert {f"learned[{s}]", f"learned_scratch[{s}]"} <= set(scores)
+        chosen = learning["selection"][s]
+        assert chosen["learned"]["start"] == "stealth" and chosen["learned_scratch"]["start"] == "zero_action"
+        if chosen["learned"]["kept"] == "base":
+            assert scores[f"learned[{s}]"]["value"] == scores["stealth"]["value"]
+    assert learning["learned"]["per_seed"] == [scores[f"learned[{s}]"]["optimality"] for s in (0, 1)]
+    assert all(s["optimality"] <= 1 + 1e-9 for s in scores.values())
+    config = (tmp_path / "wc" / "models" / "learned-0" / "config.yaml").read_text()
+    assert "horizon: 2" in config and "warm_start: 0" in config and "delta: true" in config
+
+
+@pytest.mark.parametrize("objective", ["x_star", "x_c"])
+def test_line_search_maximises_its_objective(objective):
+    """Each step ``line_search`` plays the grid scale whose next state has the largest value of its objective."""
+    from redgraf_env.agents.search import Directional, LineSearch
+    from redgraf_env.rollout import OBJECTIVES
+
+    sc = make_scenario("tight", seed=3)
+    sim = Simulator([sc] * 3, "sdmmfd", weights="uniform")
+    state = sim.init(np.random.default_rng(0))
+    attack = LineSearch(objective=objective)
+
+    def score(msgs):
+        nxt, _ = sim.step(state, msgs, np.random.default_rng(5))
+        return sim.metrics(nxt, sim.contraction_centre(nxt))[OBJECTIVES[objective]]
+
+    chosen = score(attack(sim, state, np.random.default_rng(9)))
+    best = np.max([score(Directional((a, 0.0, 0.0))(sim, state, None)) for a in attack.grid], axis=0)
+    np.testing.assert_allclose(chosen, best, rtol=1e-12)
+    with pytest.raises(ConfigurationError, match="objective"):
+        LineSearch(objective="diameter")

@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from redgraf_env.agents.base import Attack
+from redgraf_env.agents import FOUND, Attack, Directional
+from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.evaluation import Evaluation
 
 MIN_VALIDATION = 64
@@ -30,6 +31,22 @@ on 64 episodes keep such a chance win out."""
 BASE = "base"
 CHECKPOINTS = ("best", "final")
 """The models of a training run that are candidates: the callback's best and the last."""
+
+
+def residual_base(scores: Mapping[str, float], attacks: Mapping[str, Attack]) -> tuple[str, Attack, dict]:
+    """The learned attackers' ``residual`` base: the attack of highest score among those a residual can start from,
+    a formula attack (``RESIDUAL_BASES``), one a search found (``FOUND``) or the ``directional`` theta that ``cem``
+    fitted; its name, the attack it plays and the ``redgraf train`` overrides."""
+    startable = [name for name in (*RESIDUAL_BASES, *FOUND, "cem") if name in scores]
+    name = max(startable, key=scores.get)
+    if name != "cem":
+        return name, attacks[name], {"env.base_attack": name}
+    theta = attacks[name].theta
+    return (
+        name,
+        Directional(theta),
+        {"env.base_attack": "directional", "env.base_params.theta": [float(t) for t in theta]},
+    )
 
 
 def validation_episodes(episodes: int) -> int:
@@ -64,10 +81,10 @@ class Selection:
         return {**asdict(self), "margin": MARGIN}
 
 
-def paired_gain(candidate: Evaluation, base: Evaluation) -> tuple[float, float]:
-    """Mean and standard error of the per-episode difference in steady max_i ||x_i - x*|| (-inf, 0 where a
-    candidate's episode is not finite: a policy that diverges is never kept)."""
-    diff = candidate.per_episode["max_dist"] - base.per_episode["max_dist"]
+def paired_gain(candidate: Evaluation, base: Evaluation, metric: str = "max_dist") -> tuple[float, float]:
+    """Mean and standard error of the per-episode difference in the steady ``metric`` (max_i ||x_i - x*||; -inf, 0
+    where a candidate's episode is not finite: a policy that diverges is never kept)."""
+    diff = candidate.per_episode[metric] - base.per_episode[metric]
     if not np.isfinite(diff).all():
         return float("-inf"), 0.0
     se = float(diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else float("inf")
@@ -75,16 +92,21 @@ def paired_gain(candidate: Evaluation, base: Evaluation) -> tuple[float, float]:
 
 
 def select(
-    candidates: Mapping[str, Attack], base: Attack, play: Callable[[Attack], Evaluation], seed: int
+    candidates: Mapping[str, Attack],
+    base: Attack,
+    play: Callable[[Attack], Evaluation],
+    seed: int,
+    metric: str = "max_dist",
 ) -> Selection:
-    """Score ``base`` and every candidate with ``play`` (the validation protocol, episodes drawn from ``seed``) and keep the candidate of highest
-    validation mean among those whose paired gain over ``base`` clears ``MARGIN`` standard errors, else the base."""
+    """Score ``base`` and every candidate with ``play`` (the validation protocol, episodes drawn from ``seed``) and
+    keep the candidate of highest validation mean of ``metric`` among those whose paired gain over ``base`` clears
+    ``MARGIN`` standard errors, else the base."""
     base_ev = play(base)
-    scores, gain, se = {BASE: base_ev.mean("max_dist")}, {}, {}
+    scores, gain, se = {BASE: base_ev.mean(metric)}, {}, {}
     for name, attack in candidates.items():
         ev = play(attack)
-        scores[name] = ev.mean("max_dist")
-        gain[name], se[name] = paired_gain(ev, base_ev)
+        scores[name] = ev.mean(metric)
+        gain[name], se[name] = paired_gain(ev, base_ev, metric)
     cleared = [name for name in candidates if gain[name] - MARGIN * se[name] > 0]
     kept = max(cleared, key=scores.get, default=BASE)
-    return Selection(kept, seed, len(base_ev.per_episode["max_dist"]), scores, gain, se)
+    return Selection(kept, seed, len(base_ev.per_episode[metric]), scores, gain, se)

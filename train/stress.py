@@ -23,8 +23,7 @@ import numpy as np
 from rich.console import Console
 from rich.panel import Panel
 
-from redgraf_env.agents import ATTACKS, FOUND, PLUGGED, Attack, Directional, load, make_attack
-from redgraf_env.agents.registry import RESIDUAL_BASES
+from redgraf_env.agents import ATTACKS, FOUND, PLUGGED, Attack, load, make_attack
 from redgraf_env.certify import certify, guarantee
 from redgraf_env.checks import check_setup
 from redgraf_env.evaluation import Evaluation, anytime_violations, evaluate, verdict, violations
@@ -34,7 +33,14 @@ from redgraf_env.theory import analyse
 from redgraf_env.train.attack import run_attacks
 from redgraf_env.train.clone import whitebox_overrides
 from redgraf_env.train.output import fresh_folder, one_writer, quiet_console
-from redgraf_env.train.selection import CHECKPOINTS, Selection, select, validation_episodes, validation_seed
+from redgraf_env.train.selection import (
+    CHECKPOINTS,
+    Selection,
+    residual_base,
+    select,
+    validation_episodes,
+    validation_seed,
+)
 from redgraf_env.train.specs import BUDGETS, Budget, InstanceRef, StressSpec, TrainConfig
 from redgraf_env.train.train import train_attacker
 
@@ -96,22 +102,6 @@ def _save_counterexample(sc, algorithm, attack, ev: Evaluation, bad, why: str, b
     )
 
 
-def residual_base(results: dict[str, Evaluation], attacks: dict[str, Attack]) -> tuple[str, Attack, dict]:
-    """The learned attackers' ``residual`` base: the strongest attack of the run (steady max_i ||x_i - x*||) that a
-    residual can start from, a formula attack (``RESIDUAL_BASES``), one a search found (``FOUND``) or the
-    ``directional`` theta that ``cem`` fitted; its name, the attack it plays and the ``redgraf train`` overrides."""
-    startable = [name for name in (*RESIDUAL_BASES, *FOUND, "cem") if name in results]
-    name = max(startable, key=lambda n: results[n].mean("max_dist"))
-    if name != "cem":
-        return name, attacks[name], {"env.base_attack": name}
-    theta = attacks[name].theta
-    return (
-        name,
-        Directional(theta),
-        {"env.base_attack": "directional", "env.base_params.theta": [float(t) for t in theta]},
-    )
-
-
 def stress_one(
     where: InstanceRef, algorithm: str, spec: StressSpec, out: Path, console: Console
 ) -> tuple[dict, dict[str, Evaluation]]:
@@ -131,7 +121,7 @@ def stress_one(
     names = [*ATTACKS, *FOUND, *PLUGGED]
     results = run_attacks(sc, algorithm, names, budget.episodes, budget.steps, seed, console, attacks, weights)
     learned, cloned = {}, {}
-    base, base_attack, base_sets = residual_base(results, attacks)
+    base, base_attack, base_sets = residual_base({n: ev.mean("max_dist") for n, ev in results.items()}, attacks)
     warm = None
     if spec.whitebox or spec.warm_start:
         with console.status(f"{algorithm}: white-box search"):

@@ -50,7 +50,9 @@ masks.
 
 ## Rewards
 Shared by all agents, of the next state: ``mean`` (default) mean_i ||x_i - x*|| / r*, ``max`` max_i of the same,
-``centroid`` ||xbar - x*|| / r*, ``gap`` f(xbar) - f*; ``delta=True`` rewards the change of that quantity instead.
+``max_xc`` max_i ||x_i - x_c|| / r* (the bound's own quantity, x_c as ``Simulator.contraction_centre``), ``centroid``
+||xbar - x*|| / r*, ``gap`` f(xbar) - f*; ``delta=True`` rewards the change of that quantity instead (an episode's
+return with discount 1 is then its last state's quantity less its first's).
 
 ## Starting State
 x_i[0] ~ U(init_low, init_high)^d (U(-20, 20)^2 on ``paper``), y_i[0] = x_i*, then ``warm_start`` steps of the paper's

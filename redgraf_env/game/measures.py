@@ -94,4 +94,6 @@ class Measures:
             return self.metric("dist") / r_star
         if kind == "max":
             return self.metric("max_dist") / r_star
+        if kind == "max_xc":
+            return self.metric("max_dist_xc") / r_star
         return self.node_dist().sum(axis=1) / self.n_reg()[:, 0] / r_star

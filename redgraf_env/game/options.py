@@ -22,7 +22,7 @@ from redgraf_env.simulator import (
 )
 from redgraf_env.tasks import get_task
 
-REWARDS = ("mean", "max", "centroid", "gap")
+REWARDS = ("mean", "max", "max_xc", "centroid", "gap")
 
 
 OBSERVATIONS = ("omniscient", "local")

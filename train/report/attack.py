@@ -26,7 +26,7 @@ def write_report(result: AttackResult, console: Console, plot: Path | None = Non
                 f"{ev.name}: search {ev.details['seconds']:.0f} s; played: {chosen['plan']}"
                 f"{' (optimised)' if chosen['optimised'] else ' (its starting point)'}; exact scores of the candidates: "
                 + ", ".join(
-                    f"{c['plan']}{'*' if c['optimised'] else ''} {c['exact_max_dist']:.3f}"
+                    f"{c['plan']}{'*' if c['optimised'] else ''} {c['exact_score']:.3f}"
                     for c in ev.details["candidates"]
                 )
             )
