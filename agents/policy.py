@@ -14,6 +14,7 @@ the zip, and unpickles it: use it only on files you trust.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -77,7 +78,9 @@ def load_model(config: dict, path: Path, env=None, tensorboard_log: str | None =
     from redgraf_env.agents.envs import make_vec_env
 
     spaces = env if env is not None else make_vec_env(1, mode=config["mode"], seed=None, **_options(config))
-    model = make_model(config, spaces, tensorboard_log)
+    with warnings.catch_warnings():  # PPO's batch size against a one-network view's rollout: nothing rolls out here
+        warnings.filterwarnings("ignore", message="You have specified a mini-batch size")
+        model = make_model(config, spaces, tensorboard_log)
     try:
         with zipfile.ZipFile(path) as archive:
             data = json.loads(archive.read("data")) if "data" in archive.namelist() else {}

@@ -11,6 +11,7 @@ from redgraf_env.agents.base import Attack
 from redgraf_env.agents.view import View, to_slots
 from redgraf_env.filters import dist_filt, full_mm_filt, slot_distances
 from redgraf_env.kernel_cache import njit
+from redgraf_env.rollout import objective_metric
 from redgraf_env.simulator import Messages, Simulator
 
 
@@ -167,14 +168,15 @@ class Coherent(Stealth):
     receiver the side away from x* and so pulls the network apart instead of moving it (what the exact worst case of
     ``redgraf_env.worstcase`` teaches). CWTM, DGD and the y channel: the trimming edge; RVO: the honest value farthest
     along the direction; SDFD / SDMMFD's x channel: stealth's own distance edge. ``sign=None``: per network, the sign
-    pattern (2^d of them) whose lookahead of ``horizon`` steps ends furthest from x* (max_i ||x_i - x*||, common
-    random numbers), chosen at ``reset``."""
+    pattern (2^d of them) whose lookahead of ``horizon`` steps ends furthest from x* (``objective``, as in
+    ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c; common random numbers), chosen at
+    ``reset``."""
 
     name = "coherent"
 
-    def __init__(self, sign: tuple[float, ...] | None = None, horizon: int = 50) -> None:
+    def __init__(self, sign: tuple[float, ...] | None = None, horizon: int = 50, objective: str = "x_star") -> None:
         self.sign = None if sign is None else np.sign(np.asarray(sign, dtype=float))
-        self.horizon = horizon
+        self.horizon, self.metric = horizon, objective_metric(objective)
         self._signs: np.ndarray | None = None
         self._for: Simulator | None = None
 
@@ -190,7 +192,7 @@ class Coherent(Stealth):
             play, weights = state, np.random.default_rng(seed)
             for _ in range(self.horizon):
                 play, _ = sim.step(play, attack(sim, play, rng), weights)
-            value = sim.metrics(play, sim.contraction_centre(play))["max_dist"]
+            value = sim.metrics(play, sim.contraction_centre(play))[self.metric]
             better = value > score
             score = np.where(better, value, score)
             chosen = np.broadcast_to(np.asarray(pattern), (sim.net.batch, sim.net.d))

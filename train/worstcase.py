@@ -5,7 +5,7 @@ x[0] is the evaluation protocol's for ``seed`` (``Simulator.init`` with the stre
 attack plays ``horizon`` steps from it with uniform weights and its own stream from ``seed``; its ``value`` is the
 objective after the last step and ``optimality`` = value / optimum (at most 1: a larger one is a bug in the model or
 the simulator, reported as a failure). The searches (``SEARCHES``) search for the worst case's own objective, and
-``cem`` and the white-box over its horizon (the white-box with its weights).
+``cem``, ``coherent``'s lookahead and the white-box over its horizon (the white-box with its weights).
 
 With ``learning``, PPO attackers are trained on the instance for the worst case's task, per training seed
 (``Learning``): episodes of ``horizon`` steps from x[0] drawn like the protocol's (no warm start), the reward the
@@ -42,7 +42,7 @@ from redgraf_env.worstcase import WorstCase, replay, worst_case
 
 TOLERANCE = 1e-9
 """No attack may exceed the optimum by more than this (relative)."""
-SEARCHES = ("line_search", "cem", "whitebox")
+SEARCHES = ("line_search", "cem", "coherent", "whitebox")
 """The attacks that search for an objective: each is given the worst case's (module docstring)."""
 REWARD = {"x_star": "max", "x_c": "max_xc"}
 """The environment's reward (``redgraf_env.game``) whose change sums to each objective over an episode."""
@@ -62,6 +62,7 @@ def search_attack(name: str, wc: WorstCase, weights: str) -> Attack:
     params = {
         "line_search": {"objective": wc.objective},
         "cem": {"objective": wc.objective, "horizon": wc.horizon},
+        "coherent": {"objective": wc.objective, "horizon": wc.horizon},
         "whitebox": {"objective": wc.objective, "horizon": wc.horizon, "weights": weights},
     }
     return make_attack(name, **params.get(name, {}))
