@@ -51,10 +51,11 @@ REWARD = {"x_star": "max", "x_c": "max_xc"}
 @dataclass(frozen=True)
 class Learning:
     """The learned attackers of a worst-case run: PPO for ``timesteps`` per training seed in ``seeds`` (module
-    docstring)."""
+    docstring); ``training``: overrides of both learners' configuration (``redgraf train --set``), applied last."""
 
     timesteps: int = BUDGETS["quick"].timesteps
     seeds: tuple[int, ...] = (0,)
+    training: tuple[str, ...] = ()
 
 
 def search_attack(name: str, wc: WorstCase, weights: str) -> Attack:
@@ -104,6 +105,7 @@ def learn(
     }
     scratch_sets = {"env.action_mode": GAME_V2["action_mode"], "env.scale": GAME_V2["scale"]}
     learned, record = {}, {"base": base, "timesteps": learning.timesteps, "seeds": list(learning.seeds)}
+    record["training"] = list(learning.training)
     record["selection"] = selections = []
     for s in learning.seeds:
         v_seed = validation_seed(where.seed, s)
@@ -116,7 +118,7 @@ def learn(
             cfg = TrainConfig.on(
                 where, algorithm=algorithm, learner="ppo", timesteps=learning.timesteps, seed=s,
                 overrides={**task, **sets},
-            )  # fmt: skip
+            ).with_overrides(learning.training)  # fmt: skip
             with console.status(f"{algorithm}: training {kind} (seed {s}, {learning.timesteps} steps)"):
                 train_attacker(cfg, folder, console=quiet_console())
             candidates = {which: load(folder, which=which) for which in CHECKPOINTS}

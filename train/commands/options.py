@@ -124,6 +124,11 @@ def add_allow_weak_graph(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_overrides(parser: argparse.ArgumentParser, help: str) -> None:
+    """``--set KEY=VALUE`` (repeatable): overrides of a training configuration (``TrainConfig.with_overrides``)."""
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=help)
+
+
 def scenario_option(text: str) -> tuple[str, object]:
     """KEY=VALUE, the value an int, a float or a string."""
     key, sep, value = text.partition("=")

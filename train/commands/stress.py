@@ -39,12 +39,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
         action="store_true",
         help="clone the white-box attack into the learned attackers before RL (runs it, as --whitebox)",
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override of the learned attackers' training configuration, applied last, e.g. env.action_mode=rank",
+    o.add_overrides(
+        parser, "override of the learned attackers' training configuration, applied last, e.g. env.action_mode=rank"
     )
     parser.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a stress run")
     o.add_instance(parser)

@@ -35,9 +35,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=o.count(0), help="training seed (default 0)")
     parser.add_argument("--out", type=Path, default=Path("runs/train"))
     parser.add_argument("--config", type=Path, default=None, help="YAML merged over the algorithm's defaults")
-    parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. hyperparams.n_steps=64"
-    )
+    o.add_overrides(parser, "override, e.g. hyperparams.n_steps=64")
     parser.add_argument(
         "--engine", choices=["sb3", "rllib"], default="sb3", help="rllib: RLlib multi-agent PPO on --task (ray extra)"
     )

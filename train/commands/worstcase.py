@@ -32,6 +32,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     parser.add_argument("--timesteps", type=o.count(1), default=None, help="PPO steps per learned attacker")
     parser.add_argument("--seeds", type=o.seeds, default=[0], help="training seeds of the learned attackers")
+    o.add_overrides(parser, "override of both learners' configuration")
     parser.add_argument("--out", type=Path, default=Path("runs/worstcase"))
     parser.add_argument("--json", type=Path, default=None, dest="json_path")
     parser.add_argument("--overwrite", action="store_true", help="delete OUT first if it holds a worst-case run")
@@ -57,7 +58,9 @@ def run(args: argparse.Namespace) -> None:
         args.out,
         time_limit=args.time_limit,
         attacks=names,
-        learning=Learning(args.timesteps or Learning.timesteps, tuple(args.seeds)) if args.learned else None,
+        learning=Learning(args.timesteps or Learning.timesteps, tuple(args.seeds), tuple(args.set))
+        if args.learned
+        else None,
         overwrite=args.overwrite,
         console=console,
     )

@@ -89,6 +89,58 @@ def _scaling(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _optimality(result: dict) -> str:
+    lines = [
+        "# Every attack against the exact worst case",
+        "",
+        "Per filter, network size n and horizon T on `small` (F = 1, uniform weights, x[0] of the protocol), the exact "
+        "optimum of max_i |x_i[T] - x*| (`redgraf worstcase`) and every attack's value / optimum per instance seed. "
+        "`learned`: residual PPO over the strongest attack it can start from, kept only where it beats that base on "
+        "validation episodes; `learned_scratch`: PPO with the v2 tasks' `oriented` codec, no base; each the IQM over "
+        "its training seeds (min-max in brackets).",
+    ]
+    groups: dict[tuple, list[dict]] = {}
+    for run in result["runs"]:
+        groups.setdefault((run["algorithm"], run["n"], run["horizon"]), []).append(run)
+    for (algorithm, n, horizon), runs in groups.items():
+        seeds = [r["seed"] for r in runs]
+        learning = runs[0]["learning"]
+        times = ", ".join(f"{r['seconds']:.0f} s" for r in runs)
+        gaps = ", ".join(f"{r['gap']:.0e}" for r in runs)
+        lines += [
+            "",
+            f"## {algorithm.upper()}, n = {n}, T = {horizon}",
+            "",
+            f"MILP: {times}; proven gaps {gaps}. Learners: {learning['timesteps']:,} steps, training seeds "
+            f"{', '.join(map(str, learning['seeds']))}.",
+            "",
+            "| attack | " + " | ".join(f"seed {s}" for s in seeds) + " | mean |",
+            "|---|" + "---|" * (len(seeds) + 1),
+            "| exact optimum | " + " | ".join(f"{r['optimum']:.4f}" for r in runs) + " | |",
+        ]
+        names = [a for a in runs[0]["attacks"] if "[" not in a]
+        mean = {a: sum(r["attacks"][a]["optimality"] for r in runs) / len(runs) for a in names}
+        for a in sorted(names, key=lambda a: -mean[a]):
+            cells = " | ".join(f"{r['attacks'][a]['optimality']:.3f}" for r in runs)
+            lines.append(f"| {'none (the attack-free floor)' if a == 'none' else a} | {cells} | {mean[a]:.3f} |")
+        for kind in ("learned", "learned_scratch"):
+            stats = [r["learning"][kind] for r in runs]
+            cells = " | ".join(f"{st['iqm']:.3f} [{min(st['per_seed']):.3f}-{max(st['per_seed']):.3f}]" for st in stats)
+            lines.append(f"| {kind} | {cells} | {sum(st['iqm'] for st in stats) / len(stats):.3f} |")
+        lines += [
+            "",
+            "Residual bases: "
+            + ", ".join(
+                f"seed {r['seed']} `{r['learning']['base']}` ({r['attacks'][r['learning']['base']]['optimality']:.3f}"
+                f"; kept by {sum(c['learned']['kept'] == 'base' for c in r['learning']['selection'])} of "
+                f"{len(r['learning']['seeds'])} training seeds)"
+                for r in runs
+            )
+            + ".",
+        ]
+    return "\n".join(lines) + "\n"
+
+
 def _tasks(result: dict) -> str:
     return "# The benchmark's tasks\n\n" + benchmark.markdown_tasks(result["tasks"]) + "\n"
 
@@ -104,6 +156,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "reproduce": reproduce.markdown,
     "certify_brackets": _brackets,
     "worstcase_scaling": _scaling,
+    "worstcase_optimality": _optimality,
     "speed": bench.markdown,
     "speed_env": bench.env_markdown,
 }
@@ -120,6 +173,7 @@ TITLES = {
     "reproduce": "the reproduction of Section 6",
     "certify_brackets": "certified bound against the strongest attack",
     "worstcase_scaling": "how far the exact worst case scales",
+    "worstcase_optimality": "every attack against the exact worst case",
     "speed": "the speed of the simulator's step",
     "speed_env": "the speed of the environments, and building large batches",
 }
