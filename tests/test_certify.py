@@ -16,7 +16,6 @@ from redgraf_env.evaluation import evaluate
 from redgraf_env.instance import from_arrays
 from redgraf_env.scenario import make_scenario
 from redgraf_env.train.cli import main
-from redgraf_env.worstcase import worst_case
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAYED = [a for a in (*ATTACKS, *FOUND, *LESSONS) if a not in ("line_search", "cem")]
@@ -71,19 +70,17 @@ def test_no_attack_of_the_library_ever_exceeds_the_bound(scenario, seed, algorit
         assert (worst <= cert.per_step[: worst.size]).all(), (name, float((worst - cert.per_step).max()))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_the_bound_is_never_below_the_exact_worst_case(seed):
-    """Against the exact optimum of ``redgraf worstcase`` (the committed CWTM figures of docs/worstcase.md, T = 4,
-    and a fresh RVO solve at T = 3), from the same x[0]: certified / optimum in [1, 1.05] for CWTM."""
-    sc = make_scenario("small", seed=seed)
-    found = json.loads((ROOT / "docs" / f"worstcase_cwtm_seed{seed}.json").read_text())
-    x0 = np.array(found["x0"]).reshape(sc.n, 1)
-    cert = certify(sc, "cwtm", x0=x0, steps=found["horizon"], weights="uniform")
-    assert found["optimum"] <= cert.per_step[-1] <= 1.05 * found["optimum"]
-    exact = worst_case(sc, "rvo", x0, horizon=3, time_limit=120)
-    assert "Optimal" in exact.status and exact.gap <= 1e-5
-    assert exact.optimum <= certify(sc, "rvo", x0=x0, steps=3).per_step[-1]
+OPTIMA = json.loads((ROOT / "docs" / "results" / "worstcase_optimality.json").read_text())["result"]["runs"]
+
+
+@pytest.mark.parametrize("run", OPTIMA, ids=lambda r: f"{r['algorithm']}-n{r['n']}-T{r['horizon']}-seed{r['seed']}")
+def test_the_bound_is_never_below_the_exact_worst_case(run):
+    """Against every exact optimum of the committed optimality results (docs/results/worstcase_optimality.md), from
+    the same x[0] and horizon: certified at step T >= optimum, and within 1.2x of it (the issue's aim)."""
+    sc = make_scenario("small", seed=run["seed"], n=run["n"])
+    x0 = np.array(run["x0"]).reshape(sc.n, 1)
+    cert = certify(sc, run["algorithm"], x0=x0, steps=run["horizon"], weights="uniform")
+    assert run["optimum"] <= cert.per_step[-1] <= 1.2 * run["optimum"]
 
 
 @pytest.mark.parametrize(("algorithm", "attack"), [("cwtm", "mimic"), ("rvo", "line_search")])
