@@ -66,6 +66,7 @@ nav:
       - Reproduction: results/reproduce.md
       - Certified brackets: results/certify_brackets.md
       - Worst-case scaling: results/worstcase_scaling.md
+      - Every attack against the worst case: results/worstcase_optimality.md
       - Speed: results/speed.md
       - Speed of the environments: results/speed_env.md
   - API reference:
