@@ -23,7 +23,9 @@ below a cut is the one place where the model and the filter can differ: the opti
 average's products (kept_j x_j, kept_j x~_i) are linearised with big-M bounds that the horizon's state bound makes
 exact. DGD (no filter) is modelled too, but only to test the machinery: without a filter one message moves the
 average as far as it likes, so its "worst case" is the optimum over messages within the regular reach
-[-B_k - 1, B_k + 1] the model uses, not over all reals. SDFD, SDMMFD and RVO are not modelled yet.
+[-B_k - 1, B_k + 1] the model uses, not over all reals. RVO and SDFD are modelled for F = 1 on K_n in d = 1
+(``_rvo_ordered``, ``_sdfd_ordered``: SDFD's y channel is CWTM on the y states, its x channel the distance filter about
+y_i, whose open cut is closed ``eps`` inside); SDMMFD is not modelled yet.
 
 The solution is polished (binaries fixed, the LP re-solved with feasibility tolerances of 1e-10) and its plan
 (``Plan``) replayed through the simulator as an ordinary attack: each message is "far below", "far above", a copy of
@@ -46,8 +48,8 @@ from redgraf_env.rollout import objective_metric
 from redgraf_env.scenario import Scenario
 from redgraf_env.simulator import Messages, Simulator, State
 
-MODELLED = ("cwtm", "rvo", "dgd")
-"""Filters the MILP models exactly (in d = 1, uniform weights; RVO for F = 1 on K_n)."""
+MODELLED = ("cwtm", "rvo", "sdfd", "dgd")
+"""Filters the MILP models exactly (in d = 1, uniform weights; RVO and SDFD for F = 1 on K_n)."""
 BOX_FACTOR = 10.0
 EPS = 1e-6
 DISP = False
@@ -144,28 +146,40 @@ class Plan:
     rules: list[dict[tuple[int, int], tuple]]
     box: float
     name: str = "worst_case_plan"
+    y_rules: list[dict[tuple[int, int], tuple]] | None = None
+    """The y channel's messages alike (a copy copies a y state); None: the x channel's messages on both."""
 
-    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
-        net = sim.net
+    @staticmethod
+    def _messages(net, rules: dict, states: np.ndarray, box: float) -> np.ndarray:
         msg = np.zeros((1, net.n, net.max_in_degree, net.d))
-        for (i, slot), rule in self.rules[state.k].items():
+        for (i, slot), rule in rules.items():
             kind = rule[0]
-            value = {"low": -self.box, "high": self.box}.get(kind)
+            value = {"low": -box, "high": box}.get(kind)
             if kind == "copy":
-                value = state.x[0, rule[1], 0]
+                value = states[0, rule[1], 0]
             elif kind == "value":
                 value = rule[1]
             msg[0, i, slot - 1, 0] = value
-        return Messages(msg, None if state.y is None else msg.copy())
+        return msg
+
+    def __call__(self, sim: Simulator, state: State, rng: np.random.Generator) -> Messages:
+        msg = self._messages(sim.net, self.rules[state.k], state.x, self.box)
+        if state.y is None:
+            return Messages(msg, None)
+        if self.y_rules is None:
+            return Messages(msg, msg.copy())
+        return Messages(msg, self._messages(sim.net, self.y_rules[state.k], state.y, self.box))
 
     def to_json(self) -> list[list[dict]]:
-        """Per step, the receiver, slot and rule of every message."""
+        """Per step, the channel, receiver, slot and rule of every message."""
+        channels = [("x", self.rules)] + ([("y", self.y_rules)] if self.y_rules is not None else [])
         return [
             [
-                {"receiver": i, "slot": s, "rule": r[0], **({"arg": r[1]} if len(r) > 1 else {})}
-                for (i, s), r in step.items()
+                {"channel": c, "receiver": i, "slot": s, "rule": r[0], **({"arg": r[1]} if len(r) > 1 else {})}
+                for c, rules in channels
+                for (i, s), r in rules[k].items()
             ]
-            for step in self.rules
+            for k in range(len(self.rules))
         ]
 
 
@@ -203,14 +217,21 @@ def state_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> np.ndarray
     return np.array(B)
 
 
-def node_bounds(scenario: Scenario, x0: np.ndarray, horizon: int) -> list[tuple[dict[int, float], dict[int, float]]]:
+def node_bounds(
+    scenario: Scenario, x0: np.ndarray, horizon: int, algorithm: str = "cwtm"
+) -> list[tuple[dict[int, float], dict[int, float]]]:
     """Per step, intervals [low_i, high_i] holding each regular x_i[k] whatever the Byzantine nodes send: CWTM keeps
-    x~_i within [min_j low_j, max_j high_j], and the gradient step maps it monotonically (1 - alpha Q_i > 0)."""
+    x~_i within [min_j low_j, max_j high_j], and the gradient step maps it monotonically (1 - alpha Q_i > 0). SDFD
+    keeps a value b only where |b - y_i| <= max_j |x_j - y_i|, y_i inside the regular minimisers' range [yl, yh]
+    (CWTM's range on y from y[0] = x*_i), so x~_i lies in [min(lo, 2 yl - hi), max(hi, 2 yh - lo)]."""
     reg = np.flatnonzero(scenario.regular)
     c, d = 1 - scenario.alpha * scenario.functions.Q[:, 0, 0], -scenario.alpha * scenario.functions.b[:, 0]
+    y = scenario.local_minimisers[reg, 0]
     out = [({i: float(x0[i, 0]) for i in reg}, {i: float(x0[i, 0]) for i in reg})]
     for _ in range(horizon):
         lo, hi = min(out[-1][0].values()), max(out[-1][1].values())
+        if algorithm == "sdfd":
+            lo, hi = min(lo, 2 * y.min() - hi), max(hi, 2 * y.max() - lo)
         out.append(({i: c[i] * lo + d[i] for i in reg}, {i: c[i] * hi + d[i] for i in reg}))
     return out
 
@@ -257,24 +278,34 @@ def worst_case(
     reg = scenario.regular
     F, alpha = scenario.F, scenario.alpha
     Q, bvec = scenario.functions.Q[:, 0, 0], scenario.functions.b[:, 0]
-    B = state_bounds(scenario, x0, horizon)
-    intervals = node_bounds(scenario, x0, horizon)
+    intervals = node_bounds(scenario, x0, horizon, algorithm)
+    if algorithm == "sdfd":  # its kept values reach beyond the regular range (``node_bounds``)
+        B = np.array([max(-min(lo.values()), max(hi.values())) for lo, hi in intervals])
+    else:
+        B = state_bounds(scenario, x0, horizon)
     box = BOX_FACTOR * float(B.max()) + 1.0
     eps = EPS * (1.0 + float(B.max()))
     m = Model()
     x = [{i: Lin(const=float(x0[i, 0])) for i in np.flatnonzero(reg)}]
+    y = [{i: Lin(const=float(scenario.local_minimisers[i, 0])) for i in np.flatnonzero(reg)}]  # SDFD: y[0] = x*_i
+    y_range = (float(scenario.local_minimisers[reg, 0].min()), float(scenario.local_minimisers[reg, 0].max()))
     decoders: list[dict[tuple[int, int], Decoder]] = []  # per step, (receiver, slot) -> its message's rule
-    ordered = algorithm in ("cwtm", "rvo") and not generic and _everyone_hears_everyone(scenario, net)
-    if algorithm == "rvo" and not ordered:
-        raise ConfigurationError("the exact worst case models RVO for F = 1 where every node hears every other (K_n)")
+    y_decoders: list[dict[tuple[int, int], Decoder]] = []  # the y channel's (SDFD)
+    ordered = algorithm in ("cwtm", "rvo", "sdfd") and not generic and _everyone_hears_everyone(scenario, net)
+    if algorithm in ("rvo", "sdfd") and not ordered:
+        raise ConfigurationError(
+            f"the exact worst case models {algorithm.upper()} for F = 1 where every node hears every other (K_n)"
+        )
     for k in range(horizon):
         # A message outside the regular states' range [-B_k, B_k] acts as one just outside it (below it: always
         # trimmed, since q_m is at least the smallest regular value with at most F Byzantine values; above alike),
         # so messages range over [-reach, reach] and every optimum over the box (or over all reals) is one here.
         reach = B[k] + 1.0
         M = 2 * reach + 2 * eps  # big-M of every comparison between a received value and a cut
-        step, nxt = {}, {}
+        step, nxt, y_step, y_nxt = {}, {}, {}, {}
         extremes = _extremes(m, x[k], intervals[k], eps, second=algorithm == "rvo") if ordered else None
+        if algorithm == "sdfd":  # the y channel is CWTM on the y states, which stay in the minimisers' range
+            y_ext = _extremes(m, y[k], ({j: y_range[0] for j in y[k]}, {j: y_range[1] for j in y[k]}), eps)
         for i in np.flatnonzero(reg):
             senders = net.in_neighbours[0, i]
             values = []  # (expression, bound, Byzantine slot or None)
@@ -299,13 +330,18 @@ def worst_case(
                         step[(int(i), slot)] = lambda val, v=v: ("value", val(v))
             elif algorithm == "rvo":
                 x_tilde = _rvo_ordered(m, int(i), extremes, step, values)
+            elif algorithm == "sdfd":
+                x_tilde = _sdfd_ordered(m, int(i), extremes, y[k][int(i)], y_range, eps, step, values)
+                y_nxt[int(i)] = _cwtm_ordered(m, int(i), y_ext, y_step, values)
             elif ordered:
                 x_tilde = _cwtm_ordered(m, int(i), extremes, step, values)
             else:
                 x_tilde = _cwtm(m, own, values, F, B[k], M, eps, step, int(i), states)
             nxt[int(i)] = x_tilde * (1 - alpha * Q[i]) - alpha * bvec[i]
         decoders.append(step)
+        y_decoders.append(y_step)
         x.append(nxt)
+        y.append(y_nxt)
     c = centre(scenario, objective)
     obj = m.var(0.0, B[-1] + abs(c))
     choice = {}
@@ -327,7 +363,8 @@ def worst_case(
     optimum = -float(cost @ sol)
     value = lambda e: float(sum(cf * sol[v] for v, cf in e.terms.items()) + e.const)  # noqa: E731
     node, sign = max(choice, key=lambda key: value(choice[key]))
-    plan = Plan([{key: decode(value) for key, decode in step.items()} for step in decoders], box)
+    rules = lambda steps: [{key: decode(value) for key, decode in step.items()} for step in steps]  # noqa: E731
+    plan = Plan(rules(decoders), box, y_rules=rules(y_decoders) if algorithm == "sdfd" else None)
     replayed = replay(scenario, algorithm, x0, plan, horizon, objective)
     gap = (upper - optimum) / max(abs(optimum), 1e-300)
     return WorstCase(
@@ -555,6 +592,74 @@ def _rvo_ordered(m: Model, i: int, ext: Extremes, step: dict, values) -> Lin:
             return ("low",) if b <= lo_ + tol else ("value", b)
         b = 2 * xt - lo2
         return ("high",) if b >= hi_ - tol else ("value", b)
+
+    step[(i, slot)] = decode
+    return x_tilde
+
+
+def _sdfd_ordered(
+    m: Model, i: int, ext: Extremes, y_i: Lin, y_range: tuple[float, float], eps: float, step: dict, values
+) -> Lin:
+    """x~_i of SDFD in d = 1 with F = 1 where node i hears every regular node and one Byzantine node b: ``dist_filt``
+    keeps j iff |x_j - y_i| <= max(q_M, |x_i - y_i|), q_M the second largest distance, then the uniform average.
+    The regular state farthest from y_i is the smallest or the largest one (``ext``), x_f at distance D (unique: the
+    other extreme at least ``eps`` closer, the margin this formulation leaves out, like the extremes' own). With S
+    the sum of the R regular states, what b can make of x~_i is:
+
+    - b farther than D: b removed, x~ = S/R;
+    - x_f not the own state: b with |b - y_i| < D removes x_f, x~ = (S - x_f + b)/R; b = x_f (a tie at D) keeps
+      both, x~ = (S + x_f)/(R + 1) (the tie on the other side, b = 2 y_i - x_f, lies inside the first range);
+    - x_f the own state (always kept): b with |b - y_i| <= D is kept, x~ = (S + b)/(R + 1), its end on x_i's side
+      the exact copy b = x_i (the tie of the case before).
+
+    The open ends are closed ``eps`` inside. Every piece is an average of values in [y_i - D, y_i + D] with at most
+    one regular state left out, which gives the binary-free hull (S - hi + y_i - D)/R <= x~ <= (S - lo + y_i + D)/R
+    that carries the LP relaxation."""
+    S, lo, hi, R = ext.total, ext.lo, ext.hi, ext.count
+    E = max(ext.high - y_range[0], y_range[1] - ext.low) + eps  # every |x_j - y_i|
+    A = max(abs(ext.low), abs(ext.high), abs(y_range[0]), abs(y_range[1])) + E  # every value involved
+    D, upper = m.var(0.0, E), m.binary()  # upper: the largest state is the farthest
+    m.le(hi - y_i, D)
+    m.le(y_i - lo, D)
+    m.le(D, hi - y_i + (1 - upper) * 2 * E)
+    m.le(D, y_i - lo + upper * 2 * E)
+    m.le(y_i - lo, D - eps + (1 - upper) * 2 * E)  # the other extreme strictly closer
+    m.le(hi - y_i, D - eps + upper * 2 * E)
+    x_f = lo + m.product(upper, hi - lo, ext.high - ext.low)
+    own_hi, own_lo = m.var(0.0, 1.0), m.var(0.0, 1.0)  # the own state is the farthest, as the largest / smallest
+    m.le(own_hi, upper)
+    m.le(own_hi, ext.is_hi[i])
+    m.le(upper + ext.is_hi[i] - 1, own_hi)
+    m.le(own_lo, 1 - upper)
+    m.le(own_lo, ext.is_lo[i])
+    m.le(ext.is_lo[i] - upper, own_lo)
+    own = own_hi + own_lo
+    x_tilde = m.var(min(ext.low, 2 * y_range[0] - ext.high), max(ext.high, 2 * y_range[1] - ext.low))
+    m.le((S - hi + y_i - D) * (1 / R), x_tilde)
+    m.le(x_tilde, (S - lo + y_i + D) * (1 / R))
+    pick = {name: m.binary() for name in ("far", "range", "copy", "own_range")}
+    m.eq(sum(pick.values(), Lin()), 1.0)
+    m.le(pick["range"], 1 - own)
+    m.le(pick["own_range"], own)
+    big = 2 * (R + 2) * A
+    equal = {"far": S * (1 / R), "copy": (S + x_f) * (1 / (R + 1))}
+    for name, target in equal.items():
+        m.le(x_tilde - target, (1 - pick[name]) * big)
+        m.le(target - x_tilde, (1 - pick[name]) * big)
+    sent = {"range": x_tilde * R - S + x_f, "own_range": x_tilde * (R + 1) - S}  # b of the piece
+    for name, b in sent.items():
+        m.le(b - y_i, D - eps + (1 - pick[name]) * big)
+        m.le(y_i - b, D - eps + (1 - pick[name]) * big)
+    (slot,) = (sl for v, _, sl in values if sl is not None)
+
+    def decode(val) -> tuple:
+        kind = max(pick, key=lambda key: val(pick[key]))
+        if kind == "far":
+            return ("high",)
+        if kind == "copy":
+            chosen = ext.is_hi if val(upper) > 0.5 else ext.is_lo
+            return ("copy", max(chosen, key=lambda j: val(chosen[j])))
+        return ("value", val(sent[kind]))
 
     step[(i, slot)] = decode
     return x_tilde

@@ -2,8 +2,9 @@
 
     .venv/bin/python scripts/worstcase_scaling.py --n 4,5,6,8 --horizon 2,3,4 --time-limit 120 --json docs/results/worstcase_scaling.json
 
-Prints a markdown table (the docs' scaling table) and writes the rows as JSON. CWTM, objective max_i |x_i[T] - x*|,
-the ``small`` scenario with instance and x[0] seed ``--seed``, uniform weights.
+Prints a markdown table (the docs' scaling table) and writes the rows as JSON. The filter ``--algorithm`` (CWTM by
+default), objective max_i |x_i[T] - x*|, the ``small`` scenario with instance and x[0] seed ``--seed``, uniform
+weights.
 """
 
 from __future__ import annotations
@@ -75,7 +76,8 @@ def main() -> None:
             "date": time.strftime("%Y-%m-%d", time.gmtime()),
             "cores": os.cpu_count(),
         }
-        atomic_write(args.json, to_json({"provenance": prov, "result": {"rows": rows}}))
+        result = {"algorithm": args.algorithm, "seed": args.seed, "rows": rows}
+        atomic_write(args.json, to_json({"provenance": prov, "result": result}))
 
 
 if __name__ == "__main__":

@@ -24,39 +24,58 @@ def small(seed: int, n: int = 4, algorithm: str = "cwtm"):
     return sc, x0
 
 
-def brute_force(sc, algorithm: str, x0: np.ndarray, grid: int = 5) -> float:
+def brute_force(sc, algorithm: str, x0: np.ndarray, grid: int = 5, margin: float = 0.0) -> float:
     """The best 2-step objective over a grid of messages per receiver and step: the ends of the reach, ``grid``
-    points between, and an exact copy of every regular state (ties with a cut are where W-MSR is not monotone). The
-    last step's receivers are independent, so each takes its own best candidate."""
+    points between, and an exact copy of every regular state (ties with a cut are where W-MSR is not monotone); with a
+    y channel (SDFD) also the two values ``margin`` inside the distance filter's cut about each receiver's y_i (the
+    model's own margin: at the cut itself the filter keeps both values, a different piece), and in the
+    first step pairs (x, y), the y ones from a grid over the minimisers' range and copies of the y states (the last
+    step's y messages act after the objective). The last step's receivers are independent, so each takes its own best candidate."""
     reg = np.flatnonzero(sc.regular)
     byz = int(np.flatnonzero(sc.byzantine)[0])
     reach = state_bounds(sc, x0, 2) + 1.0
     c = centre(sc, "x_star")
+    sim = Simulator(sc, algorithm, weights="uniform")
+    start = sim.start(x0)
 
-    def candidates(states: np.ndarray, k: int) -> np.ndarray:  # (B, C)
-        fixed = np.linspace(-reach[k], reach[k], grid)
-        return np.concatenate([np.broadcast_to(fixed, (len(states), grid)), states[:, reg, 0]], axis=1)
+    def candidates(state, k: int) -> np.ndarray:  # (B, N, C): per receiver
+        B = len(state.x)
+        fixed = np.broadcast_to(np.linspace(-reach[k], reach[k], grid), (B, sc.n, grid))
+        copies = np.broadcast_to(state.x[:, None, reg, 0], (B, sc.n, len(reg)))
+        if not sim.has_y:
+            return np.concatenate([fixed, copies], axis=2)
+        y = np.nan_to_num(state.y[..., 0])[:, :, None]  # the distance filter's cut about y_i, just inside
+        D = np.abs(copies - y).max(axis=2, keepdims=True) - margin
+        return np.concatenate([fixed, copies, y - D, y + D], axis=2)
 
-    def messages(sim, values: np.ndarray) -> Messages:  # values (B, N): what each receiver gets from the Byzantine node
-        slot = (sim.net.in_neighbours[:, :, 1:] == byz)[..., None]
-        return Messages(np.where(slot, values[:, :, None, None], 0.0))
+    def messages(sim, values: np.ndarray, y_values: np.ndarray | None) -> Messages:
+        slot = (sim.net.in_neighbours[:, :, 1:] == byz)[..., None]  # values (B, N): from the Byzantine node
+        x = np.where(slot, values[:, :, None, None], 0.0)
+        return Messages(x, None if not sim.has_y else np.where(slot, y_values[:, :, None, None], 0.0))
 
-    cand0 = candidates(x0[None], 0)[0]
-    combos = np.array(list(itertools.product(cand0, repeat=len(reg))))  # (B, R)
+    y_cand = [0.0]
+    if sim.has_y:
+        y_cand = [
+            *np.linspace(sc.local_minimisers[reg, 0].min(), sc.local_minimisers[reg, 0].max(), 3),
+            *start.y[0, reg, 0],
+        ]
+    cand0 = candidates(start, 0)[0]
+    per_receiver = [[(v, w) for v in cand0[r] for w in y_cand] for r in reg]
+    combos = np.array(list(itertools.product(*per_receiver)))  # (B, R, 2)
     sim = Simulator([sc] * len(combos), algorithm, weights="uniform")
-    values = np.zeros((len(combos), sc.n))
-    values[:, reg] = combos
-    state, _ = sim.step(sim.start(x0), messages(sim, values))
-    cand1 = candidates(state.x, 1)
+    values, y_values = np.zeros((len(combos), sc.n)), np.zeros((len(combos), sc.n))
+    values[:, reg], y_values[:, reg] = combos[..., 0], combos[..., 1]
+    state, _ = sim.step(sim.start(x0), messages(sim, values, y_values))
+    cand1 = candidates(state, 1)
     best = np.full(len(combos), -np.inf)
-    for j in range(cand1.shape[1]):
-        values = np.repeat(cand1[:, j : j + 1], sc.n, axis=1)
-        nxt, _ = sim.step(state, messages(sim, values))
+    for j in range(cand1.shape[2]):
+        values = cand1[:, :, j]
+        nxt, _ = sim.step(state, messages(sim, values, np.zeros_like(values)))
         best = np.maximum(best, np.abs(nxt.x[:, reg, 0] - c).max(axis=1))
     return float(best.max())
 
 
-@pytest.mark.parametrize("algorithm", ["cwtm", "dgd"])
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd", "dgd"])
 def test_the_milp_is_never_beaten_by_brute_force_and_its_plan_replays(algorithm):
     """A 4-node network (3 regular, 1 Byzantine), T = 2: enumerating a grid of Byzantine messages cannot beat the
     MILP, the MILP's plan replays through the simulator to its optimum, and the grid comes close to it."""
@@ -64,18 +83,19 @@ def test_the_milp_is_never_beaten_by_brute_force_and_its_plan_replays(algorithm)
     wc = worst_case(sc, algorithm, x0, 2)
     assert wc.gap <= 1e-6 and "Optimal" in wc.status
     assert wc.replay == pytest.approx(wc.optimum, rel=1e-9)
-    grid = brute_force(sc, algorithm, x0)
+    grid = brute_force(sc, algorithm, x0, margin=2 * wc.eps)
     assert grid <= wc.optimum * (1 + 1e-9)
     assert grid >= 0.9 * wc.optimum  # the grid holds the extreme and tied messages the optimum uses
 
 
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd"])
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_no_library_attack_exceeds_the_optimum(seed):
-    sc, x0 = small(seed, n=5)
-    wc = worst_case(sc, "cwtm", x0, 2)
+def test_no_library_attack_exceeds_the_optimum(seed, algorithm):
+    sc, x0 = small(seed, n=5, algorithm=algorithm)
+    wc = worst_case(sc, algorithm, x0, 2)
     assert wc.replay == pytest.approx(wc.optimum, rel=1e-9)
     for name in [*ATTACKS, *FOUND, *LESSONS]:
-        value = replay(sc, "cwtm", x0, make_attack(name), 2, "x_star", derive_rng(seed, "attack", name))
+        value = replay(sc, algorithm, x0, make_attack(name), 2, "x_star", derive_rng(seed, "attack", name))
         assert value <= wc.optimum * (1 + 1e-9), name
 
 

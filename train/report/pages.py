@@ -74,7 +74,8 @@ def _scaling(result: dict) -> str:
     lines = [
         "# The exact worst case: how far it scales",
         "",
-        "CWTM on `small` (seed 0), objective x_star, per (n, T): the MILP's size, the solve time within the time limit, "
+        f"{result.get('algorithm', 'cwtm').upper()} on `small` (seed {result.get('seed', 0)}), objective x_star, per "
+        "(n, T): the MILP's size, the solve time within the time limit, "
         "the optimum (or, at the limit, the best attack found and the solver's proven bound) and the plan's replay "
         "through the simulator.",
         "",
@@ -156,7 +157,9 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "reproduce": reproduce.markdown,
     "certify_brackets": _brackets,
     "worstcase_scaling": _scaling,
+    "worstcase_scaling_sdfd": _scaling,
     "worstcase_optimality": _optimality,
+    "worstcase_optimality_sdfd": _optimality,
     "speed": bench.markdown,
     "speed_env": bench.env_markdown,
 }
@@ -173,7 +176,9 @@ TITLES = {
     "reproduce": "the reproduction of Section 6",
     "certify_brackets": "certified bound against the strongest attack",
     "worstcase_scaling": "how far the exact worst case scales",
+    "worstcase_scaling_sdfd": "how far the exact worst case scales, SDFD",
     "worstcase_optimality": "every attack against the exact worst case",
+    "worstcase_optimality_sdfd": "every attack against the exact worst case, SDFD",
     "speed": "the speed of the simulator's step",
     "speed_env": "the speed of the environments, and building large batches",
 }
