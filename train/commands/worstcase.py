@@ -15,7 +15,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     parser = sub.add_parser(
         "worstcase", help="the exact worst case on a small network (a MILP) and every attack scored against it"
     )
-    parser.add_argument("--algorithm", default="cwtm", choices=["cwtm", "rvo", "sdfd"], help="the filter (modelled exactly)")
+    parser.add_argument(
+        "--algorithm", default="cwtm", choices=["cwtm", "rvo", "sdfd"], help="the filter (modelled exactly)"
+    )
     o.add_scenario(parser)
     parser.set_defaults(scenario="small")
     parser.add_argument("--seed", type=o.count(0), default=0, help="instance and x[0] seed")
