@@ -36,6 +36,7 @@ COMMANDS = {
     "train": [REDGRAF, "train", "--algorithm", "cwtm", "--no-progress"],
     "stress": [REDGRAF, "stress", "--budget", "quick"],
     "stress-seeds": [REDGRAF, "stress", "--budget", "quick", "--seeds", "0,1,2,3,4"],
+    "frontier": [REDGRAF, "frontier", "--kappa", "1.2,2,5,20,143", "--alpha-fraction", "0.1,1"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
     "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
     "benchmark-offpolicy": [
@@ -60,6 +61,7 @@ RESULTS = {
     "reproduce": "reproduce",
     "stress": "stress_quick",
     "stress-seeds": "stress_quick_seeds",
+    "frontier": "frontier",
     "benchmark": "benchmark_quick",
     "benchmark-ppo": "benchmark_ppo",
     "benchmark-offpolicy": "benchmark_offpolicy",

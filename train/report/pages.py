@@ -15,7 +15,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from redgraf_env.train.report import bench, benchmark, reproduce, stress
+from redgraf_env.train.report import bench, benchmark, frontier, reproduce, stress
 
 COSTS_START, COSTS_END = "<!-- costs: rendered by scripts/render_results.py -->", "<!-- costs: end -->"
 
@@ -142,6 +142,12 @@ def _optimality(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _frontier(result: dict) -> str:
+    points = result["points"]
+    text = frontier.markdown(points, list(points[0]["filters"]), result["budget"], result["seed"])
+    return text.replace("\n![frontier](frontier.png)\n", "")  # the command's figure stays in its run folder
+
+
 def _tasks(result: dict) -> str:
     return "# The benchmark's tasks\n\n" + benchmark.markdown_tasks(result["tasks"]) + "\n"
 
@@ -150,6 +156,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "costs": _costs,
     "stress_quick": _stress,
     "stress_quick_seeds": _stress,
+    "frontier": _frontier,
     "benchmark_quick": lambda r: benchmark.markdown(r, figures=False),
     "benchmark_ppo": lambda r: benchmark.markdown(r, figures=False),
     "benchmark_offpolicy": lambda r: benchmark.markdown(r, figures=False),
@@ -169,6 +176,7 @@ TITLES = {
     "costs": "what each command costs",
     "stress_quick": "the stress test at the quick budget",
     "stress_quick_seeds": "the stress test at the quick budget, five training seeds",
+    "frontier": "the tightness frontier",
     "benchmark_quick": "the benchmark's quick preset",
     "benchmark_ppo": "PPO on the v2 tasks, learning from scratch",
     "benchmark_offpolicy": "SAC and TD3 on the paper v2 tasks",
