@@ -67,6 +67,9 @@ nav:
       - Certified brackets: results/certify_brackets.md
       - Worst-case scaling: results/worstcase_scaling.md
       - Every attack against the worst case: results/worstcase_optimality.md
+      - Worst-case scaling, SDFD: results/worstcase_scaling_sdfd.md
+      - Every attack against the worst case, SDFD: results/worstcase_optimality_sdfd.md
+      - The tightness frontier: results/frontier.md
       - Speed: results/speed.md
       - Speed of the environments: results/speed_env.md
   - API reference:

@@ -70,17 +70,24 @@ def test_no_attack_of_the_library_ever_exceeds_the_bound(scenario, seed, algorit
         assert (worst <= cert.per_step[: worst.size]).all(), (name, float((worst - cert.per_step).max()))
 
 
-OPTIMA = json.loads((ROOT / "docs" / "results" / "worstcase_optimality.json").read_text())["result"]["runs"]
+OPTIMA = [
+    run
+    for path in sorted((ROOT / "docs" / "results").glob("worstcase_optimality*.json"))
+    for run in json.loads(path.read_text())["result"]["runs"]
+]
 
 
 @pytest.mark.parametrize("run", OPTIMA, ids=lambda r: f"{r['algorithm']}-n{r['n']}-T{r['horizon']}-seed{r['seed']}")
 def test_the_bound_is_never_below_the_exact_worst_case(run):
-    """Against every exact optimum of the committed optimality results (docs/results/worstcase_optimality.md), from
-    the same x[0] and horizon: certified at step T >= optimum, and within 1.2x of it (the issue's aim)."""
+    """Against every exact optimum of the committed optimality results (docs/results/worstcase_optimality*.md), from
+    the same x[0] and horizon: certified at step T >= optimum; within 1.2x of it (the issue's aim) where the bound
+    has the filter's own rule (CWTM's count, RVO's d = 1 rule; SDFD's distance ball is a bound only)."""
     sc = make_scenario("small", seed=run["seed"], n=run["n"])
     x0 = np.array(run["x0"]).reshape(sc.n, 1)
-    cert = certify(sc, run["algorithm"], x0=x0, steps=run["horizon"], weights="uniform")
-    assert run["optimum"] <= cert.per_step[-1] <= 1.2 * run["optimum"]
+    cert = certify(sc, run["algorithm"], x0=x0, steps=run["horizon"], weights="uniform").per_step[-1]
+    assert run["optimum"] <= cert
+    if run["algorithm"] in ("cwtm", "rvo"):
+        assert cert <= 1.2 * run["optimum"]
 
 
 @pytest.mark.parametrize(("algorithm", "attack"), [("cwtm", "mimic"), ("rvo", "line_search")])
