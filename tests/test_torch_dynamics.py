@@ -153,3 +153,24 @@ def test_a_whitebox_fit_is_shared_by_simulators_of_one_instance(paper44, monkeyp
     other = make_attack("whitebox", **{**small, "horizon": 9})
     other.reset(sims[0], sims[0].init(np.random.default_rng(0)), np.random.default_rng(0))
     assert len(calls) == 2
+
+
+def test_whitebox_searches_the_objective_and_weights_it_is_given():
+    """``objective="x_c"`` ranks its candidates by the steady max_i ||x_i - x_c|| of the exact simulator (SDMMFD:
+    x_c the regular mean of y) under ``weights``; unknown weights are refused by name."""
+    from redgraf_env.agents import make_attack
+    from redgraf_env.errors import ConfigurationError
+    from redgraf_env.rollout import rollout, steady
+    from redgraf_env.scenario import make_scenario
+
+    sc = make_scenario("tight", seed=3)
+    params = dict(horizon=10, iterations=2, batch=2, restarts=(0.999,), bases=("stealth",), policy=False)
+    wb = make_attack("whitebox", objective="x_c", weights="uniform", **params)
+    sim = Simulator(sc, "sdmmfd", weights="uniform")
+    wb.reset(sim, sim.init(np.random.default_rng(0)), np.random.default_rng(0))
+    search = Simulator([sc] * 2, "sdmmfd", weights="uniform")
+    run = rollout(search, wb._replay, 10, np.random.default_rng([0, 2**31]))
+    assert wb.report()["objective"] == "x_c"
+    assert max(wb.exact_scores) == pytest.approx(float(steady(run.metrics["max_dist_xc"]).mean()), rel=1e-12)
+    with pytest.raises(ConfigurationError, match="weights"):
+        make_attack("whitebox", weights="gaussian")
