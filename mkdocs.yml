@@ -70,6 +70,7 @@ nav:
       - Worst-case scaling, SDFD: results/worstcase_scaling_sdfd.md
       - Every attack against the worst case, SDFD: results/worstcase_optimality_sdfd.md
       - The tightness frontier: results/frontier.md
+      - "The tightness frontier, alpha 0.03 and 0.3": results/frontier_steps.md
       - Speed: results/speed.md
       - Speed of the environments: results/speed_env.md
   - API reference:

@@ -37,6 +37,7 @@ COMMANDS = {
     "stress": [REDGRAF, "stress", "--budget", "quick"],
     "stress-seeds": [REDGRAF, "stress", "--budget", "quick", "--seeds", "0,1,2,3,4"],
     "frontier": [REDGRAF, "frontier", "--kappa", "1.2,2,5,20,143", "--alpha-fraction", "0.1,1"],
+    "frontier-steps": [REDGRAF, "frontier", "--alpha-fraction", "0.03,0.3"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
     "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
     "benchmark-offpolicy": [
@@ -62,6 +63,7 @@ RESULTS = {
     "stress": "stress_quick",
     "stress-seeds": "stress_quick_seeds",
     "frontier": "frontier",
+    "frontier-steps": "frontier_steps",
     "benchmark": "benchmark_quick",
     "benchmark-ppo": "benchmark_ppo",
     "benchmark-offpolicy": "benchmark_offpolicy",
