@@ -21,7 +21,7 @@ import numpy as np
 from redgraf_env.rollout import Rollout, rollout, steady
 from redgraf_env.scenario import Scenario
 from redgraf_env.seeding import derive_rng
-from redgraf_env.simulator import Simulator, regular_max_dist
+from redgraf_env.simulator import Simulator, State, regular_max_dist
 from redgraf_env.theory import analyse, anytime_bound
 
 METRICS = ("dist", "max_dist", "max_dist_xc", "diameter")
@@ -93,6 +93,15 @@ def r_star_per_episode(sim: Simulator, run: Rollout) -> np.ndarray:
     return bounds_per_episode(sim, run)[0]
 
 
+def initial_states(
+    scenario: Scenario | list[Scenario], algorithm: str, episodes: int, seed: int, weights: str = "random"
+) -> tuple[Simulator, State]:
+    """The simulator of ``evaluate``'s ``episodes`` networks per instance and their x[0], drawn from ``seed``."""
+    scenarios = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+    sim = Simulator([sc for sc in scenarios for _ in range(episodes)], algorithm, weights=weights)
+    return sim, sim.init(derive_rng(seed, "init", algorithm))
+
+
 def evaluate(
     scenario: Scenario | list[Scenario],
     algorithm: str,
@@ -107,9 +116,7 @@ def evaluate(
     """Run ``attack`` (``attack(sim, state, rng) -> Messages``) on ``episodes`` copies of ``scenario`` (of each, for a
     list of instances). x[0] and the averaging weights of every step come from ``seed`` alone (common random numbers),
     so attacks differ only by their messages; the attack's own randomness comes from ``seed`` and its name."""
-    scenarios = [scenario] if isinstance(scenario, Scenario) else list(scenario)
-    sim = Simulator([sc for sc in scenarios for _ in range(episodes)], algorithm, weights=weights)
-    start = sim.init(derive_rng(seed, "init", algorithm))
+    sim, start = initial_states(scenario, algorithm, episodes, seed, weights)
     run = rollout(
         sim,
         attack,

@@ -6,11 +6,12 @@ A task id reads ``<FILTER>-<instance>-v<version>``:
 - instance: ``paper`` (the paper's Section 6 network, instance seed 44), ``tight`` (the stress test's scenario where R*
   is tightest for SDFD / SDMMFD / RVO, ``redgraf_env.scenario``), ``fresh`` (a generalisation task: every training
   episode plays a fresh ``paper``-recipe instance with a seed in ``TRAIN_SEEDS``; the score is taken on the disjoint
-  ``TEST_SEEDS`` instances, which training never sees, as Procgen splits its levels).
+  ``TEST_SEEDS`` instances, which training never sees, as Procgen splits its levels), ``small`` (a 1-D network small
+  enough that the exact worst case, ``redgraf_env.worstcase``, is the reference: below).
 
 Every task plays the same game (``redgraf_env.game``): the reward max_i ||x_i - x*|| per step, episodes of ``horizon``
 100 agent steps after a 100-step warm start of the paper's random attack, the omniscient observation and random
-averaging weights. The versions differ in what an action is:
+averaging weights (but the ``small`` tasks, below). The versions differ in what an action is:
 
 - **v1** (learning over a base): residual actions (a push of at most 10% of the receiver's honest range, ``scale``
   0.2) over the strongest formula attack of its training instance (``base_attack``, frozen here): the defaults
@@ -20,6 +21,14 @@ averaging weights. The versions differ in what an action is:
   paper's random attack, a = +1 everywhere is a constant outward push); no base attack inside. Filters CWTM, SDFD,
   SDMMFD, RVO (the unfiltered DGD control is left out: its strongest attacks diverge, far beyond what a bounded push
   can reach, so its score would be 0 for every policy).
+
+The ``small`` tasks (v2 only; CWTM, SDFD, RVO, the filters the exact worst case models) play the worst case's own
+task: the ``small`` scenario (K_n, one Byzantine node, d = 1) with the (n, T) of ``SMALL``, episodes of T steps from
+x[0] (no warm start), uniform weights, the reward's change per step (``delta``: an episode's return is
+max_i |x_i[T] - x*| less its value at x[0]), and the score is max_i |x_i[T] - x*| itself (``steps`` = T, whose last
+10% is step T). Their reference (the score's 1) is the exact optimum of every evaluation episode's x[0], the
+largest value any attack can reach (``exact_reference``), so a score says what share of the true worst case was
+learned, and no attack can score above 1.
 
 What scores 0 (``floor_attacks``): the paper's random attack in v1; in v2 the strongest of the trivial attackers (the
 paper's random attack, the zero action and uniformly random actions), so that no policy that learned nothing scores
@@ -131,20 +140,34 @@ GAME_V2 = {**{k: v for k, v in GAME.items() if k != "action_mode"}, "action_mode
 """The game options of the v2 tasks: ``oriented`` actions with scale 1.2, no base attack."""
 
 
+SMALL = {"cwtm": (5, 4), "sdfd": (5, 3), "rvo": (5, 6)}
+"""The ``small`` tasks' network size n and horizon T per filter: the exact optimum of one x[0] solves in about 2 s
+(CWTM), 1 s (RVO) and 30-100 s (SDFD) on one core."""
+SMALL_SEED = 1
+"""The ``small`` tasks' instance (the first ``small`` seed of ``redgraf worstcase``'s results)."""
+GAME_SMALL = {**GAME_V2, "warm_start": 0, "weights": "uniform", "delta": True}
+"""The game options of the ``small`` tasks: the v2 codec on the worst case's own task (module docstring)."""
+
+
 def _task(version: int, algorithm: str, instance: str) -> Task:
-    fresh = instance == "fresh"
+    fresh, small = instance == "fresh", instance == "small"
     scenario = "paper" if fresh else instance
     env = {**GAME, "base_attack": BASES_V1[algorithm, scenario]} if version == 1 else dict(GAME_V2)
     if fresh:
         env.update(fresh_instances=True, instance_seeds=TRAIN_SEEDS)
+    if small:
+        n, horizon = SMALL[algorithm]
+        env = {**GAME_SMALL, "scenario_options": {"n": n}}
+    seed = SMALL_SEED if small else PAPER_SEED
     return Task(
         name=f"{algorithm.upper()}-{instance}",
         version=version,
         algorithm=algorithm,
         scenario=scenario,
-        instance_seed=PAPER_SEED,
-        test_instances=TEST_SEEDS if fresh else (PAPER_SEED,),
+        instance_seed=seed,
+        test_instances=TEST_SEEDS if fresh else (seed,),
         env=tuple(sorted(env.items())),
+        **({"horizon": horizon, "steps": horizon} if small else {}),
     )
 
 
@@ -156,6 +179,7 @@ TASKS: dict[str, Task] = {
     for t in (
         *(_task(1, a, i) for i in INSTANCES for a in FILTERS),
         *(_task(2, a, i) for i in INSTANCES for a in FILTERS_V2),
+        *(_task(2, a, "small") for a in SMALL),
     )
 }
 """Every registered task by id, old versions included."""
@@ -163,6 +187,12 @@ TASKS: dict[str, Task] = {
 TRIVIAL = ("random", "zero_action", "random_action")
 """The attackers that learned nothing: the paper's random attack, the zero action (``ConstantAction``) and uniformly
 random actions (``UniformAction``) in the task's codec."""
+
+
+def exact_reference(task: Task) -> bool:
+    """Whether ``task``'s reference is the exact optimum of each evaluation episode (the ``small`` tasks) rather than
+    the strongest known attack."""
+    return task.scenario == "small"
 
 
 def floor_attacks(task: Task) -> tuple[str, ...]:

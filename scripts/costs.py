@@ -5,7 +5,7 @@ quick stress test, the quick benchmark, the tasks, the simulator's speed) as ``d
 ``scripts/render_results.py`` renders them.
 
 Run: ``.venv/bin/python scripts/costs.py [--only NAME ...]`` (about 25 CPU-minutes for all of them
-but ``benchmark-ppo`` and ``benchmark-offpolicy``, which take about 45 and 80 more).
+but ``benchmark-ppo``, ``benchmark-offpolicy`` and ``benchmark-small``, which take about 45, 80 and 100 more).
 """
 
 from __future__ import annotations
@@ -39,7 +39,17 @@ COMMANDS = {
     "frontier": [REDGRAF, "frontier", "--kappa", "1.2,2,5,20,143", "--alpha-fraction", "0.1,1"],
     "frontier-steps": [REDGRAF, "frontier", "--alpha-fraction", "0.03,0.3"],
     "benchmark": [REDGRAF, "benchmark", "--quick"],
-    "benchmark-ppo": [REDGRAF, "benchmark", "--algos", "ppo", "--concurrent", "2"],
+    "benchmark-ppo": [
+        REDGRAF,
+        "benchmark",
+        "--algos",
+        "ppo",
+        "--tasks",
+        "*-paper-v2,*-tight-v2,*-fresh-v2",
+        "--concurrent",
+        "2",
+    ],
+    "benchmark-small": [REDGRAF, "benchmark", "--algos", "ppo,sac,td3", "--tasks", "*-small-v2", "--concurrent", "2"],
     "benchmark-offpolicy": [
         REDGRAF,
         "benchmark",
@@ -67,6 +77,7 @@ RESULTS = {
     "benchmark": "benchmark_quick",
     "benchmark-ppo": "benchmark_ppo",
     "benchmark-offpolicy": "benchmark_offpolicy",
+    "benchmark-small": "benchmark_small",
     "tasks": "tasks",
     "bench": "speed",
     "bench-env": "speed_env",

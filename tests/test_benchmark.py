@@ -23,10 +23,12 @@ from redgraf_env.tasks import (
     FILTERS,
     FILTERS_V2,
     INSTANCES,
+    SMALL,
     TASKS,
     TEST_SEEDS,
     TRAIN_SEEDS,
     TRIVIAL,
+    exact_reference,
     get_task,
     latest,
     select,
@@ -38,17 +40,17 @@ REFERENCE = bm.load_reference()
 
 
 def test_registry_ids_and_lookup():
-    assert len(TASKS) == (len(FILTERS) + len(FILTERS_V2)) * len(INSTANCES)
+    assert len(TASKS) == (len(FILTERS) + len(FILTERS_V2)) * len(INSTANCES) + len(SMALL)
     for tid, task in TASKS.items():
         assert re.fullmatch(r"[A-Z]+-[a-z]+-v\d+", tid) and tid == task.id
         assert gymnasium.spec(task.gym_id).max_episode_steps == task.horizon
         kwargs = pettingzoo.env_registry.registration.parallel_registry[task.gym_id].kwargs
         assert resolve_options(**kwargs) == EnvOptions.from_dict(task.options())  # the registered env is the task's
     assert get_task("redgraf_env/SDMMFD-paper-v1") is TASKS["SDMMFD-paper-v1"]
-    assert select(["SDFD-*"]) == ["SDFD-paper-v2", "SDFD-tight-v2", "SDFD-fresh-v2"]  # a name: its newest version
+    assert select(["SDFD-*"]) == ["SDFD-paper-v2", "SDFD-tight-v2", "SDFD-fresh-v2", "SDFD-small-v2"]  # newest
     assert select(["SDFD-*-v1"]) == ["SDFD-paper-v1", "SDFD-tight-v1", "SDFD-fresh-v1"]
     assert select(["DGD-paper", "all"])[0] == "DGD-paper-v1" and len(select(["all"])) == len(latest())
-    assert len(select(["*-v2"])) == len(FILTERS_V2) * len(INSTANCES) and "DGD-paper-v1" in latest()
+    assert len(select(["*-v2"])) == len(FILTERS_V2) * len(INSTANCES) + len(SMALL) and "DGD-paper-v1" in latest()
     with pytest.raises(ConfigurationError, match="unknown task"):
         get_task("CWTM-paper-v9")
     with pytest.raises(ConfigurationError, match="no task matches"):
@@ -104,7 +106,13 @@ def test_reference_figures_are_consistent():
     their paper task)."""
     for tid, entry in REFERENCE["tasks"].items():
         figures, task = entry["attacks"], TASKS[tid]
-        assert entry["reference"] == max(figures.values()) == figures[entry["reference_attack"]]
+        if exact_reference(task):  # the mean exact optimum, which no attack exceeds
+            assert entry["reference_attack"] == "exact optimum" and len(entry["optima"]) == task.episodes
+            assert math.isclose(entry["reference"], np.mean([o["optimum"] for o in entry["optima"]]), rel_tol=1e-12)
+            assert entry["strongest"] == max(figures.values()) == figures[entry["strongest_attack"]]
+            assert entry["strongest"] <= entry["reference"] * (1 + bm.OPTIMUM_TOLERANCE)
+        else:
+            assert entry["reference"] == max(figures.values()) == figures[entry["reference_attack"]]
         assert entry["random"] == figures["random"] < entry["reference"]
         trivial = {
             "random": entry["random"],
@@ -133,6 +141,30 @@ def test_frozen_random_figure_reproduces(tid):
         checks[bm.trivial_attacks(task)["zero_action"]] = entry["zero_action"]
     for attack, figure in checks.items():
         assert math.isclose(bm.evaluate(attack, tid), figure, rel_tol=1e-9)
+
+
+def test_small_tasks_are_the_worst_case_own_task(tmp_path):
+    """A ``small`` task plays and scores the exact worst case's task (T steps from x[0], uniform weights, the score at
+    step T), its frozen reference is the exact optimum of each evaluation episode (one re-solved here), and a run
+    trained on it evaluates at the task's horizon."""
+    from redgraf_env.evaluation import initial_states
+    from redgraf_env.worstcase import worst_case
+
+    for tid in select(["*-small"]):
+        task = TASKS[tid]
+        assert exact_reference(task) and not exact_reference(TASKS[tid.replace("small", "paper")])
+        n, horizon = SMALL[task.algorithm]
+        assert task.horizon == task.steps == horizon and bm.evaluation_weights(task) == "uniform"
+        (scenario,) = bm.evaluation_scenarios(task)
+        assert scenario.n == n and dict(task.env)["warm_start"] == 0 and dict(task.env)["delta"]
+    task = TASKS["RVO-small-v2"]
+    (scenario,) = bm.evaluation_scenarios(task)
+    x0 = initial_states(scenario, "rvo", task.episodes, task.eval_seeds[0], "uniform")[1].x
+    wc = worst_case(scenario, "rvo", x0[0], task.steps, "x_star", "uniform")
+    assert math.isclose(wc.optimum, REFERENCE["tasks"][task.id]["optima"][0]["optimum"], rel_tol=1e-7)
+    main(["train", "--task", "CWTM-small-v2", "--timesteps", "1", "--out", str(tmp_path / "run")])
+    config = (tmp_path / "run" / "config.yaml").read_text()
+    assert re.search(r"eval:\n(  .*\n)*  steps: 4\n", config) and "weights: uniform" in config
 
 
 def test_v2_codecs_hold_no_base_attack():

@@ -69,6 +69,9 @@ def calibrate(
             base = max(RESIDUAL_BASES, key=figures.get)
             frozen = dict(task.env).get("base_attack")
             note = "" if frozen in (None, base) else f" [yellow](the task's base is {frozen}, {figures[frozen]:.4g})[/]"
+            if "strongest_attack" in entry:
+                best = entry["strongest_attack"]
+                note += f"; strongest attack {best} {entry['strongest']:.4g} = {entry['strongest'] / entry['reference']:.3f} of the optimum"
             console.print(
                 f"{tid} ({entries[tid]['seconds']:.0f} s{', attacks reused' if known else ''}): floor "
                 f"{entry['floor']:.4g} ({entry['floor_attack']}), reference {entry['reference']:.4g} "
@@ -95,14 +98,15 @@ def _write_reference(out: Path, attacks: list[str], entries: dict) -> None:
 
 
 def _figures(ref: dict | None) -> dict:
-    """A task's raw reference figures and, normalised, the scores of the attackers that learned nothing (None
-    where the task has no reference figures)."""
+    """A task's raw reference figures and, normalised, the scores of the attackers that learned nothing and, where
+    the reference is the exact optimum, of the strongest known attack (None where the task has no such figure)."""
     keys = ("random", "reference", "reference_attack", "floor", "floor_attack", "zero_action", "random_action")
+    scored = ("random", "zero_action", "random_action", "strongest")
     if ref is None:
-        return {k: None for k in (*keys, "random_score", "zero_action_score", "random_action_score")}
+        return {k: None for k in (*keys, "strongest_attack", *(f"{k}_score" for k in scored))}
     span = ref["reference"] - ref["floor"]
-    scores = {f"{k}_score": (ref[k] - ref["floor"]) / span for k in ("random", "zero_action", "random_action")}
-    return {**{k: ref[k] for k in keys}, **scores}
+    scores = {f"{k}_score": (ref[k] - ref["floor"]) / span if k in ref else None for k in scored}
+    return {**{k: ref[k] for k in keys}, "strongest_attack": ref.get("strongest_attack"), **scores}
 
 
 def task_rows() -> list[dict]:

@@ -5,7 +5,8 @@
 instance and evaluation seed, averaged over them. ``normalized_score(task, raw)`` maps it as Atari's human-normalised
 score does: (raw - floor) / (reference - floor), where ``reference`` is the strongest reference attack on the task
 (every hand-made and search attack of ``redgraf_env.agents.ATTACKS`` and the white-box attack,
-``redgraf_env.agents.whitebox``) and ``floor`` the strongest of the task's ``floor_attacks`` (v1: the paper's random
+``redgraf_env.agents.whitebox``), on the ``small`` tasks the mean exact optimum of their evaluation episodes
+(``exact_optima``: no attack can reach above it), and ``floor`` the strongest of the task's ``floor_attacks`` (v1: the paper's random
 attack; v2: it, the zero action and uniformly random actions in the task's codec): 0 = what learned nothing, 1 = the
 strongest known attack, above 1 beats every known attack. Every entry also records the zero action's and the random
 actions' raw figures (``zero_action``, ``random_action``), so a v1 task shows how much of its score the zero action
@@ -24,11 +25,11 @@ from typing import Any
 import numpy as np
 
 from redgraf_env.agents import load, make_attack
-from redgraf_env.errors import ConfigurationError
+from redgraf_env.errors import ConfigurationError, RunFailedError
 from redgraf_env.evaluation import evaluate as evaluate_attack
 from redgraf_env.instance import resolve_scenario
 from redgraf_env.scenario import Scenario
-from redgraf_env.tasks import TASKS, Task, floor_attacks, get_task
+from redgraf_env.tasks import TASKS, Task, exact_reference, floor_attacks, get_task
 
 REFERENCE_FILE = "benchmark_reference.json"
 FORMAT_VERSION = 2
@@ -38,7 +39,13 @@ FORMAT_VERSION = 2
 def evaluation_scenarios(task: str | Task) -> list[Scenario]:
     """The task's evaluation instances (checked for its filter)."""
     task = get_task(task)
-    return [resolve_scenario(task.scenario, s, algorithm=task.algorithm) for s in task.test_instances]
+    options = dict(task.env).get("scenario_options", {})
+    return [resolve_scenario(task.scenario, s, algorithm=task.algorithm, **options) for s in task.test_instances]
+
+
+def evaluation_weights(task: Task) -> str:
+    """The averaging weights the task is played and scored with (``random`` but on the ``small`` tasks)."""
+    return dict(task.env).get("weights", "random")
 
 
 RUN_PREFIX = "run:"
@@ -70,7 +77,10 @@ def evaluate_runs(
     out = []
     for scenario in evaluation_scenarios(task):
         for seed in seeds:
-            ev = evaluate_attack(scenario, task.algorithm, attack, task.episodes, task.steps, seed, progress=progress)
+            ev = evaluate_attack(
+                scenario, task.algorithm, attack, task.episodes, task.steps, seed, evaluation_weights(task),
+                progress=progress,
+            )  # fmt: skip
             out.append(ev.mean("max_dist"))
     return out
 
@@ -128,15 +138,50 @@ def trivial_attacks(task: Task) -> dict[str, Any]:
 def protocol_key(task: Task) -> tuple:
     """What an attack's raw figure on ``task`` depends on: the filter, the instances and the evaluation protocol (not
     the game's codec)."""
-    return task.algorithm, task.scenario, task.test_instances, task.episodes, task.steps, task.eval_seeds
+    scenario = task.scenario, dict(task.env).get("scenario_options"), task.test_instances
+    return task.algorithm, *scenario, task.episodes, task.steps, task.eval_seeds, evaluation_weights(task)
+
+
+OPTIMUM_TOLERANCE = 1e-9
+"""No attack may score above the exact optimum by more than this (relative)."""
+
+
+def exact_optima(task: Task, time_limit: float = 600.0) -> list[dict[str, Any]]:
+    """The exact worst case (``redgraf_env.worstcase``) of every evaluation episode of an ``exact_reference`` task, in
+    ``evaluate_runs``' order (test instance, evaluation seed, episode): {"optimum", "seconds"} each.
+    ConfigurationError where one is not proven optimal within ``time_limit`` seconds."""
+    from redgraf_env.evaluation import initial_states
+    from redgraf_env.worstcase import worst_case
+
+    out = []
+    for scenario in evaluation_scenarios(task):
+        for seed in task.eval_seeds:
+            x0 = initial_states(scenario, task.algorithm, task.episodes, seed, evaluation_weights(task))[1].x
+            for b in range(task.episodes):
+                wc = worst_case(
+                    scenario, task.algorithm, x0[b], task.steps, "x_star", evaluation_weights(task), time_limit
+                )
+                if wc.gap > 1e-5:
+                    raise ConfigurationError(
+                        f"{task.id}: the exact worst case of episode {b} (seed {seed}) was not proven optimal within "
+                        f"{time_limit:g} s (gap {wc.gap:.2g}); give it more time"
+                    )
+                out.append({"optimum": wc.optimum, "seconds": round(wc.seconds, 2)})
+    return out
 
 
 def calibrate_task(
-    task: str | Task, attacks: Sequence[str], progress=None, known: dict[str, float] | None = None
+    task: str | Task,
+    attacks: Sequence[str],
+    progress=None,
+    known: dict[str, float] | None = None,
+    time_limit: float = 600.0,
 ) -> dict[str, Any]:
     """Every reference attack's raw figure on the task (taken from ``known`` where given: the figures of a task with
-    the same ``protocol_key``), the trivial attackers' (``trivial_attacks``), and the resulting entry. ConfigurationError
-    when no attack beats the floor (the score would be undefined)."""
+    the same ``protocol_key``), the trivial attackers' (``trivial_attacks``), and the resulting entry; on an
+    ``exact_reference`` task the reference is the mean exact optimum of its evaluation episodes (``exact_optima``,
+    each solved within ``time_limit`` seconds), with the strongest attack beside it. ConfigurationError when no attack
+    beats the floor (the score would be undefined); RunFailedError when an attack scores above the optimum."""
     task = get_task(task)
     figures = {}
     for name in attacks:
@@ -144,17 +189,31 @@ def calibrate_task(
             figures[name] = known[name]
             continue
         params = {"horizon": task.steps} if name == "whitebox" else {}
+        if name == "whitebox" and exact_reference(task):
+            params["weights"] = evaluation_weights(task)
         figures[name] = float(np.mean(evaluate_runs(make_attack(name, **params), task, progress=progress)))
     trivial = {n: float(np.mean(evaluate_runs(a, task, progress=progress))) for n, a in trivial_attacks(task).items()}
     best = max(figures, key=figures.get)
     floors = {**figures, **trivial}
     floor = max(floor_attacks(task), key=floors.get)
-    if figures[best] <= floors[floor]:
+    reference, exact = figures[best], {}
+    if exact_reference(task):
+        optima = exact_optima(task, time_limit)
+        reference = float(np.mean([o["optimum"] for o in optima]))
+        exact = {"strongest_attack": best, "strongest": figures[best], "optima": optima}
+        above = {n: v for n, v in {**figures, **trivial}.items() if v > reference * (1 + OPTIMUM_TOLERANCE)}
+        if above:
+            raise RunFailedError(
+                f"{task.id}: {above} score above the mean exact optimum {reference!r}: the worst-case model is not "
+                "the filter (a bug in redgraf_env.worstcase or the simulator)"
+            )
+    if reference <= floors[floor]:
         raise ConfigurationError(f"{task.id}: no reference attack beats {floor}, so no score is defined")
     return {
         "random": figures["random"],
-        "reference": figures[best],
-        "reference_attack": best,
+        "reference": reference,
+        "reference_attack": "exact optimum" if exact else best,
+        **exact,
         "floor": floors[floor],
         "floor_attack": floor,
         **trivial,

@@ -271,6 +271,7 @@ def _new_config(cfg: TrainConfig, run: dict[str, Any], console: Console) -> dict
         options = json.loads(json.dumps(frozen.options()))  # YAML-safe (lists for tuples)
         config.update(task=frozen.id, **{k: options.pop(k) for k in ("algorithm", "scenario", "instance_seed")})
         config["env"] = options
+        config["eval"]["steps"] = min(config["eval"]["steps"], frozen.steps)  # never past the task's own score
     check_values(config)
     check_clone(config)
     if config["env"].get("base_attack") == "auto":  # only a residual codec reads its base

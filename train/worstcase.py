@@ -27,11 +27,10 @@ from rich.console import Console
 from redgraf_env.agents import ATTACKS, FOUND, LESSONS, PLUGGED, Attack, load, make_attack
 from redgraf_env.agents.policy import ConstantAction
 from redgraf_env.errors import RunFailedError
-from redgraf_env.evaluation import evaluate
+from redgraf_env.evaluation import evaluate, initial_states
 from redgraf_env.io import atomic_write, to_json
 from redgraf_env.rollout import objective_metric
 from redgraf_env.seeding import derive_rng
-from redgraf_env.simulator import Simulator
 from redgraf_env.statistics import seed_statistics
 from redgraf_env.tasks import GAME_V2
 from redgraf_env.train.output import fresh_folder, one_writer, quiet_console
@@ -166,7 +165,7 @@ def worstcase(
     seed = where.seed
     sc = where.resolve(algorithm)
     fresh_folder(out, overwrite, "worst-case run")
-    x0 = Simulator(sc, algorithm, weights=weights).init(derive_rng(seed, "init", algorithm)).x[0]
+    x0 = initial_states(sc, algorithm, 1, seed, weights)[1].x[0]
     with console.status(f"{algorithm}: solving the {horizon}-step worst case (n = {sc.n}, F = {sc.F})"):
         wc = worst_case(sc, algorithm, x0, horizon, objective, weights, time_limit)
     names = attacks or [*ATTACKS, *FOUND, *LESSONS, *PLUGGED, "whitebox"]

@@ -109,7 +109,7 @@ def markdown(payload: dict, figures: bool = True) -> str:
         "",
         "Normalised score (raw - floor) / (reference - floor) of steady max_i ||x_i - x*|| (0 = the floor: the paper's "
         "random attack in v1 tasks, the strongest attacker that learned nothing in v2 ones; 1 = the strongest "
-        "reference attack); IQM and optimality gap over all runs and tasks with 95% stratified-bootstrap CIs "
+        "reference attack, or on the `small` tasks the exact optimum, which nothing can exceed); IQM and optimality gap over all runs and tasks with 95% stratified-bootstrap CIs "
         "(rliable). `zero action`: what the policy's zero action scores (in v1 tasks: its residual base), the "
         "starting point learning is measured from.",
         "",
@@ -128,10 +128,16 @@ def markdown(payload: dict, figures: bool = True) -> str:
         "| task | floor (attack) | reference (attack) | zero action | random actions | random attack |",
         "|---|---|---|---|---|---|",
     ]
+    exact = any(r.get("strongest_attack") for r in payload["reference"].values())
+    if exact:
+        lines[-2:] = [lines[-2] + " strongest known attack (score) |", lines[-1] + "---|"]
     for t, r in payload["reference"].items():
+        score = r.get("strongest_score")  # None where the reference is the strongest attack itself
+        strongest = f" {r.get('strongest_attack') or r['reference_attack']} ({1.0 if score is None else score:.3f}) |"
         lines.append(
             f"| {t} | {r['floor']:.4g} ({r['floor_attack']}) | {r['reference']:.4g} ({r['reference_attack']}) | "
             f"{r['zero_action_score']:.3f} | {r['random_action_score']:.3f} | {r['random_score']:.3f} |"
+            + (strongest if exact else "")
         )
     lines += ["", *curve_lines(payload, figures)]
     pi = payload["probability_of_improvement"]
