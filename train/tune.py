@@ -56,6 +56,7 @@ def sample(trial, learner: str) -> dict[str, Any]:
             "n_epochs": trial.suggest_categorical("n_epochs", [3, 5, 10]),
             "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.95]),
             "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+            "use_sde": trial.suggest_categorical("use_sde", [True, False]),  # gSDE's noise or SB3's per-step noise
             "policy_kwargs": {"net_arch": [64, 64], "log_std_init": trial.suggest_float("log_std_init", -3.0, -0.5)},
         }
     params = {
