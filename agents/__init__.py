@@ -26,7 +26,7 @@ from redgraf_env.agents.formulas import (
 )
 from redgraf_env.agents.registry import BUILT_IN, PLUGGED, make_attack, register_attack
 from redgraf_env.agents.search import CEM, BestFormula, BestKnown, Directional, LineSearch
-from redgraf_env.agents.stealth import Coherent, Stealth
+from redgraf_env.agents.stealth import Coherent, Split, Stealth
 from redgraf_env.agents.view import View
 
 ATTACKS: dict[str, type[Attack]] = {
@@ -61,7 +61,7 @@ fresh instances): on a fixed instance they equal one of them, so the attack tabl
 FOUND: dict[str, type[Attack]] = {BoxCorner.name: BoxCorner}
 """Attacks that a search found, outside the hand-made catalogue ``ATTACKS`` whose strongest is the stress test's
 yardstick."""
-LESSONS: dict[str, type[Attack]] = {Coherent.name: Coherent}
+LESSONS: dict[str, type[Attack]] = {cls.name: cls for cls in (Coherent, Split)}
 """Attacks built from what the exact worst case teaches (``redgraf worstcase`` scores them); outside the stress test's
 yardstick until its figures are re-run with them."""
 FAMILIES: dict[str, type[Attack]] = {Directional.name: Directional}
@@ -101,6 +101,7 @@ __all__ = [
     "Coherent",
     "Directional",
     "LineSearch",
+    "Split",
     "View",
     "load",
     "make_attack",

@@ -107,28 +107,32 @@ class Stealth(Attack):
         return _kth_rows(np.ascontiguousarray(values).reshape(-1, M), mask, kk).reshape(lead)
 
     def _trim_edge(self, view: View, f: int, sign: np.ndarray | None = None) -> np.ndarray:
-        """Per coordinate, the edge of the receiver's kept range on the side away from x* (``sign`` (B, d): that
-        side for every receiver of a network instead)."""
+        """Per coordinate, the edge of the receiver's kept range on the side away from x* (``sign`` (B, N, d): that
+        side instead)."""
         k = f + 1 - view.n_byz
         up = np.maximum(self._kth_largest(view.X, view.honest, k), view.own)
         down = np.minimum(-self._kth_largest(-view.X, view.honest, k), view.own)
-        side = view.mu - view.x_star[:, None] >= 0 if sign is None else np.broadcast_to(sign[:, None] > 0, up.shape)
+        side = view.mu - view.x_star[:, None] >= 0 if sign is None else sign > 0
         return np.where(side, up, down)
 
     @staticmethod
     def _hull_edge(view: View, direction: np.ndarray | None = None) -> np.ndarray:
-        """The honest value farthest along u_i (``direction`` (B, d): one direction for every receiver)."""
-        u = view.away if direction is None else np.broadcast_to(direction[:, None], view.away.shape)
+        """The honest value farthest along u_i (``direction`` (B, N, d): that direction instead)."""
+        u = view.away if direction is None else direction
         score = np.einsum("bnd,bndm->bnm", u, view.X)
         best = np.where(view.honest, score, -np.inf).argmax(-1)
         return np.take_along_axis(view.X, best[..., None, None], axis=-1)[..., 0]
 
-    def _distance_edge(self, sim: Simulator, vx: View, vy: View, iterations: int = 30) -> np.ndarray:
+    def _distance_edge(
+        self, sim: Simulator, vx: View, vy: View, direction: np.ndarray | None = None, iterations: int = 30
+    ) -> np.ndarray:
+        """The farthest kept point along u_i (``direction`` (B, N, d): that direction instead)."""
         net, f = sim.net, sim.net.F
         y = vy.own
         dist = np.linalg.norm(vx.X - y[..., None], axis=-2)  # (B, N, M)
         radius = np.maximum(self._kth_largest(dist, vx.honest, f + 1 - vx.n_byz), dist[..., 0])
-        u, byz = vx.away, net.byzantine_slot
+        u = vx.away if direction is None else direction
+        byz = net.byzantine_slot
         sdfd = sim.algorithm.name == "sdfd"
         if sdfd:
             # dist_filt keeps the f_i equal messages b iff ||b - y_i|| <= max(h_(K - f_i), ||x_i - y_i||), h_(k) the
@@ -158,7 +162,7 @@ class Stealth(Attack):
             return np.where(ok[..., None], anchor + rho[..., None] * u, vx.mu)
 
         from_mu, from_y = farthest_kept(vx.mu), farthest_kept(y)
-        reach = lambda b: ((b - vx.x_star[:, None]) * u).sum(-1, keepdims=True)  # noqa: E731
+        reach = lambda b: (b * u).sum(-1, keepdims=True)  # noqa: E731
         return np.where(reach(from_y) > reach(from_mu), from_y, from_mu)
 
 
@@ -167,48 +171,82 @@ class Coherent(Stealth):
     the edge of its kept range on the same side ``sign`` (per coordinate, +1 or -1), where ``stealth`` picks per
     receiver the side away from x* and so pulls the network apart instead of moving it (what the exact worst case of
     ``redgraf_env.worstcase`` teaches). CWTM, DGD and the y channel: the trimming edge; RVO: the honest value farthest
-    along the direction; SDFD / SDMMFD's x channel: stealth's own distance edge. ``sign=None``: per network, the sign
-    pattern (2^d of them) whose lookahead of ``horizon`` steps ends furthest from x* (``objective``, as in
-    ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c; common random numbers), chosen at
-    ``reset``."""
+    along the direction; SDFD / SDMMFD's x channel: the farthest point along it that the distance filter keeps.
+    ``sign=None``: per network, the pattern (``patterns``: the 2^d signs) whose lookahead of ``horizon`` steps ends
+    furthest from x* (``objective``, as in ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c;
+    common random numbers), chosen at ``reset``."""
 
     name = "coherent"
 
     def __init__(self, sign: tuple[float, ...] | None = None, horizon: int = 50, objective: str = "x_star") -> None:
         self.sign = None if sign is None else np.sign(np.asarray(sign, dtype=float))
         self.horizon, self.metric = horizon, objective_metric(objective)
-        self._signs: np.ndarray | None = None
+        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._for: Simulator | None = None
 
+    def patterns(self, sim: Simulator):
+        """The candidate patterns: (x directions (N, d) per receiver, the y channel's sign (d,))."""
+        for sign in itertools.product((1.0, -1.0), repeat=sim.net.d):
+            yield np.broadcast_to(np.asarray(sign), (sim.net.n, sim.net.d)), np.asarray(sign)
+
     def reset(self, sim, state, rng):
+        B, N, d = sim.net.batch, sim.net.n, sim.net.d
+        self._for = sim
         if self.sign is not None:
-            self._signs, self._for = np.broadcast_to(self.sign, (sim.net.batch, sim.net.d)).astype(float), sim
+            self._pattern = np.broadcast_to(self.sign, (B, N, d)), np.broadcast_to(self.sign, (B, d))
             return
         seed = int(rng.integers(2**63))
         best, score = None, np.full(sim.net.batch, -np.inf)
-        for pattern in itertools.product((1.0, -1.0), repeat=sim.net.d):
-            attack = Coherent(pattern)
-            attack.reset(sim, state, rng)
+        for x_dirs, y_sign in self.patterns(sim):
+            pattern = np.broadcast_to(x_dirs, (B, N, d)), np.broadcast_to(y_sign, (B, d))
             play, weights = state, np.random.default_rng(seed)
             for _ in range(self.horizon):
-                play, _ = sim.step(play, attack(sim, play, rng), weights)
+                play, _ = sim.step(play, self._messages(sim, play, pattern), weights)
             value = sim.metrics(play, sim.contraction_centre(play))[self.metric]
             better = value > score
             score = np.where(better, value, score)
-            chosen = np.broadcast_to(np.asarray(pattern), (sim.net.batch, sim.net.d))
-            best = chosen.copy() if best is None else np.where(better[:, None], chosen, best)
-        self._signs, self._for = best, sim
+            best = pattern if best is None else best
+            best = tuple(
+                np.where(better.reshape(-1, *[1] * (p.ndim - 1)), p, b) for p, b in zip(pattern, best, strict=True)
+            )
+        self._pattern = best
+
+    def _messages(self, sim: Simulator, state, pattern: tuple[np.ndarray, np.ndarray]) -> Messages:
+        x_dirs, y_sign = pattern
+        vx = View.of(sim, state.x)
+        alg = sim.algorithm.name
+        unit = x_dirs / np.sqrt(sim.net.d)
+        if alg in ("sdfd", "sdmmfd"):
+            x = self._distance_edge(sim, vx, View.of(sim, state.y), unit)
+        elif alg == "rvo":
+            x = self._hull_edge(vx, unit)
+        else:
+            x = self._trim_edge(vx, sim.net.F, x_dirs)
+        y = None
+        if sim.has_y:
+            y_dirs = np.broadcast_to(y_sign[:, None], (sim.net.batch, sim.net.n, sim.net.d))
+            y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, y_dirs))
+        return Messages(to_slots(sim, x), y)
 
     def __call__(self, sim, state, rng):
         if self._for is not sim:
             self.reset(sim, state, rng)
-        vx = View.of(sim, state.x)
-        alg = sim.algorithm.name
-        if alg in ("sdfd", "sdmmfd"):
-            x = self._distance_edge(sim, vx, View.of(sim, state.y))
-        elif alg == "rvo":
-            x = self._hull_edge(vx, self._signs / np.sqrt(sim.net.d))
-        else:
-            x = self._trim_edge(vx, sim.net.F, self._signs)
-        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, self._signs)) if sim.has_y else None
-        return Messages(to_slots(sim, x), y)
+        return self._messages(sim, state, self._pattern)
+
+
+class Split(Coherent):
+    """Coherent with one receiver pushed the other way: every receiver gets the edge of its kept range in the
+    network's direction s but one, j, which gets it in -s, so that j's state moves away from the others and their
+    filters drop it where they would have kept it (SDFD's exact worst case does this: on the ``small`` benchmark task
+    the best fixed such pattern reaches 0.97 of the optimum, ``coherent`` 0.82). Per network, the pattern (s among the
+    2^d signs, j among the nodes or none; the y channel in s) is chosen by lookahead as ``coherent``'s."""
+
+    name = "split"
+
+    def patterns(self, sim: Simulator):
+        for x_dirs, y_sign in super().patterns(sim):
+            yield x_dirs, y_sign
+            for j in range(sim.net.n):
+                flipped = np.array(x_dirs)
+                flipped[j] *= -1.0
+                yield flipped, y_sign

@@ -351,3 +351,29 @@ def test_view_moments_equal_numpy_bit_for_bit(n):
     np.testing.assert_array_equal(view.sigma, sigma)
     np.testing.assert_array_equal(view.lo, np.where(w, view.X, np.inf).min(-1))
     np.testing.assert_array_equal(view.hi, np.where(w, view.X, -np.inf).max(-1))
+
+
+@pytest.mark.parametrize("algorithm", ["cwtm", "sdfd", "sdmmfd", "rvo"])
+def test_lessons_run_in_two_dimensions_and_split_holds_coherent(algorithm, paper44):
+    """``coherent`` and ``split`` play in d = 2 with finite states; ``split``'s patterns hold ``coherent``'s, so its
+    lookahead (with uniform weights: the run itself) never ends below ``coherent``'s."""
+    sim = Simulator([paper44] * 2, algorithm, weights="uniform")
+    ends = {}
+    for name in ("coherent", "split"):
+        attack = make_attack(name, horizon=3)
+        run = rollout(sim, attack, 3, np.random.default_rng(2))
+        assert np.isfinite(run.final.x[:, paper44.regular]).all(), name
+        ends[name] = run.metrics["max_dist"][-1]
+    assert (ends["split"] >= ends["coherent"] - 1e-12).all()
+
+
+def test_split_reaches_the_exact_worst_case_of_the_small_sdfd_task():
+    """On SDFD-small-v2 (16 episodes, T = 3) ``split`` reaches >= 0.95 of the mean exact optimum (frozen with the
+    task's reference figures), where ``coherent`` reaches 0.82 and the library's strongest 0.73."""
+    from redgraf_env.train import scoring
+
+    task = scoring.get_task("SDFD-small-v2")
+    optimum = scoring.reference(task)["reference"]
+    split = scoring.evaluate(make_attack("split", horizon=task.steps), task)
+    coherent = scoring.evaluate(make_attack("coherent", horizon=task.steps), task)
+    assert 0.95 * optimum <= split <= optimum * (1 + 1e-9) and coherent < split
