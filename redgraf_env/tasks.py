@@ -140,9 +140,9 @@ GAME_V2 = {**{k: v for k, v in GAME.items() if k != "action_mode"}, "action_mode
 """The game options of the v2 tasks: ``oriented`` actions with scale 1.2, no base attack."""
 
 
-SMALL = {"cwtm": (5, 4), "sdfd": (5, 3), "rvo": (5, 6)}
+SMALL = {"cwtm": (5, 4), "sdfd": (5, 2), "rvo": (5, 6)}
 """The ``small`` tasks' network size n and horizon T per filter: the exact optimum of one x[0] solves in about 2 s
-(CWTM), 1 s (RVO) and 30-100 s (SDFD) on one core."""
+(CWTM), 1 s (RVO) and 5-10 s (SDFD; at T = 3 it takes 4-6 minutes) on one core."""
 SMALL_SEED = 1
 """The ``small`` tasks' instance (the first ``small`` seed of ``redgraf worstcase``'s results)."""
 GAME_SMALL = {**GAME_V2, "warm_start": 0, "weights": "uniform", "delta": True}

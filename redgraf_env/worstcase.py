@@ -24,8 +24,11 @@ average's products (kept_j x_j, kept_j x~_i) are linearised with big-M bounds th
 exact. DGD (no filter) is modelled too, but only to test the machinery: without a filter one message moves the
 average as far as it likes, so its "worst case" is the optimum over messages within the regular reach
 [-B_k - 1, B_k + 1] the model uses, not over all reals. RVO and SDFD are modelled for F = 1 on K_n in d = 1
-(``_rvo_ordered``, ``_sdfd_ordered``: SDFD's y channel is CWTM on the y states, its x channel the distance filter about
-y_i, whose open cut is closed ``eps`` inside); SDMMFD is not modelled yet.
+(``_rvo_ordered``, ``_sdfd_ordered``: SDFD's x channel is the distance filter about y_i, whose open cut is closed
+``eps`` inside; its y channel is CWTM on the y states in the generic formulation, which admits ties: with no gradient
+step to separate them, receivers that keep the same values hold exactly equal y states, which the order-statistics
+formulation's margin at the extremes would leave out; an optimum 6.5% too low on ``small`` seed 1, n = 5, T = 3, found
+when the ``split`` attack beat it); SDMMFD is not modelled yet.
 
 The solution is polished (binaries fixed, the LP re-solved with feasibility tolerances of 1e-10) and its plan
 (``Plan``) replayed through the simulator as an ordinary attack: each message is "far below", "far above", a copy of
@@ -289,6 +292,7 @@ def worst_case(
     x = [{i: Lin(const=float(x0[i, 0])) for i in np.flatnonzero(reg)}]
     y = [{i: Lin(const=float(scenario.local_minimisers[i, 0])) for i in np.flatnonzero(reg)}]  # SDFD: y[0] = x*_i
     y_range = (float(scenario.local_minimisers[reg, 0].min()), float(scenario.local_minimisers[reg, 0].max()))
+    y_reach = max(abs(y_range[0]), abs(y_range[1])) + 1.0  # CWTM keeps every y state in the minimisers' range
     decoders: list[dict[tuple[int, int], Decoder]] = []  # per step, (receiver, slot) -> its message's rule
     y_decoders: list[dict[tuple[int, int], Decoder]] = []  # the y channel's (SDFD)
     ordered = algorithm in ("cwtm", "rvo", "sdfd") and not generic and _everyone_hears_everyone(scenario, net)
@@ -304,11 +308,9 @@ def worst_case(
         M = 2 * reach + 2 * eps  # big-M of every comparison between a received value and a cut
         step, nxt, y_step, y_nxt = {}, {}, {}, {}
         extremes = _extremes(m, x[k], intervals[k], eps, second=algorithm == "rvo") if ordered else None
-        if algorithm == "sdfd":  # the y channel is CWTM on the y states, which stay in the minimisers' range
-            y_ext = _extremes(m, y[k], ({j: y_range[0] for j in y[k]}, {j: y_range[1] for j in y[k]}), eps)
         for i in np.flatnonzero(reg):
             senders = net.in_neighbours[0, i]
-            values = []  # (expression, bound, Byzantine slot or None)
+            values, y_values = [], []  # (expression, bound, Byzantine slot or None)
             for slot in range(1, net.slot_valid.shape[-1]):
                 if not net.slot_valid[0, i, slot]:
                     continue
@@ -320,6 +322,8 @@ def worst_case(
                 else:
                     v = m.var(-reach, reach)
                     values.append((v, reach, slot))
+                if algorithm == "sdfd":  # y messages outside the minimisers' range act as just outside it
+                    y_values.append((y[k][j], y_reach, None) if reg[j] else (m.var(-y_reach, y_reach), y_reach, slot))
             own = x[k][i]
             states = x[k]
             if algorithm == "dgd":
@@ -332,7 +336,9 @@ def worst_case(
                 x_tilde = _rvo_ordered(m, int(i), extremes, step, values)
             elif algorithm == "sdfd":
                 x_tilde = _sdfd_ordered(m, int(i), extremes, y[k][int(i)], y_range, eps, step, values)
-                y_nxt[int(i)] = _cwtm_ordered(m, int(i), y_ext, y_step, values)
+                y_nxt[int(i)] = _cwtm(
+                    m, y[k][int(i)], y_values, F, y_reach, 2 * y_reach + 2 * eps, eps, y_step, int(i), y[k]
+                )
             elif ordered:
                 x_tilde = _cwtm_ordered(m, int(i), extremes, step, values)
             else:

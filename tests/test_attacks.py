@@ -368,8 +368,8 @@ def test_lessons_run_in_two_dimensions_and_split_holds_coherent(algorithm, paper
 
 
 def test_split_reaches_the_exact_worst_case_of_the_small_sdfd_task():
-    """On SDFD-small-v2 (16 episodes, T = 3) ``split`` reaches >= 0.95 of the mean exact optimum (frozen with the
-    task's reference figures), where ``coherent`` reaches 0.82 and the library's strongest 0.73."""
+    """On SDFD-small-v2 (16 episodes, T = 2) ``split`` reaches >= 0.95 of the mean exact optimum (frozen with the
+    task's reference figures), where ``coherent`` reaches 0.88 and the library's strongest 0.81."""
     from redgraf_env.train import scoring
 
     task = scoring.get_task("SDFD-small-v2")

@@ -143,12 +143,13 @@ def protocol_key(task: Task) -> tuple:
 
 
 OPTIMUM_TOLERANCE = 1e-9
-"""No attack may score above the exact optimum by more than this (relative)."""
+"""No attack may score above the exact optimum by more than this (relative), beyond the model's strictness margin
+(``redgraf_env.worstcase``'s ``eps``: an attack may sit on a cut the model closes ``eps`` inside)."""
 
 
 def exact_optima(task: Task, time_limit: float = 600.0) -> list[dict[str, Any]]:
     """The exact worst case (``redgraf_env.worstcase``) of every evaluation episode of an ``exact_reference`` task, in
-    ``evaluate_runs``' order (test instance, evaluation seed, episode): {"optimum", "seconds"} each.
+    ``evaluate_runs``' order (test instance, evaluation seed, episode): {"optimum", "eps", "seconds"} each.
     ConfigurationError where one is not proven optimal within ``time_limit`` seconds."""
     from redgraf_env.evaluation import initial_states
     from redgraf_env.worstcase import worst_case
@@ -166,7 +167,7 @@ def exact_optima(task: Task, time_limit: float = 600.0) -> list[dict[str, Any]]:
                         f"{task.id}: the exact worst case of episode {b} (seed {seed}) was not proven optimal within "
                         f"{time_limit:g} s (gap {wc.gap:.2g}); give it more time"
                     )
-                out.append({"optimum": wc.optimum, "seconds": round(wc.seconds, 2)})
+                out.append({"optimum": wc.optimum, "eps": wc.eps, "seconds": round(wc.seconds, 2)})
     return out
 
 
@@ -201,7 +202,8 @@ def calibrate_task(
         optima = exact_optima(task, time_limit)
         reference = float(np.mean([o["optimum"] for o in optima]))
         exact = {"strongest_attack": best, "strongest": figures[best], "optima": optima}
-        above = {n: v for n, v in {**figures, **trivial}.items() if v > reference * (1 + OPTIMUM_TOLERANCE)}
+        ceiling = float(np.mean([o["optimum"] + o["eps"] for o in optima])) * (1 + OPTIMUM_TOLERANCE)
+        above = {n: v for n, v in {**figures, **trivial}.items() if v > ceiling}
         if above:
             raise RunFailedError(
                 f"{task.id}: {above} score above the mean exact optimum {reference!r}: the worst-case model is not "

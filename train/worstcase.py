@@ -40,7 +40,8 @@ from redgraf_env.train.train import train_attacker
 from redgraf_env.worstcase import WorstCase, replay, worst_case
 
 TOLERANCE = 1e-9
-"""No attack may exceed the optimum by more than this (relative)."""
+"""No attack may exceed the optimum by more than this (relative), beyond the model's strictness margin ``eps`` (an
+attack may sit on a cut the model closes ``eps`` inside)."""
 SEARCHES = ("line_search", "cem", "coherent", "whitebox")
 """The attacks that search for an objective: each is given the worst case's (module docstring)."""
 REWARD = {"x_star": "max", "x_c": "max_xc"}
@@ -205,7 +206,7 @@ def worstcase(
         **({"learning": learned} if learned else {}),
     }
     atomic_write(out / "worstcase.json", to_json(payload))
-    beyond = {n: s["value"] for n, s in scores.items() if s["value"] > wc.optimum * (1 + TOLERANCE)}
+    beyond = {n: s["value"] for n, s in scores.items() if s["value"] > wc.optimum * (1 + TOLERANCE) + wc.eps}
     if beyond or abs(wc.replay - wc.optimum) > TOLERANCE * max(1.0, wc.optimum):
         raise RunFailedError(
             f"the model is not the filter: attacks {beyond} exceed the optimum {wc.optimum!r}, or its plan replays to "
