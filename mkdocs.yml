@@ -62,6 +62,7 @@ nav:
       - Benchmark (quick): results/benchmark_quick.md
       - "Benchmark: PPO on v2": results/benchmark_ppo.md
       - "Benchmark: SAC, TD3 on paper v2": results/benchmark_offpolicy.md
+      - "Benchmark: the small tasks": results/benchmark_small.md
       - Tasks: results/tasks.md
       - Reproduction: results/reproduce.md
       - Certified brackets: results/certify_brackets.md
