@@ -4,6 +4,7 @@ direction for the whole network (what the exact worst case teaches)."""
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -184,7 +185,7 @@ class Coherent(Stealth):
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._for: Simulator | None = None
 
-    def patterns(self, sim: Simulator):
+    def patterns(self, sim: Simulator) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """The candidate patterns: (x directions (N, d) per receiver, the y channel's sign (d,))."""
         for sign in itertools.product((1.0, -1.0), repeat=sim.net.d):
             yield np.broadcast_to(np.asarray(sign), (sim.net.n, sim.net.d)), np.asarray(sign)
@@ -212,6 +213,7 @@ class Coherent(Stealth):
         self._pattern = best
 
     def _messages(self, sim: Simulator, state, pattern: tuple[np.ndarray, np.ndarray]) -> Messages:
+        """The messages of one pattern: x directions (B, N, d), the y channel's sign (B, d)."""
         x_dirs, y_sign = pattern
         vx = View.of(sim, state.x)
         alg = sim.algorithm.name
@@ -237,13 +239,13 @@ class Coherent(Stealth):
 class Split(Coherent):
     """Coherent with one receiver pushed the other way: every receiver gets the edge of its kept range in the
     network's direction s but one, j, which gets it in -s, so that j's state moves away from the others and their
-    filters drop it where they would have kept it (SDFD's exact worst case does this: on the ``small`` benchmark task
-    the best fixed such pattern reaches 0.97 of the optimum, ``coherent`` 0.82). Per network, the pattern (s among the
-    2^d signs, j among the nodes or none; the y channel in s) is chosen by lookahead as ``coherent``'s."""
+    filters drop it where they would have kept it (what SDFD's exact worst case does: on the ``SDFD-small-v2``
+    benchmark task ``split`` reaches 0.976 of the mean exact optimum, ``coherent`` 0.877). Per network, the pattern (s
+    among the 2^d signs, j among the nodes or none; the y channel in s) is chosen by lookahead as ``coherent``'s."""
 
     name = "split"
 
-    def patterns(self, sim: Simulator):
+    def patterns(self, sim: Simulator) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         for x_dirs, y_sign in super().patterns(sim):
             yield x_dirs, y_sign
             for j in range(sim.net.n):
