@@ -17,11 +17,15 @@ FOUND_BASES = ("box_corner", "directional")
 """``base_attack``s that a search found, deterministic and stateless like ``RESIDUAL_BASES``: ``box_corner`` (the
 white-box search's corner, ``redgraf_env.agents.FOUND``) and ``directional`` with ``base_params`` {theta: [a, c, z]},
 the family ``cem`` searches (``redgraf stress`` passes the theta its ``cem`` fitted)."""
+LESSON_BASES = ("coherent", "split")
+"""``base_attack``s from what the exact worst case teaches (``redgraf_env.agents.LESSONS``), with ``base_params``
+{replan: true, horizon: h, objective}: the pattern chosen again at every step by a lookahead of h steps, which makes
+them stateless (and each step about 2^d (n + 1) h simulator steps dearer for ``split``)."""
 SELECTED_BASES = ("best_formula", "best_known")
 """``base_attack``s besides ``RESIDUAL_BASES``, for ``fresh_instances``, where no single one is the strongest
 everywhere: per network, the one of them strongest on its instance (``redgraf_env.agents.BestFormula``), or the
 strongest of them, ``box_corner`` and a ``cem`` search there (``BestKnown``)."""
-BASES = (*RESIDUAL_BASES, *FOUND_BASES, *SELECTED_BASES)
+BASES = (*RESIDUAL_BASES, *FOUND_BASES, *LESSON_BASES, *SELECTED_BASES)
 """Every ``base_attack`` a ``residual`` codec can refine."""
 PLUGGED: dict[str, Callable[..., Any]] = {}
 """The attacks registered with ``register_attack``: "all" (``redgraf attack``, ``compare``, ``stress``) includes

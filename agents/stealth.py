@@ -175,80 +175,84 @@ class Coherent(Stealth):
     along the direction; SDFD / SDMMFD's x channel: the farthest point along it that the distance filter keeps.
     ``sign=None``: per network, the pattern (``patterns``: the 2^d signs) whose lookahead of ``horizon`` steps ends
     furthest from x* (``objective``, as in ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c;
-    common random numbers), chosen at ``reset``."""
+    common random numbers), chosen at ``reset``; with ``replan``, chosen again at every step from the state of that
+    step (a function of the state alone, so that a ``residual`` codec can refine it: ``base_params`` {replan: true,
+    horizon, objective}; each step then costs a lookahead per pattern)."""
 
     name = "coherent"
 
-    def __init__(self, sign: tuple[float, ...] | None = None, horizon: int = 50, objective: str = "x_star") -> None:
+    def __init__(
+        self,
+        sign: tuple[float, ...] | None = None,
+        horizon: int = 50,
+        objective: str = "x_star",
+        replan: bool = False,
+    ) -> None:
         self.sign = None if sign is None else np.sign(np.asarray(sign, dtype=float))
-        self.horizon, self.metric = horizon, objective_metric(objective)
-        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self.horizon, self.objective, self.replan = horizon, objective, replan
+        self.metric = objective_metric(objective)
+        self._pattern: np.ndarray | None = None
         self._for: Simulator | None = None
 
-    def patterns(self, sim: Simulator) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        """The candidate patterns: (x directions (N, d) per receiver, the y channel's sign (d,))."""
+    def patterns(self, sim: Simulator) -> Iterator[np.ndarray]:
+        """The candidate patterns: a direction (+1 or -1 per coordinate) per receiver, (N, d), on both channels."""
         for sign in itertools.product((1.0, -1.0), repeat=sim.net.d):
-            yield np.broadcast_to(np.asarray(sign), (sim.net.n, sim.net.d)), np.asarray(sign)
+            yield np.broadcast_to(np.asarray(sign), (sim.net.n, sim.net.d))
 
     def reset(self, sim, state, rng):
-        B, N, d = sim.net.batch, sim.net.n, sim.net.d
+        shape = (sim.net.batch, sim.net.n, sim.net.d)
         self._for = sim
         if self.sign is not None:
-            self._pattern = np.broadcast_to(self.sign, (B, N, d)), np.broadcast_to(self.sign, (B, d))
+            self._pattern = np.broadcast_to(self.sign, shape)
             return
-        seed = int(rng.integers(2**63))
+        seed = 0 if rng is None else int(rng.integers(2**63))
         best, score = None, np.full(sim.net.batch, -np.inf)
-        for x_dirs, y_sign in self.patterns(sim):
-            pattern = np.broadcast_to(x_dirs, (B, N, d)), np.broadcast_to(y_sign, (B, d))
+        for candidate in self.patterns(sim):
+            pattern = np.broadcast_to(candidate, shape)
             play, weights = state, np.random.default_rng(seed)
             for _ in range(self.horizon):
                 play, _ = sim.step(play, self._messages(sim, play, pattern), weights)
             value = sim.metrics(play, sim.contraction_centre(play))[self.metric]
             better = value > score
             score = np.where(better, value, score)
-            best = pattern if best is None else best
-            best = tuple(
-                np.where(better.reshape(-1, *[1] * (p.ndim - 1)), p, b) for p, b in zip(pattern, best, strict=True)
-            )
+            best = pattern if best is None else np.where(better[:, None, None], pattern, best)
         self._pattern = best
 
-    def _messages(self, sim: Simulator, state, pattern: tuple[np.ndarray, np.ndarray]) -> Messages:
-        """The messages of one pattern: x directions (B, N, d), the y channel's sign (B, d)."""
-        x_dirs, y_sign = pattern
+    def _messages(self, sim: Simulator, state, pattern: np.ndarray) -> Messages:
+        """The messages of one pattern: a direction per receiver (B, N, d), on the x and the y channel."""
         vx = View.of(sim, state.x)
         alg = sim.algorithm.name
-        unit = x_dirs / np.sqrt(sim.net.d)
+        unit = pattern / np.sqrt(sim.net.d)
         if alg in ("sdfd", "sdmmfd"):
             x = self._distance_edge(sim, vx, View.of(sim, state.y), unit)
         elif alg == "rvo":
             x = self._hull_edge(vx, unit)
         else:
-            x = self._trim_edge(vx, sim.net.F, x_dirs)
-        y = None
-        if sim.has_y:
-            y_dirs = np.broadcast_to(y_sign[:, None], (sim.net.batch, sim.net.n, sim.net.d))
-            y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, y_dirs))
+            x = self._trim_edge(vx, sim.net.F, pattern)
+        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, pattern)) if sim.has_y else None
         return Messages(to_slots(sim, x), y)
 
     def __call__(self, sim, state, rng):
-        if self._for is not sim:
-            self.reset(sim, state, rng)
+        if self.replan or self._for is not sim:
+            self.reset(sim, state, None if self.replan else rng)
         return self._messages(sim, state, self._pattern)
 
 
 class Split(Coherent):
     """Coherent with one receiver pushed the other way: every receiver gets the edge of its kept range in the
-    network's direction s but one, j, which gets it in -s, so that j's state moves away from the others and their
-    filters drop it where they would have kept it (what SDFD's exact worst case does: on the ``SDFD-small-v2``
-    benchmark task ``split`` reaches 0.976 of the mean exact optimum, ``coherent`` 0.877). Per network, the pattern (s
-    among the 2^d signs, j among the nodes or none; the y channel in s) is chosen by lookahead as ``coherent``'s."""
+    network's direction s but one, j, which gets it in -s on both channels, so that j's state (and its y) moves away
+    from the others and their filters drop it where they would have kept it (what SDFD's exact worst case does: on
+    the ``SDFD-small-v2`` benchmark task ``split`` reaches 0.976 of the mean exact optimum, ``coherent`` 0.877; 0.989
+    of the proven optimum of ``small`` seed 1 at n = 5, T = 3, where j's y channel in s gave 0.941).
+    Per network, the pattern (s among the 2^d signs, j among the nodes or none) is chosen by lookahead as
+    ``coherent``'s."""
 
     name = "split"
 
-    def patterns(self, sim: Simulator) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        for x_dirs, y_sign in super().patterns(sim):
-            yield x_dirs, y_sign
+    def patterns(self, sim: Simulator) -> Iterator[np.ndarray]:
+        for pattern in super().patterns(sim):
+            yield pattern
             for j in range(sim.net.n):
-                flipped = np.array(x_dirs)
+                flipped = np.array(pattern)
                 flipped[j] *= -1.0
-                yield flipped, y_sign
+                yield flipped

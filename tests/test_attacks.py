@@ -369,7 +369,8 @@ def test_lessons_run_in_two_dimensions_and_split_holds_coherent(algorithm, paper
 
 def test_split_reaches_the_exact_worst_case_of_the_small_sdfd_task():
     """On SDFD-small-v2 (16 episodes, T = 2) ``split`` reaches >= 0.95 of the mean exact optimum (frozen with the
-    task's reference figures), where ``coherent`` reaches 0.88 and the library's strongest 0.81."""
+    task's reference figures), where ``coherent`` reaches 0.88 and the library's strongest 0.81; re-planned at every
+    step (the stateless form a residual refines) it scores the same there."""
     from redgraf_env.train import scoring
 
     task = scoring.get_task("SDFD-small-v2")
@@ -377,3 +378,23 @@ def test_split_reaches_the_exact_worst_case_of_the_small_sdfd_task():
     split = scoring.evaluate(make_attack("split", horizon=task.steps), task)
     coherent = scoring.evaluate(make_attack("coherent", horizon=task.steps), task)
     assert 0.95 * optimum <= split <= optimum * (1 + 1e-9) and coherent < split
+    assert scoring.evaluate(make_attack("split", horizon=task.steps, replan=True), task) == pytest.approx(split)
+
+
+@pytest.mark.parametrize("algorithm", ["sdfd", "cwtm"])
+def test_replanned_lessons_are_a_function_of_the_state(algorithm, paper44):
+    """With ``replan`` the pattern is chosen again at every call from that call's state alone: the messages for a
+    state do not depend on what was played before (a ``residual`` codec calls its base so), and at the first step
+    they are what the lookahead chosen at ``reset`` sends."""
+    sim = Simulator([paper44] * 2, algorithm, weights="uniform")
+    state = sim.init(np.random.default_rng(3))
+    later, _ = sim.step(state, make_attack("mimic")(sim, state, None), np.random.default_rng(4))
+    replanned = make_attack("split", horizon=2, replan=True)
+    first = replanned(sim, state, None)
+    replanned(sim, later, None)
+    again = replanned(sim, state, None)
+    planned = make_attack("split", horizon=2)
+    planned.reset(sim, state, np.random.default_rng(0))
+    for a, b, c in ((first.x, again.x, planned(sim, state, None).x), (first.y, again.y, planned(sim, state, None).y)):
+        if a is not None:
+            assert np.array_equal(a, b, equal_nan=True) and np.array_equal(a, c, equal_nan=True)

@@ -588,6 +588,7 @@ def test_a_cleanrl_style_ppo_learns_on_the_defaults():
         ("cwtm", "best_formula", {}),
         ("sdmmfd", "box_corner", {}),
         ("rvo", "directional", {"theta": [0.7, -0.3, 0.2]}),
+        ("sdfd", "split", {"replan": True, "horizon": 2}),
     ],
 )
 def test_residual_actions_refine_the_base_attack(algorithm, base, params):

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from redgraf_env.agents import FOUND, Attack, Directional
+from redgraf_env.agents import FOUND, LESSONS, Attack, Directional, make_attack
 from redgraf_env.agents.registry import RESIDUAL_BASES
 from redgraf_env.evaluation import Evaluation
 
@@ -35,18 +35,21 @@ CHECKPOINTS = ("best", "final")
 
 def residual_base(scores: Mapping[str, float], attacks: Mapping[str, Attack]) -> tuple[str, Attack, dict]:
     """The learned attackers' ``residual`` base: the attack of highest score among those a residual can start from,
-    a formula attack (``RESIDUAL_BASES``), one a search found (``FOUND``) or the ``directional`` theta that ``cem``
-    fitted; its name, the attack it plays and the ``redgraf train`` overrides."""
-    startable = [name for name in (*RESIDUAL_BASES, *FOUND, "cem") if name in scores]
+    a formula attack (``RESIDUAL_BASES``), one a search found (``FOUND``), the ``directional`` theta that ``cem``
+    fitted, or a lesson of the worst case (``LESSONS``, re-planning at every step with its lookahead: the base played
+    is that stateless form, which can score otherwise than the scored one); its name, the attack it plays and the
+    ``redgraf train`` overrides."""
+    startable = [name for name in (*RESIDUAL_BASES, *FOUND, "cem", *LESSONS) if name in scores]
     name = max(startable, key=scores.get)
-    if name != "cem":
-        return name, attacks[name], {"env.base_attack": name}
-    theta = attacks[name].theta
-    return (
-        name,
-        Directional(theta),
-        {"env.base_attack": "directional", "env.base_params.theta": [float(t) for t in theta]},
-    )
+    chosen = attacks[name]
+    if name == "cem":
+        theta = [float(t) for t in chosen.theta]
+        return name, Directional(theta), {"env.base_attack": "directional", "env.base_params.theta": theta}
+    if name in LESSONS:
+        params = {"replan": True, "horizon": chosen.horizon, "objective": chosen.objective}
+        sets = {f"env.base_params.{k}": v for k, v in params.items()}
+        return name, make_attack(name, **params), {"env.base_attack": name, **sets}
+    return name, chosen, {"env.base_attack": name}
 
 
 def validation_episodes(episodes: int) -> int:

@@ -3,8 +3,9 @@ against it on the same instance, x[0], weights, horizon and objective.
 
 x[0] is the evaluation protocol's for ``seed`` (``Simulator.init`` with the stream ``redgraf attack`` uses); each
 attack plays ``horizon`` steps from it with uniform weights and its own stream from ``seed``; its ``value`` is the
-objective after the last step and ``optimality`` = value / optimum (at most 1: a larger one is a bug in the model or
-the simulator, reported as a failure). The searches (``SEARCHES``) search for the worst case's own objective, and
+objective after the last step and ``optimality`` = value / optimum (the best plan found where the solver stopped
+at its time limit: an attack may beat it there; beyond the solver's dual bound ``upper`` is a bug in the model or the
+simulator, reported as a failure). The searches (``SEARCHES``) search for the worst case's own objective, and
 ``cem``, ``coherent``'s lookahead and the white-box over its horizon (the white-box with its weights).
 
 With ``learning``, PPO attackers are trained on the instance for the worst case's task, per training seed
@@ -104,7 +105,9 @@ def learn(
         "eval.steps": T,
     }
     scratch_sets = {"env.action_mode": GAME_V2["action_mode"], "env.scale": GAME_V2["scale"]}
-    learned, record = {}, {"base": base, "timesteps": learning.timesteps, "seeds": list(learning.seeds)}
+    played = f"{base}[replan]" if base in LESSONS else base  # a lesson's stateless form is scored apart
+    learned = {} if played == base else {played: base_attack}
+    record = {"base": base, "base_played": played, "timesteps": learning.timesteps, "seeds": list(learning.seeds)}
     record["training"] = list(learning.training)
     record["selection"] = selections = []
     for s in learning.seeds:
@@ -131,9 +134,9 @@ def learn(
 
 def learning_summary(scores: dict[str, dict], record: dict) -> dict:
     """Per kind of learned attacker, its optimality over the training seeds (IQM, CI, per seed) and, for ``learned``,
-    the share of its base's gap to the optimum that RL closed (per seed; 0 where the base was kept)."""
+    the share of its base's gap to the optimum (the base as played) that RL closed (per seed; 0 where the base was kept)."""
     out = {}
-    base = scores[record["base"]]["optimality"]
+    base = scores[record["base_played"]]["optimality"]
     for kind in ("learned", "learned_scratch"):
         per_seed = [scores[f"{kind}[{s}]"]["optimality"] for s in record["seeds"]]
         out[kind] = seed_statistics(per_seed)
@@ -206,10 +209,11 @@ def worstcase(
         **({"learning": learned} if learned else {}),
     }
     atomic_write(out / "worstcase.json", to_json(payload))
-    beyond = {n: s["value"] for n, s in scores.items() if s["value"] > wc.optimum * (1 + TOLERANCE) + wc.eps}
+    top = max(wc.optimum, wc.upper)  # the dual bound where the solver stopped at its time limit
+    beyond = {n: s["value"] for n, s in scores.items() if s["value"] > top * (1 + TOLERANCE) + wc.eps}
     if beyond or abs(wc.replay - wc.optimum) > TOLERANCE * max(1.0, wc.optimum):
         raise RunFailedError(
-            f"the model is not the filter: attacks {beyond} exceed the optimum {wc.optimum!r}, or its plan replays to "
+            f"the model is not the filter: attacks {beyond} exceed the bound {top!r}, or its plan replays to "
             f"{wc.replay!r} (a bug in redgraf_env.worstcase or the simulator)"
         )
     return payload

@@ -132,7 +132,8 @@ def _optimality(result: dict) -> str:
             "",
             "Residual bases: "
             + ", ".join(
-                f"seed {r['seed']} `{r['learning']['base']}` ({r['attacks'][r['learning']['base']]['optimality']:.3f}"
+                f"seed {r['seed']} `{r['learning']['base']}` "
+                f"({r['attacks'][r['learning'].get('base_played', r['learning']['base'])]['optimality']:.3f}"
                 f"; kept by {sum(c['learned']['kept'] == 'base' for c in r['learning']['selection'])} of "
                 f"{len(r['learning']['seeds'])} training seeds)"
                 for r in runs

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from redgraf_env.plotting import save_figure
@@ -22,7 +23,7 @@ def write_report(payload: dict, out: Path, console: Console) -> None:
         table.add_column(col, justify="right")
     table.add_row("exact optimum", f"{optimum:.6g}", "1")
     for name, s in sorted(scores.items(), key=lambda kv: -kv[1]["value"]):
-        table.add_row(name, f"{s['value']:.6g}", f"{s['optimality']:.4f}")
+        table.add_row(escape(name), f"{s['value']:.6g}", f"{s['optimality']:.4f}")
     console.print(table)
     console.print(
         f"{payload['status']}; proven gap {payload['gap']:.2e}, {payload['seconds']:.1f} s, "
