@@ -13,7 +13,7 @@ from redgraf_env.agents.view import View, to_slots
 from redgraf_env.filters import dist_filt, full_mm_filt, slot_distances
 from redgraf_env.kernel_cache import njit
 from redgraf_env.rollout import objective_metric
-from redgraf_env.simulator import Messages, Simulator
+from redgraf_env.simulator import Messages, Simulator, State
 
 
 @njit(cache=True)
@@ -174,8 +174,8 @@ class Coherent(Stealth):
     ``redgraf_env.worstcase`` teaches). CWTM, DGD and the y channel: the trimming edge; RVO: the honest value farthest
     along the direction; SDFD / SDMMFD's x channel: the farthest point along it that the distance filter keeps.
     ``sign=None``: per network, the pattern (``patterns``: the 2^d signs) whose lookahead of ``horizon`` steps ends
-    furthest from x* (``objective``, as in ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c;
-    common random numbers), chosen at ``reset``; with ``replan``, chosen again at every step from the state of that
+    furthest from x* (``objective``, as in ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c; every
+    pattern in one batch, each with its own weight draws where the weights are random), chosen at ``reset``; with ``replan``, chosen again at every step from the state of that
     step (a function of the state alone, so that a ``residual`` codec can refine it: ``base_params`` {replan: true,
     horizon, objective}; each step then costs a lookahead per pattern)."""
 
@@ -193,6 +193,7 @@ class Coherent(Stealth):
         self.metric = objective_metric(objective)
         self._pattern: np.ndarray | None = None
         self._for: Simulator | None = None
+        self._wide_of: tuple[Simulator, Simulator] | None = None
 
     def patterns(self, sim: Simulator) -> Iterator[np.ndarray]:
         """The candidate patterns: a direction (+1 or -1 per coordinate) per receiver, (N, d), on both channels."""
@@ -200,23 +201,31 @@ class Coherent(Stealth):
             yield np.broadcast_to(np.asarray(sign), (sim.net.n, sim.net.d))
 
     def reset(self, sim, state, rng):
-        shape = (sim.net.batch, sim.net.n, sim.net.d)
+        B, N, d = sim.net.batch, sim.net.n, sim.net.d
         self._for = sim
         if self.sign is not None:
-            self._pattern = np.broadcast_to(self.sign, shape)
+            self._pattern = np.broadcast_to(self.sign, (B, N, d))
             return
-        seed = 0 if rng is None else int(rng.integers(2**63))
-        best, score = None, np.full(sim.net.batch, -np.inf)
-        for candidate in self.patterns(sim):
-            pattern = np.broadcast_to(candidate, shape)
-            play, weights = state, np.random.default_rng(seed)
-            for _ in range(self.horizon):
-                play, _ = sim.step(play, self._messages(sim, play, pattern), weights)
-            value = sim.metrics(play, sim.contraction_centre(play))[self.metric]
-            better = value > score
-            score = np.where(better, value, score)
-            best = pattern if best is None else np.where(better[:, None, None], pattern, best)
-        self._pattern = best
+        candidates = np.stack([np.broadcast_to(p, (N, d)) for p in self.patterns(sim)])  # (P, N, d)
+        P = len(candidates)
+        wide = self._wide(sim, P)  # network p B + b plays pattern p on network b: one batched lookahead
+        pattern = np.repeat(candidates, B, axis=0)
+        play = State(*(None if v is None else np.tile(v, (P, 1, 1)) for v in (state.x, state.y)), state.k)
+        weights = np.random.default_rng(0 if rng is None else int(rng.integers(2**63)))
+        for _ in range(self.horizon):
+            play, _ = wide.step(play, self._messages(wide, play, pattern), weights)
+        value = wide.metrics(play, wide.contraction_centre(play))[self.metric].reshape(P, B)
+        best = np.argmax(np.where(np.isnan(value), -np.inf, value), axis=0)  # the first of equals
+        self._pattern = candidates[best]
+
+    def _wide(self, sim: Simulator, P: int) -> Simulator:
+        """``sim``'s networks repeated P times (pattern-major), built once per simulator."""
+        if self._wide_of is None or self._wide_of[0] is not sim:
+            wide = Simulator(
+                list(sim.net.scenarios) * P, sim.algorithm, sim.weights, sim.alpha, sim.net.max_in_degree, sim.fused
+            )
+            self._wide_of = (sim, wide)
+        return self._wide_of[1]
 
     def _messages(self, sim: Simulator, state, pattern: np.ndarray) -> Messages:
         """The messages of one pattern: a direction per receiver (B, N, d), on the x and the y channel."""
