@@ -175,9 +175,10 @@ class Coherent(Stealth):
     along the direction; SDFD / SDMMFD's x channel: the farthest point along it that the distance filter keeps.
     ``sign=None``: per network, the pattern (``patterns``: the 2^d signs) whose lookahead of ``horizon`` steps ends
     furthest from x* (``objective``, as in ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c; every
-    pattern in one batch, each with its own weight draws where the weights are random), chosen at ``reset``; with ``replan``, chosen again at every step from the state of that
-    step (a function of the state alone, so that a ``residual`` codec can refine it: ``base_params`` {replan: true,
-    horizon, objective}; each step then costs a lookahead per pattern)."""
+    pattern in one batch, each with weight draws of its own where the weights are random), chosen at ``reset``. With
+    ``replan`` it is chosen again at every step from that step's state: a function of the state alone, so that a
+    ``residual`` codec can refine it (``base_params`` {replan: true, horizon, objective}; each step then costs the
+    lookahead)."""
 
     name = "coherent"
 
@@ -196,17 +197,17 @@ class Coherent(Stealth):
         self._wide_of: tuple[Simulator, Simulator] | None = None
 
     def patterns(self, sim: Simulator) -> Iterator[np.ndarray]:
-        """The candidate patterns: a direction (+1 or -1 per coordinate) per receiver, (N, d), on both channels."""
+        """The candidate patterns (2, N, d): per channel (x, y) and receiver a direction, +1 or -1 per coordinate."""
         for sign in itertools.product((1.0, -1.0), repeat=sim.net.d):
-            yield np.broadcast_to(np.asarray(sign), (sim.net.n, sim.net.d))
+            yield np.broadcast_to(np.asarray(sign), (2, sim.net.n, sim.net.d))
 
     def reset(self, sim, state, rng):
         B, N, d = sim.net.batch, sim.net.n, sim.net.d
         self._for = sim
         if self.sign is not None:
-            self._pattern = np.broadcast_to(self.sign, (B, N, d))
+            self._pattern = np.broadcast_to(self.sign, (B, 2, N, d))
             return
-        candidates = np.stack([np.broadcast_to(p, (N, d)) for p in self.patterns(sim)])  # (P, N, d)
+        candidates = np.stack(list(self.patterns(sim)))  # (P, 2, N, d)
         P = len(candidates)
         wide = self._wide(sim, P)  # network p B + b plays pattern p on network b: one batched lookahead
         pattern = np.repeat(candidates, B, axis=0)
@@ -228,17 +229,18 @@ class Coherent(Stealth):
         return self._wide_of[1]
 
     def _messages(self, sim: Simulator, state, pattern: np.ndarray) -> Messages:
-        """The messages of one pattern: a direction per receiver (B, N, d), on the x and the y channel."""
+        """The messages of one pattern per network (B, 2, N, d)."""
+        x_dirs, y_dirs = pattern[:, 0], pattern[:, 1]
         vx = View.of(sim, state.x)
         alg = sim.algorithm.name
-        unit = pattern / np.sqrt(sim.net.d)
+        unit = x_dirs / np.sqrt(sim.net.d)
         if alg in ("sdfd", "sdmmfd"):
             x = self._distance_edge(sim, vx, View.of(sim, state.y), unit)
         elif alg == "rvo":
             x = self._hull_edge(vx, unit)
         else:
-            x = self._trim_edge(vx, sim.net.F, pattern)
-        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, pattern)) if sim.has_y else None
+            x = self._trim_edge(vx, sim.net.F, x_dirs)
+        y = to_slots(sim, self._trim_edge(View.of(sim, state.y), sim.net.F, y_dirs)) if sim.has_y else None
         return Messages(to_slots(sim, x), y)
 
     def __call__(self, sim, state, rng):
@@ -249,19 +251,20 @@ class Coherent(Stealth):
 
 class Split(Coherent):
     """Coherent with one receiver pushed the other way: every receiver gets the edge of its kept range in the
-    network's direction s but one, j, which gets it in -s on both channels, so that j's state (and its y) moves away
-    from the others and their filters drop it where they would have kept it (what SDFD's exact worst case does: on
-    the ``SDFD-small-v2`` benchmark task ``split`` reaches 0.976 of the mean exact optimum, ``coherent`` 0.877; 0.989
-    of the proven optimum of ``small`` seed 1 at n = 5, T = 3, where j's y channel in s gave 0.941).
-    Per network, the pattern (s among the 2^d signs, j among the nodes or none) is chosen by lookahead as
-    ``coherent``'s."""
+    network's direction s but one, j, which gets it in -s (on its x channel, or on both), so that j's state (and its
+    y) moves away from the others and their filters drop it where they would have kept it (what SDFD's exact worst
+    case does: on the ``SDFD-small-v2`` benchmark task ``split`` reaches 0.976 of the mean exact optimum,
+    ``coherent`` 0.877; 0.989 of the proven optimum of ``small`` seed 1 at n = 5, T = 3, where flipping j's x channel
+    alone gives 0.941). Per network, the pattern (s among the 2^d signs, j among the nodes or none, which channels)
+    is chosen by lookahead as ``coherent``'s."""
 
     name = "split"
 
     def patterns(self, sim: Simulator) -> Iterator[np.ndarray]:
+        channels = ((0,), (0, 1)) if sim.has_y else ((0,),)
         for pattern in super().patterns(sim):
             yield pattern
-            for j in range(sim.net.n):
+            for j, flip in itertools.product(range(sim.net.n), channels):
                 flipped = np.array(pattern)
-                flipped[j] *= -1.0
+                flipped[flip, j] *= -1.0
                 yield flipped

@@ -29,7 +29,7 @@ and range:
 | ``quantile`` | the (a+1)/2 quantile of S_r's values counted from the side of x* (+1: the value farthest out) |
 | ``rank`` | as ``quantile``, at the nearest rank: one of S_r's values, so an attack that repeats an order statistic (``stealth`` on CWTM) is a row per receiver that small errors do not move |
 | ``absolute`` | x* + radius r* a |
-| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``, ``FOUND_BASES`` with its ``base_params`` (``redgraf_env.agents.registry``), or ``best_formula`` / ``best_known``: the strongest of them, or of every attack we know, per instance) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
+| ``residual`` | m_r + (scale / 2) a' s range_r, m_r what ``base_attack`` (``RESIDUAL_BASES``, ``FOUND_BASES`` and ``LESSON_BASES`` with their ``base_params`` (``redgraf_env.agents.registry``), or ``best_formula`` / ``best_known``: the strongest of them, or of every attack we know, per instance) sends r, a' = a outside a dead zone |a| <= ``DEAD_ZONE`` (rescaled), 0 inside: a = 0 is that attack |
 
 Actions are clipped to [-1, 1]; a non-finite action or a wrong shape raises ``ValueError`` naming the agent.
 
