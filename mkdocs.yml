@@ -63,6 +63,7 @@ nav:
       - "Benchmark: PPO on v2": results/benchmark_ppo.md
       - "Benchmark: SAC, TD3 on paper v2": results/benchmark_offpolicy.md
       - "Benchmark: the small tasks": results/benchmark_small.md
+      - "Benchmark: tuned PPO on the small tasks": results/benchmark_small_tuned.md
       - Tasks: results/tasks.md
       - Reproduction: results/reproduce.md
       - Certified brackets: results/certify_brackets.md

@@ -50,6 +50,7 @@ COMMANDS = {
         "2",
     ],
     "benchmark-small": [REDGRAF, "benchmark", "--algos", "ppo,sac,td3", "--tasks", "*-small-v2", "--concurrent", "2"],
+    "benchmark-small-tuned": [REDGRAF, "benchmark", "--algos", "ppo", "--tasks", "*-small-v2", "--tuned"],
     "benchmark-offpolicy": [
         REDGRAF,
         "benchmark",
@@ -78,6 +79,7 @@ RESULTS = {
     "benchmark-ppo": "benchmark_ppo",
     "benchmark-offpolicy": "benchmark_offpolicy",
     "benchmark-small": "benchmark_small",
+    "benchmark-small-tuned": "benchmark_small_tuned",
     "tasks": "tasks",
     "bench": "speed",
     "bench-env": "speed_env",
