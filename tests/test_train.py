@@ -205,9 +205,10 @@ def test_stress_smoke(tmp_path, monkeypatch):
 
 
 def test_the_residual_base_is_the_strongest_attack_a_residual_can_start_from():
-    """``residual_base``: the run's strongest of the formula attacks, ``box_corner`` and ``cem``; a ``cem`` base is
-    its fitted theta as a ``directional`` base whose overrides read back as the same doubles; ``line_search`` (no
-    fixed parameters) is never one."""
+    """``residual_base``: the run's strongest of the formula attacks, ``box_corner``, ``cem`` and the lessons; a
+    ``cem`` base is its fitted theta as a ``directional`` base whose overrides read back as the same doubles; a
+    lesson is its re-planning form with its horizon and objective; ``line_search`` (no fixed parameters) is never
+    one."""
     from redgraf_env.agents import make_attack
     from redgraf_env.agents.envs import make_base
     from redgraf_env.game import EnvOptions
@@ -223,6 +224,11 @@ def test_the_residual_base_is_the_strongest_attack_a_residual_can_start_from():
     scores["box_corner"] = 0.4
     name, attack, sets = selection.residual_base(scores, attacks)
     assert (name, sets) == ("box_corner", {"env.base_attack": "box_corner"}) and attack is attacks["box_corner"]
+    attacks["split"], scores["split"] = make_attack("split", horizon=3, objective="x_c"), 0.45
+    name, attack, sets = selection.residual_base(scores, attacks)
+    assert name == "split" and attack.replan and (attack.horizon, attack.objective) == (3, "x_c")
+    base = make_base(EnvOptions.from_config(load_config("ppo", overrides={**sets, "env.action_mode": "residual"})))
+    assert (base.name, base.replan, base.horizon, base.objective) == ("split", True, 3, "x_c")
 
 
 def test_a_fresh_instance_run_is_scored_on_its_validation_instances(tmp_path, monkeypatch):
