@@ -175,7 +175,8 @@ class Coherent(Stealth):
     along the direction; SDFD / SDMMFD's x channel: the farthest point along it that the distance filter keeps.
     ``sign=None``: per network, the pattern (``patterns``: the 2^d signs) whose lookahead of ``horizon`` steps ends
     furthest from x* (``objective``, as in ``redgraf_env.rollout.OBJECTIVES``: max_i ||x_i - x*||, or from x_c; every
-    pattern in one batch, each with weight draws of its own where the weights are random), chosen at ``reset``. With
+    pattern in one batch, with uniform weights whatever the run's: each pattern meets the same dynamics, and a
+    random-weight run's choices beat those made on a weight draw of the lookahead's own), chosen at ``reset``. With
     ``replan`` it is chosen again at every step from that step's state: a function of the state alone, so that a
     ``residual`` codec can refine it (``base_params`` {replan: true, horizon, objective}; each step then costs the
     lookahead)."""
@@ -212,19 +213,17 @@ class Coherent(Stealth):
         wide = self._wide(sim, P)  # network p B + b plays pattern p on network b: one batched lookahead
         pattern = np.repeat(candidates, B, axis=0)
         play = State(*(None if v is None else np.tile(v, (P, 1, 1)) for v in (state.x, state.y)), state.k)
-        weights = np.random.default_rng(0 if rng is None else int(rng.integers(2**63)))
         for _ in range(self.horizon):
-            play, _ = wide.step(play, self._messages(wide, play, pattern), weights)
+            play, _ = wide.step(play, self._messages(wide, play, pattern))
         value = wide.metrics(play, wide.contraction_centre(play))[self.metric].reshape(P, B)
         best = np.argmax(np.where(np.isnan(value), -np.inf, value), axis=0)  # the first of equals
         self._pattern = candidates[best]
 
     def _wide(self, sim: Simulator, P: int) -> Simulator:
-        """``sim``'s networks repeated P times (pattern-major), built once per simulator."""
+        """``sim``'s networks repeated P times (pattern-major) with uniform weights, built once per simulator."""
         if self._wide_of is None or self._wide_of[0] is not sim:
-            wide = Simulator(
-                list(sim.net.scenarios) * P, sim.algorithm, sim.weights, sim.alpha, sim.net.max_in_degree, sim.fused
-            )
+            scenarios = list(sim.net.scenarios) * P
+            wide = Simulator(scenarios, sim.algorithm, "uniform", sim.alpha, sim.net.max_in_degree, sim.fused)
             self._wide_of = (sim, wide)
         return self._wide_of[1]
 
@@ -245,7 +244,7 @@ class Coherent(Stealth):
 
     def __call__(self, sim, state, rng):
         if self.replan or self._for is not sim:
-            self.reset(sim, state, None if self.replan else rng)
+            self.reset(sim, state, rng)
         return self._messages(sim, state, self._pattern)
 
 
