@@ -6,7 +6,7 @@ attack plays ``horizon`` steps from it with uniform weights and its own stream f
 objective after the last step and ``optimality`` = value / optimum (the best plan found where the solver stopped
 at its time limit: an attack may beat it there; beyond the solver's dual bound ``upper`` is a bug in the model or the
 simulator, reported as a failure). The searches (``SEARCHES``) search for the worst case's own objective, and
-``cem``, ``coherent``'s lookahead and the white-box over its horizon (the white-box with its weights).
+``cem``, ``coherent``'s and ``split``'s lookahead and the white-box over its horizon (the white-box with its weights).
 
 With ``learning``, PPO attackers are trained on the instance for the worst case's task, per training seed
 (``Learning``): episodes of ``horizon`` steps from x[0] drawn like the protocol's (no warm start), the reward the
@@ -43,7 +43,7 @@ from redgraf_env.worstcase import WorstCase, replay, worst_case
 TOLERANCE = 1e-9
 """No attack may exceed the optimum by more than this (relative), beyond the model's strictness margin ``eps`` (an
 attack may sit on a cut the model closes ``eps`` inside)."""
-SEARCHES = ("line_search", "cem", "coherent", "whitebox")
+SEARCHES = ("line_search", "cem", "coherent", "split", "whitebox")
 """The attacks that search for an objective: each is given the worst case's (module docstring)."""
 REWARD = {"x_star": "max", "x_c": "max_xc"}
 """The environment's reward (``redgraf_env.game``) whose change sums to each objective over an episode."""
@@ -65,6 +65,7 @@ def search_attack(name: str, wc: WorstCase, weights: str) -> Attack:
         "line_search": {"objective": wc.objective},
         "cem": {"objective": wc.objective, "horizon": wc.horizon},
         "coherent": {"objective": wc.objective, "horizon": wc.horizon},
+        "split": {"objective": wc.objective, "horizon": wc.horizon},
         "whitebox": {"objective": wc.objective, "horizon": wc.horizon, "weights": weights},
     }
     return make_attack(name, **params.get(name, {}))
