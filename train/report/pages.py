@@ -117,7 +117,9 @@ def _optimality(result: dict) -> str:
             "",
             "| attack | " + " | ".join(f"seed {s}" for s in seeds) + " | mean |",
             "|---|" + "---|" * (len(seeds) + 1),
-            "| exact optimum | " + " | ".join(f"{r['optimum']:.4f}" for r in runs) + " | |",
+            "| exact optimum (the best plan found where the gap is open) | "
+            + " | ".join(f"{r['optimum']:.4f}" for r in runs)
+            + " | |",
         ]
         names = [a for a in runs[0]["attacks"] if "[" not in a]
         mean = {a: sum(r["attacks"][a]["optimality"] for r in runs) / len(runs) for a in names}
@@ -134,7 +136,7 @@ def _optimality(result: dict) -> str:
             + ", ".join(
                 f"seed {r['seed']} `{r['learning']['base']}` "
                 f"({r['attacks'][r['learning'].get('base_played', r['learning']['base'])]['optimality']:.3f}"
-                f"; kept by {sum(c['learned']['kept'] == 'base' for c in r['learning']['selection'])} of "
+                f"; the base kept on {sum(c['learned']['kept'] == 'base' for c in r['learning']['selection'])} of "
                 f"{len(r['learning']['seeds'])} training seeds)"
                 for r in runs
             )
