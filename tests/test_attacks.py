@@ -381,6 +381,23 @@ def test_split_reaches_the_exact_worst_case_of_the_small_sdfd_task():
     assert scoring.evaluate(make_attack("split", horizon=task.steps, replan=True), task) == pytest.approx(split)
 
 
+def test_split_reaches_the_proven_sdfd_optimum_at_three_steps():
+    """On the proven instance of the SDFD optimality results (``small`` seed 1, n = 5, T = 3; the optimum and x[0]
+    as ``scripts/worstcase_optimality.py`` froze them) ``split`` with a T-step lookahead reaches >= 0.98 of the
+    optimum, and no more than it: what moving the pushed receiver's y with its x buys (0.941 without)."""
+    from pathlib import Path
+
+    from redgraf_env.train.specs import InstanceRef
+    from redgraf_env.worstcase import replay
+
+    results = Path(__file__).parents[1] / "docs" / "results" / "worstcase_optimality_sdfd.json"
+    run = next(r for r in json.loads(results.read_text())["result"]["runs"] if r["gap"] <= 1e-6)
+    sc = InstanceRef(scenario="small", seed=run["seed"], options={"n": run["n"]}).resolve("sdfd")
+    x0 = np.array([np.nan if v is None else v for v in run["x0"]])[:, None]
+    value = replay(sc, "sdfd", x0, make_attack("split", horizon=run["horizon"]), run["horizon"], "x_star")
+    assert 0.98 * run["optimum"] <= value <= run["upper"] + run["eps"]
+
+
 @pytest.mark.parametrize("algorithm", ["sdfd", "cwtm"])
 def test_replanned_lessons_are_a_function_of_the_state(algorithm, paper44):
     """With ``replan`` the pattern is chosen again at every call from that call's state alone: the messages for a
