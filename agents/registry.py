@@ -20,7 +20,8 @@ the family ``cem`` searches (``redgraf stress`` passes the theta its ``cem`` fit
 LESSON_BASES = ("coherent", "split")
 """``base_attack``s from what the exact worst case teaches (``redgraf_env.agents.LESSONS``), with ``base_params``
 {replan: true, horizon: h, objective}: the pattern chosen again at every step by a lookahead of h steps, which makes
-them stateless (and each step about 2^d (n + 1) h simulator steps dearer for ``split``)."""
+them stateless (each step then also runs h simulator steps on a batch P times the run's, P = 2^d (2n + 1) patterns
+for ``split`` on SDFD / SDMMFD, 2^d (n + 1) elsewhere)."""
 SELECTED_BASES = ("best_formula", "best_known")
 """``base_attack``s besides ``RESIDUAL_BASES``, for ``fresh_instances``, where no single one is the strongest
 everywhere: per network, the one of them strongest on its instance (``redgraf_env.agents.BestFormula``), or the

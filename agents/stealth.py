@@ -220,7 +220,8 @@ class Coherent(Stealth):
         self._pattern = candidates[best]
 
     def _wide(self, sim: Simulator, P: int) -> Simulator:
-        """``sim``'s networks repeated P times (pattern-major) with uniform weights, built once per simulator."""
+        """``sim``'s networks repeated P times (pattern-major) with uniform weights, built once per simulator (P
+        times its memory)."""
         if self._wide_of is None or self._wide_of[0] is not sim:
             scenarios = list(sim.net.scenarios) * P
             wide = Simulator(scenarios, sim.algorithm, "uniform", sim.alpha, sim.net.max_in_degree, sim.fused)
